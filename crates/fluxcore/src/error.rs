@@ -1,0 +1,58 @@
+//! Typed errors of every stage. Nothing in this crate panics on bad input.
+
+use crate::frame::PixelType;
+
+/// Result alias used throughout the crate.
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Everything that can go wrong when configuring a stage or feeding it data.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Error {
+    /// A configuration value is out of its allowed range.
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    /// A frame (or array) has no pixels.
+    #[error("empty frame: shape {height}x{width} has no pixels")]
+    EmptyFrame {
+        /// Rows of the offending frame.
+        height: usize,
+        /// Columns of the offending frame.
+        width: usize,
+    },
+    /// A frame's shape differs from the shape the stream started with.
+    #[error(
+        "frame shape {got_height}x{got_width} differs from the stream's first frame \
+         {expected_height}x{expected_width}; call reset() to start a stream of another size"
+    )]
+    ShapeMismatch {
+        /// Rows of the first frame of the stream.
+        expected_height: usize,
+        /// Columns of the first frame of the stream.
+        expected_width: usize,
+        /// Rows of the offending frame.
+        got_height: usize,
+        /// Columns of the offending frame.
+        got_width: usize,
+    },
+    /// A frame's pixel type differs from the type the stream started with.
+    #[error(
+        "frame dtype {got} differs from the stream's first frame ({expected}); \
+         convert it or call reset() first"
+    )]
+    DtypeMismatch {
+        /// Pixel type of the first frame of the stream.
+        expected: PixelType,
+        /// Pixel type of the offending frame.
+        got: PixelType,
+    },
+    /// A floating-point frame holds NaN or an infinity.
+    #[error("frame holds a non-finite value ({value}) at row {row}, column {col}")]
+    NonFinite {
+        /// Row of the first non-finite pixel.
+        row: usize,
+        /// Column of the first non-finite pixel.
+        col: usize,
+        /// The value found there.
+        value: f32,
+    },
+}

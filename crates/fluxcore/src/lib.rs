@@ -1,0 +1,20 @@
+//! `fluxcore`: moving-object detection, segmentation and tracking for registered infrared and
+//! visible video from stationary cameras, after Bunyak, Palaniappan, Nath and Seetharaman,
+//! "Flux Tensor Constrained Geodesic Active Contours with Sensor Fusion for Persistent Object
+//! Tracking", J. Multimedia 2(4), 2007. Section and equation numbers in the docs are the
+//! paper's.
+//!
+//! Stages are plain types with a serde config whose `Default` holds the paper's values. They
+//! take borrowed [`ndarray`] views and never set the global rayon pool: run them inside
+//! `ThreadPool::install` to choose the thread count.
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod filters;
+pub mod flux;
+pub mod frame;
+pub mod morphology;
+
+pub use error::{Error, Result};
+pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor};
+pub use frame::{FrameView, PixelType};
