@@ -1,0 +1,38 @@
+"""fluxpy: moving-object detection in registered infrared + visible video.
+
+Implements Bunyak, Palaniappan et al., "Flux Tensor Constrained Geodesic Active Contours with
+Sensor Fusion for Persistent Object Tracking" (J. Multimedia, 2007).
+
+>>> import numpy as np, fluxpy
+>>> ft = fluxpy.FluxTensor()              # paper defaults: n_ds=5, n_dt=5, W=9, n_at=7, T=4
+>>> video = np.zeros((10, 48, 64), np.uint8)
+>>> results = [r for f in video if (r := ft.push(f)) is not None] + ft.flush()
+>>> [r.index for r in results] == list(range(10))
+True
+"""
+
+from __future__ import annotations
+
+from ._errors import ConfigError, DtypeError, FluxError, NonFiniteError, ShapeError
+from ._fluxpy import (
+    FluxFrame,
+    FluxTensor,
+    __version__,
+    flux_video,
+    get_num_threads,
+    set_num_threads,
+)
+
+__all__ = [
+    "ConfigError",
+    "DtypeError",
+    "FluxError",
+    "FluxFrame",
+    "FluxTensor",
+    "NonFiniteError",
+    "ShapeError",
+    "__version__",
+    "flux_video",
+    "get_num_threads",
+    "set_num_threads",
+]

@@ -356,7 +356,8 @@ def flux_mask(
     1. ``m = trace > threshold``;
     2. binary closing with a ``(2r + 1) x (2r + 1)`` square, ``r = closing_radius``, in which
        pixels outside the image never count: the dilation treats the outside as background,
-       the erosion treats it as foreground (so the closing never removes a pixel of ``m``);
+       the erosion treats it as foreground (so the closing never removes a pixel of ``m``,
+       and a gap of at most ``r`` pixels between a blob and the image border is filled);
        skipped when ``r == 0``;
     3. if `fill_holes`: background regions not 4-connected to the image border become
        foreground (``scipy.ndimage.binary_fill_holes``);

@@ -1,1 +1,20 @@
+//! pyo3 bindings of `fluxcore`: conversion, error mapping, GIL release. No algorithms here.
 
+mod convert;
+mod errors;
+mod flux;
+mod threads;
+
+use pyo3::prelude::*;
+
+/// The compiled part of the `fluxpy` package.
+#[pymodule]
+fn _fluxpy(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<flux::PyFluxTensor>()?;
+    m.add_class::<flux::PyFluxFrame>()?;
+    m.add_function(wrap_pyfunction!(flux::flux_video, m)?)?;
+    m.add_function(wrap_pyfunction!(threads::set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(threads::get_num_threads, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

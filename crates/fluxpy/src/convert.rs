@@ -1,0 +1,61 @@
+//! numpy arrays in: dtype and dimension checks with clear errors, zero-copy views.
+
+use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use crate::errors::raise;
+
+/// A borrowed numpy array of an accepted pixel type (uint8, uint16, float32).
+pub enum PixelArray<'py> {
+    /// uint8.
+    U8(PyReadonlyArrayDyn<'py, u8>),
+    /// uint16.
+    U16(PyReadonlyArrayDyn<'py, u16>),
+    /// float32.
+    F32(PyReadonlyArrayDyn<'py, f32>),
+}
+
+impl<'py> PixelArray<'py> {
+    /// Accepts a numpy array of `ndim` dimensions; `what` names it in errors.
+    pub fn extract(obj: &Bound<'py, PyAny>, ndim: usize, what: &str) -> PyResult<Self> {
+        let py = obj.py();
+        let untyped = obj.downcast::<PyUntypedArray>().map_err(|_| {
+            raise(
+                py,
+                "DtypeError",
+                format!(
+                    "{what} must be a numpy array, got {}",
+                    obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                ),
+            )
+        })?;
+        if untyped.ndim() != ndim {
+            let shape = untyped.shape().to_vec();
+            let want = if ndim == 2 { "(H, W)" } else { "(T, H, W)" };
+            return Err(raise(
+                py,
+                "ShapeError",
+                format!("{what} must have shape {want}, got an array of shape {shape:?}"),
+            ));
+        }
+        if let Ok(a) = obj.downcast::<PyArrayDyn<u8>>() {
+            return Ok(PixelArray::U8(a.readonly()));
+        }
+        if let Ok(a) = obj.downcast::<PyArrayDyn<u16>>() {
+            return Ok(PixelArray::U16(a.readonly()));
+        }
+        if let Ok(a) = obj.downcast::<PyArrayDyn<f32>>() {
+            return Ok(PixelArray::F32(a.readonly()));
+        }
+        let dtype = untyped
+            .dtype()
+            .str()
+            .map(|s| s.to_string())
+            .unwrap_or_else(|_| "?".into());
+        Err(raise(
+            py,
+            "DtypeError",
+            format!("{what} must be uint8, uint16 or float32, got dtype {dtype}; convert it with .astype(np.float32)"),
+        ))
+    }
+}

@@ -1,0 +1,238 @@
+//! Bindings of `fluxcore::flux`: `FluxTensor`, `FluxFrame`, `flux_video`.
+
+use fluxcore::flux::VideoView;
+use fluxcore::{FluxConfig, FluxFrame, FluxTensor, FrameView};
+use ndarray::{Ix2, Ix3};
+use numpy::{IntoPyArray, PyArray2, PyArray3};
+use pyo3::prelude::*;
+
+use crate::convert::PixelArray;
+use crate::errors::{raise, to_py};
+use crate::threads;
+
+fn as_2d<T>(a: ndarray::ArrayViewD<'_, T>) -> Option<ndarray::ArrayView2<'_, T>> {
+    a.into_dimensionality::<Ix2>().ok()
+}
+
+fn as_3d<T>(a: ndarray::ArrayViewD<'_, T>) -> Option<ndarray::ArrayView3<'_, T>> {
+    a.into_dimensionality::<Ix3>().ok()
+}
+
+/// One result of the flux tensor detector.
+#[pyclass(name = "FluxFrame", module = "fluxpy", frozen)]
+pub struct PyFluxFrame {
+    index: u64,
+    trace: Py<PyArray2<f32>>,
+    mask: Py<PyArray2<bool>>,
+}
+
+impl PyFluxFrame {
+    fn new(py: Python<'_>, r: FluxFrame) -> Self {
+        PyFluxFrame {
+            index: r.index,
+            trace: r.trace.into_pyarray(py).unbind(),
+            mask: r.mask.into_pyarray(py).unbind(),
+        }
+    }
+}
+
+#[pymethods]
+impl PyFluxFrame {
+    /// 0-based index of the input frame this result describes.
+    #[getter]
+    fn index(&self) -> u64 {
+        self.index
+    }
+    /// trace(J_F), float32 (H, W).
+    #[getter]
+    fn trace(&self, py: Python<'_>) -> Py<PyArray2<f32>> {
+        self.trace.clone_ref(py)
+    }
+    /// Motion mask FGM, bool (H, W).
+    #[getter]
+    fn mask(&self, py: Python<'_>) -> Py<PyArray2<bool>> {
+        self.mask.clone_ref(py)
+    }
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let (h, w) = {
+            use numpy::PyUntypedArrayMethods;
+            let t = self.trace.bind(py);
+            let s = t.shape();
+            (s[0], s[1])
+        };
+        format!("FluxFrame(index={}, shape=({h}, {w}))", self.index)
+    }
+}
+
+fn make_config(
+    n_ds: usize,
+    n_dt: usize,
+    n_as: usize,
+    n_at: usize,
+    threshold: f32,
+    closing_radius: usize,
+    fill_holes: bool,
+    min_area: usize,
+) -> FluxConfig {
+    FluxConfig {
+        n_ds,
+        n_dt,
+        n_as,
+        n_at,
+        threshold,
+        closing_radius,
+        fill_holes,
+        min_area,
+    }
+}
+
+/// Streaming flux tensor motion detector (paper Section II).
+#[pyclass(name = "FluxTensor", module = "fluxpy")]
+pub struct PyFluxTensor {
+    inner: FluxTensor,
+}
+
+#[pymethods]
+impl PyFluxTensor {
+    #[new]
+    #[pyo3(signature = (n_ds=5, n_dt=5, n_as=9, n_at=7, threshold=4.0, closing_radius=2, fill_holes=true, min_area=20))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        n_ds: usize,
+        n_dt: usize,
+        n_as: usize,
+        n_at: usize,
+        threshold: f32,
+        closing_radius: usize,
+        fill_holes: bool,
+        min_area: usize,
+    ) -> PyResult<Self> {
+        let cfg = make_config(n_ds, n_dt, n_as, n_at, threshold, closing_radius, fill_holes, min_area);
+        let inner = FluxTensor::new(cfg).map_err(|e| to_py(py, e))?;
+        Ok(PyFluxTensor { inner })
+    }
+
+    /// Frames between an input and its result.
+    #[getter]
+    fn latency(&self) -> usize {
+        self.inner.latency()
+    }
+
+    /// Input frames accepted in the current stream.
+    #[getter]
+    fn frames_in(&self) -> u64 {
+        self.inner.frames_in()
+    }
+
+    /// The configuration as a dict.
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let c = self.inner.config();
+        let d = pyo3::types::PyDict::new(py);
+        d.set_item("n_ds", c.n_ds)?;
+        d.set_item("n_dt", c.n_dt)?;
+        d.set_item("n_as", c.n_as)?;
+        d.set_item("n_at", c.n_at)?;
+        d.set_item("threshold", c.threshold)?;
+        d.set_item("closing_radius", c.closing_radius)?;
+        d.set_item("fill_holes", c.fill_holes)?;
+        d.set_item("min_area", c.min_area)?;
+        Ok(d)
+    }
+
+    /// Feeds one (H, W) frame; returns the FluxFrame `latency` frames back, or None.
+    fn push(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<Option<PyFluxFrame>> {
+        let arr = PixelArray::extract(frame, 2, "frame")?;
+        let inner = &mut self.inner;
+        let result = match &arr {
+            PixelArray::U8(a) => {
+                let v = as_2d(a.as_array()).map(FrameView::U8);
+                py.allow_threads(|| v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned())))))
+            }
+            PixelArray::U16(a) => {
+                let v = as_2d(a.as_array()).map(FrameView::U16);
+                py.allow_threads(|| v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned())))))
+            }
+            PixelArray::F32(a) => {
+                let v = as_2d(a.as_array()).map(FrameView::F32);
+                py.allow_threads(|| v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned())))))
+            }
+        };
+        match result {
+            None => Err(raise(py, "ShapeError", "frame must be 2-D".into())),
+            Some(Err(e)) => Err(to_py(py, e)),
+            Some(Ok(r)) => Ok(r.map(|r| PyFluxFrame::new(py, r))),
+        }
+    }
+
+    /// Returns the remaining results (the stream's end is padded by replicating the last
+    /// frame) and readies the detector for a new stream.
+    fn flush(&mut self, py: Python<'_>) -> Vec<PyFluxFrame> {
+        let inner = &mut self.inner;
+        let frames = py.allow_threads(|| threads::run(|| inner.flush()));
+        frames.into_iter().map(|r| PyFluxFrame::new(py, r)).collect()
+    }
+
+    /// Forgets the current stream.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    fn __repr__(&self) -> String {
+        let c = self.inner.config();
+        format!(
+            "FluxTensor(n_ds={}, n_dt={}, n_as={}, n_at={}, threshold={}, closing_radius={}, fill_holes={}, min_area={})",
+            c.n_ds,
+            c.n_dt,
+            c.n_as,
+            c.n_at,
+            c.threshold,
+            c.closing_radius,
+            if c.fill_holes { "True" } else { "False" },
+            c.min_area
+        )
+    }
+}
+
+type VideoResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray3<bool>>);
+
+/// Runs the detector over a whole (T, H, W) video; returns (trace, mask), both (T, H, W).
+#[pyfunction]
+#[pyo3(signature = (video, n_ds=5, n_dt=5, n_as=9, n_at=7, threshold=4.0, closing_radius=2, fill_holes=true, min_area=20))]
+#[allow(clippy::too_many_arguments)]
+pub fn flux_video<'py>(
+    py: Python<'py>,
+    video: &Bound<'py, PyAny>,
+    n_ds: usize,
+    n_dt: usize,
+    n_as: usize,
+    n_at: usize,
+    threshold: f32,
+    closing_radius: usize,
+    fill_holes: bool,
+    min_area: usize,
+) -> PyResult<VideoResult<'py>> {
+    let cfg = make_config(n_ds, n_dt, n_as, n_at, threshold, closing_radius, fill_holes, min_area);
+    let mut ft = FluxTensor::new(cfg).map_err(|e| to_py(py, e))?;
+    let arr = PixelArray::extract(video, 3, "video")?;
+    let result = match &arr {
+        PixelArray::U8(a) => {
+            let v = as_3d(a.as_array()).map(VideoView::U8);
+            py.allow_threads(|| v.map(|v| threads::run(|| ft.process_video(v))))
+        }
+        PixelArray::U16(a) => {
+            let v = as_3d(a.as_array()).map(VideoView::U16);
+            py.allow_threads(|| v.map(|v| threads::run(|| ft.process_video(v))))
+        }
+        PixelArray::F32(a) => {
+            let v = as_3d(a.as_array()).map(VideoView::F32);
+            py.allow_threads(|| v.map(|v| threads::run(|| ft.process_video(v))))
+        }
+    };
+    match result {
+        None => Err(raise(py, "ShapeError", "video must be 3-D".into())),
+        Some(Err(e)) => Err(to_py(py, e)),
+        Some(Ok((t, m))) => Ok((t.into_pyarray(py), m.into_pyarray(py))),
+    }
+}

@@ -1,0 +1,25 @@
+"""The exception tree of fluxpy. Every error fluxpy raises is a :class:`FluxError`."""
+
+from __future__ import annotations
+
+__all__ = ["ConfigError", "DtypeError", "FluxError", "NonFiniteError", "ShapeError"]
+
+
+class FluxError(Exception):
+    """Base class of every error raised by fluxpy."""
+
+
+class ConfigError(FluxError, ValueError):
+    """A parameter is out of its allowed range."""
+
+
+class ShapeError(FluxError, ValueError):
+    """An array has the wrong number of dimensions, no pixels, or another size than expected."""
+
+
+class DtypeError(FluxError, TypeError):
+    """An array has an unsupported dtype, or another dtype than the stream started with."""
+
+
+class NonFiniteError(FluxError, ValueError):
+    """A float frame holds NaN or an infinity."""

@@ -1,0 +1,70 @@
+"""Type stubs of the compiled module fluxpy._fluxpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class FluxFrame:
+    """One result of the flux tensor detector."""
+
+    @property
+    def index(self) -> int:
+        """0-based index of the input frame this result describes."""
+    @property
+    def trace(self) -> npt.NDArray[np.float32]:
+        """trace(J_F), shape (H, W)."""
+    @property
+    def mask(self) -> npt.NDArray[np.bool_]:
+        """Motion mask FGM, shape (H, W)."""
+
+class FluxTensor:
+    """Streaming flux tensor motion detector (paper Section II)."""
+
+    def __init__(
+        self,
+        n_ds: int = 5,
+        n_dt: int = 5,
+        n_as: int = 9,
+        n_at: int = 7,
+        threshold: float = 4.0,
+        closing_radius: int = 2,
+        fill_holes: bool = True,
+        min_area: int = 20,
+    ) -> None: ...
+    @property
+    def latency(self) -> int:
+        """Frames between an input and its result: (n_dt - 1)/2 + (n_at - 1)/2."""
+    @property
+    def frames_in(self) -> int:
+        """Input frames accepted in the current stream."""
+    @property
+    def config(self) -> dict[str, int | float | bool]:
+        """The configuration."""
+    def push(self, frame: npt.NDArray[np.uint8 | np.uint16 | np.float32]) -> FluxFrame | None:
+        """Feeds one (H, W) frame; returns the result `latency` frames back, or None."""
+    def flush(self) -> list[FluxFrame]:
+        """Returns the remaining results and readies the detector for a new stream."""
+    def reset(self) -> None:
+        """Forgets the current stream."""
+
+def flux_video(
+    video: npt.NDArray[np.uint8 | np.uint16 | np.float32],
+    n_ds: int = 5,
+    n_dt: int = 5,
+    n_as: int = 9,
+    n_at: int = 7,
+    threshold: float = 4.0,
+    closing_radius: int = 2,
+    fill_holes: bool = True,
+    min_area: int = 20,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
+    """Runs the detector over a (T, H, W) video; returns (trace, mask), both (T, H, W)."""
+
+def set_num_threads(n: int) -> None:
+    """Sets the worker threads of every fluxpy call; 0 restores the default."""
+
+def get_num_threads() -> int:
+    """Number of worker threads fluxpy calls use now."""
