@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from fluxpy import reference
 from fluxpy.eval import cdnet
 
