@@ -131,33 +131,70 @@ impl Kernel {
 }
 
 /// Correlates one row with `kernel`, replicating the row's end values (`out.len() == row.len()`).
-#[inline]
+#[inline(always)]
 pub fn correlate_row(row: &[f32], kernel: &[f32], out: &mut [f32]) {
     let n = row.len();
     let h = kernel.len() / 2;
     if n <= 2 * h {
-        for (x, o) in out.iter_mut().enumerate() {
-            *o = kernel
-                .iter()
-                .enumerate()
-                .map(|(k, &w)| w * row[(x + k).saturating_sub(h).min(n - 1)])
-                .sum();
-        }
+        correlate_clamped(row, kernel, out, 0..n);
         return;
     }
-    // Interior: one pass per tap over contiguous slices, which the compiler vectorises.
     let inner = &mut out[h..n - h];
-    let w0 = kernel[0];
-    for (o, &v) in inner.iter_mut().zip(&row[..n - 2 * h]) {
-        *o = w0 * v;
-    }
-    for (k, &w) in kernel.iter().enumerate().skip(1) {
-        for (o, &v) in inner.iter_mut().zip(&row[k..n - 2 * h + k]) {
-            *o += w * v;
+    // One pass with the window in registers when the length is a common one (the compiler
+    // unrolls the taps and vectorises over x); one pass per tap otherwise.
+    match kernel.len() {
+        1 => inner
+            .iter_mut()
+            .zip(row)
+            .for_each(|(o, &v)| *o = kernel[0] * v),
+        3 => correlate_fixed::<3>(row, kernel, inner),
+        5 => correlate_fixed::<5>(row, kernel, inner),
+        7 => correlate_fixed::<7>(row, kernel, inner),
+        9 => correlate_fixed::<9>(row, kernel, inner),
+        11 => correlate_fixed::<11>(row, kernel, inner),
+        13 => correlate_fixed::<13>(row, kernel, inner),
+        15 => correlate_fixed::<15>(row, kernel, inner),
+        _ => {
+            let w0 = kernel[0];
+            for (o, &v) in inner.iter_mut().zip(&row[..n - 2 * h]) {
+                *o = w0 * v;
+            }
+            for (k, &w) in kernel.iter().enumerate().skip(1) {
+                for (o, &v) in inner.iter_mut().zip(&row[k..n - 2 * h + k]) {
+                    *o += w * v;
+                }
+            }
         }
     }
-    // Edges: clamp the index (replicate padding).
-    for x in (0..h).chain(n - h..n) {
+    correlate_clamped(row, kernel, out, (0..h).chain(n - h..n));
+}
+
+#[inline(always)]
+fn correlate_fixed<const K: usize>(row: &[f32], kernel: &[f32], inner: &mut [f32]) {
+    let mut w = [0.0f32; K];
+    w.copy_from_slice(&kernel[..K]);
+    let n = inner.len();
+    let row = &row[..n + K - 1];
+    for x in 0..n {
+        let mut acc = 0.0;
+        for k in 0..K {
+            acc += w[k] * row[x + k];
+        }
+        inner[x] = acc;
+    }
+}
+
+/// Edge pixels: clamp the index (replicate padding).
+#[inline(always)]
+fn correlate_clamped(
+    row: &[f32],
+    kernel: &[f32],
+    out: &mut [f32],
+    xs: impl Iterator<Item = usize>,
+) {
+    let n = row.len();
+    let h = kernel.len() / 2;
+    for x in xs {
         out[x] = kernel
             .iter()
             .enumerate()
@@ -166,43 +203,88 @@ pub fn correlate_row(row: &[f32], kernel: &[f32], out: &mut [f32]) {
     }
 }
 
-/// `out = sum_k weights[k] * rows[k]` over equally long rows (one vertical or temporal tap each).
-#[inline]
-pub fn weighted_sum_rows(rows: &[&[f32]], weights: &[f32], out: &mut [f32]) {
-    debug_assert_eq!(rows.len(), weights.len());
-    let mut first = true;
-    for (row, &w) in rows.iter().zip(weights) {
-        if w == 0.0 {
-            continue;
+/// Correlates one row with two kernels of the same length at once (one read of the row).
+#[inline(always)]
+pub fn correlate_row_pair(row: &[f32], k1: &[f32], k2: &[f32], out1: &mut [f32], out2: &mut [f32]) {
+    let n = row.len();
+    let h = k1.len() / 2;
+    match k1.len() {
+        3 if n > 2 * h && k2.len() == 3 => {
+            correlate_pair_fixed::<3>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
         }
-        if first {
-            for (o, &v) in out.iter_mut().zip(row.iter()) {
-                *o = w * v;
-            }
-            first = false;
-        } else {
-            for (o, &v) in out.iter_mut().zip(row.iter()) {
-                *o += w * v;
-            }
+        5 if n > 2 * h && k2.len() == 5 => {
+            correlate_pair_fixed::<5>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
+        }
+        7 if n > 2 * h && k2.len() == 7 => {
+            correlate_pair_fixed::<7>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
+        }
+        _ => {
+            correlate_row(row, k1, out1);
+            correlate_row(row, k2, out2);
+            return;
         }
     }
-    if first {
-        out.fill(0.0);
+    correlate_clamped(row, k1, out1, (0..h).chain(n - h..n));
+    correlate_clamped(row, k2, out2, (0..h).chain(n - h..n));
+}
+
+#[inline(always)]
+fn correlate_pair_fixed<const K: usize>(
+    row: &[f32],
+    k1: &[f32],
+    k2: &[f32],
+    o1: &mut [f32],
+    o2: &mut [f32],
+) {
+    let n = o1.len();
+    let o2 = &mut o2[..n];
+    let row = &row[..n + K - 1];
+    let (mut a, mut b) = ([0.0f32; K], [0.0f32; K]);
+    a.copy_from_slice(&k1[..K]);
+    b.copy_from_slice(&k2[..K]);
+    for x in 0..n {
+        let (mut s1, mut s2) = (0.0f32, 0.0f32);
+        for k in 0..K {
+            let v = row[x + k];
+            s1 += a[k] * v;
+            s2 += b[k] * v;
+        }
+        o1[x] = s1;
+        o2[x] = s2;
     }
 }
 
-/// Box sum of width `2 r + 1` along one row with replicated ends, by a running sum (cost
-/// independent of `r`).
-#[inline]
-pub fn box_sum_row(row: &[f32], r: usize, out: &mut [f32]) {
-    let n = row.len();
-    let last = n - 1;
-    let at = |i: isize| row[i.clamp(0, last as isize) as usize];
-    let mut s: f32 = (-(r as isize)..=r as isize).map(at).sum();
-    out[0] = s;
-    for x in 1..n {
-        s += at((x + r) as isize) - at(x as isize - r as isize - 1);
-        out[x] = s;
+/// `out = sum_k weights[k] * rows[k]` over equally long rows (one vertical or temporal tap each).
+#[inline(always)]
+pub fn weighted_sum_rows(rows: &[&[f32]], weights: &[f32], out: &mut [f32]) {
+    debug_assert_eq!(rows.len(), weights.len());
+    match rows.len() {
+        3 => weighted_sum_fixed::<3>(rows, weights, out),
+        5 => weighted_sum_fixed::<5>(rows, weights, out),
+        7 => weighted_sum_fixed::<7>(rows, weights, out),
+        _ => {
+            out.fill(0.0);
+            for (row, &w) in rows.iter().zip(weights) {
+                for (o, &v) in out.iter_mut().zip(row.iter()) {
+                    *o += w * v;
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn weighted_sum_fixed<const K: usize>(rows: &[&[f32]], weights: &[f32], out: &mut [f32]) {
+    let n = out.len();
+    let mut w = [0.0f32; K];
+    w.copy_from_slice(&weights[..K]);
+    let r: [&[f32]; K] = std::array::from_fn(|k| &rows[k][..n]);
+    for x in 0..n {
+        let mut acc = 0.0;
+        for k in 0..K {
+            acc += w[k] * r[k][x];
+        }
+        out[x] = acc;
     }
 }
 
@@ -246,17 +328,6 @@ mod tests {
             for &v in &out[3..17] {
                 assert!((v - 3.0).abs() < 1e-4, "{v}");
             }
-        }
-    }
-
-    #[test]
-    fn box_sum_matches_direct_sum() {
-        let row: Vec<f32> = (0..13).map(|x| ((x * 7) % 5) as f32).collect();
-        let mut out = vec![0.0; 13];
-        box_sum_row(&row, 4, &mut out);
-        for x in 0..13i32 {
-            let direct: f32 = (x - 4..=x + 4).map(|i| row[i.clamp(0, 12) as usize]).sum();
-            assert!((out[x as usize] - direct).abs() < 1e-4);
         }
     }
 

@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::filters::{box_sum_row, correlate_row, weighted_sum_rows, Kernel};
+use crate::filters::{correlate_row, correlate_row_pair, Kernel};
 use crate::frame::{FrameView, PixelType};
 use crate::morphology::{close_square, fill_holes, remove_small_regions, MorphScratch};
 
@@ -141,7 +141,14 @@ impl FluxFrameRef<'_> {
 
 /// Rows per band of the spatial passes: big enough to amortise the halo rows, small enough
 /// that a band's intermediate rows stay in L2 at 1080p.
-const BAND_ROWS: usize = 32;
+const BAND_ROWS: usize = 48;
+
+/// Longest temporal derivative filter (n_dt).
+const MAX_NDT: usize = 7;
+
+/// The running temporal mean is recomputed exactly from the FIFO this often, so that f32
+/// rounding of the running update cannot drift however long the stream.
+const RECOMPUTE_EVERY: usize = 64;
 
 /// Scratch of one row band (allocated once per frame size).
 #[derive(Debug, Default, Clone)]
@@ -153,14 +160,103 @@ struct BandScratch {
     hx: Vec<f32>,
     hs1: Vec<f32>,
     hs2: Vec<f32>,
-    /// Energy rows (after the vertical pass) summed horizontally over the box.
-    energy_h: Vec<f32>,
-    /// Per-row work rows.
+    /// Energy rows `I_xt^2 + I_yt^2 + I_tt^2` of the band plus the box halo.
+    energy: Vec<f32>,
+    /// Work row.
     row_a: Vec<f32>,
-    row_b: Vec<f32>,
-    row_c: Vec<f32>,
     /// Running vertical box sum.
     col_sum: Vec<f32>,
+}
+
+/// FIFO of the last n_dt raw frames, kept in the input's own type (a quarter of the memory
+/// traffic of f32 for 8-bit video).
+#[derive(Debug, Clone)]
+enum RawRing {
+    U8(Vec<Vec<u8>>),
+    U16(Vec<Vec<u16>>),
+    F32(Vec<Vec<f32>>),
+}
+
+impl RawRing {
+    fn new(pixel_type: PixelType, n: usize, len: usize) -> Self {
+        match pixel_type {
+            PixelType::U8 => RawRing::U8(vec![vec![0; len]; n]),
+            PixelType::U16 => RawRing::U16(vec![vec![0; len]; n]),
+            PixelType::F32 => RawRing::F32(vec![vec![0.0; len]; n]),
+        }
+    }
+
+    fn pixel_type(&self) -> PixelType {
+        match self {
+            RawRing::U8(_) => PixelType::U8,
+            RawRing::U16(_) => PixelType::U16,
+            RawRing::F32(_) => PixelType::F32,
+        }
+    }
+
+    /// Writes `frame` into `slot`; returns false if the types differ (checked earlier).
+    fn write(&mut self, slot: usize, frame: &FrameView<'_>) -> bool {
+        fn copy<T: Copy>(src: &ndarray::ArrayView2<'_, T>, dst: &mut [T]) {
+            match src.as_slice() {
+                Some(s) => dst.copy_from_slice(s),
+                None => dst.iter_mut().zip(src.iter()).for_each(|(d, &v)| *d = v),
+            }
+        }
+        match (self, frame) {
+            (RawRing::U8(r), FrameView::U8(a)) => copy(a, &mut r[slot]),
+            (RawRing::U16(r), FrameView::U16(a)) => copy(a, &mut r[slot]),
+            (RawRing::F32(r), FrameView::F32(a)) => copy(a, &mut r[slot]),
+            _ => return false,
+        }
+        true
+    }
+
+    /// Copies slot `src` into slot `dst` (replication padding).
+    fn replicate(&mut self, src: usize, dst: usize) {
+        fn copy<T: Copy>(r: &mut [Vec<T>], src: usize, dst: usize) {
+            if src == dst {
+                return;
+            }
+            let (a, b) = r.split_at_mut(src.max(dst));
+            if src < dst {
+                b[0].copy_from_slice(&a[src]);
+            } else {
+                a[dst].copy_from_slice(&b[0]);
+            }
+        }
+        match self {
+            RawRing::U8(r) => copy(r, src, dst),
+            RawRing::U16(r) => copy(r, src, dst),
+            RawRing::F32(r) => copy(r, src, dst),
+        }
+    }
+
+    /// The n frames in time order, oldest first (`first` = slot of the oldest).
+    fn ordered(&self, first: usize) -> RawFrames<'_> {
+        fn order<T>(r: &[Vec<T>], first: usize) -> [&[T]; MAX_NDT] {
+            let n = r.len();
+            std::array::from_fn(|k| {
+                if k < n {
+                    &r[(first + k) % n][..]
+                } else {
+                    &[][..]
+                }
+            })
+        }
+        match self {
+            RawRing::U8(r) => RawFrames::U8(order(r, first)),
+            RawRing::U16(r) => RawFrames::U16(order(r, first)),
+            RawRing::F32(r) => RawFrames::F32(order(r, first)),
+        }
+    }
+}
+
+/// Borrowed raw frames in time order (the first n_dt entries are used).
+#[derive(Clone, Copy)]
+enum RawFrames<'a> {
+    U8([&'a [u8]; MAX_NDT]),
+    U16([&'a [u16]; MAX_NDT]),
+    F32([&'a [f32]; MAX_NDT]),
 }
 
 /// Buffers that depend on the frame size.
@@ -168,12 +264,11 @@ struct BandScratch {
 struct Buffers {
     height: usize,
     width: usize,
-    pixel_type: PixelType,
-    /// FIFO of the last n_dt raw frames as f32 (slot `raw_head` is the oldest).
-    raw: Vec<Vec<f32>>,
+    raw: RawRing,
     /// FIFO of the last n_at spatially averaged energies.
     energy: Vec<Vec<f32>>,
     bands: Vec<BandScratch>,
+    /// Running temporal mean of the energy FIFO = trace(J_F) once the FIFO is full.
     trace: Vec<f32>,
     mask: Vec<bool>,
     morph: MorphScratch,
@@ -263,9 +358,9 @@ impl FluxTensor {
                         got_width: w,
                     });
                 }
-                if frame.pixel_type() != b.pixel_type {
+                if frame.pixel_type() != b.raw.pixel_type() {
                     return Err(Error::DtypeMismatch {
-                        expected: b.pixel_type,
+                        expected: b.raw.pixel_type(),
                         got: frame.pixel_type(),
                     });
                 }
@@ -274,10 +369,15 @@ impl FluxTensor {
         Ok(())
     }
 
-    fn ensure_buffers(&mut self, h: usize, w: usize, pixel_type: PixelType) {
+    /// Makes the buffers fit the new stream's first frame and clears the FIFO state.
+    fn start_stream(&mut self, h: usize, w: usize, pixel_type: PixelType) {
         if let Some(b) = &mut self.buffers {
             if b.height == h && b.width == w {
-                b.pixel_type = pixel_type;
+                if b.raw.pixel_type() != pixel_type {
+                    b.raw = RawRing::new(pixel_type, self.config.n_dt, h * w);
+                }
+                b.energy.iter_mut().for_each(|e| e.fill(0.0));
+                b.trace.fill(0.0);
                 return;
             }
         }
@@ -290,17 +390,14 @@ impl FluxTensor {
             hx: vec![0.0; band_rows * w],
             hs1: vec![0.0; band_rows * w],
             hs2: vec![0.0; band_rows * w],
-            energy_h: vec![0.0; band_rows * w],
+            energy: vec![0.0; band_rows * w],
             row_a: vec![0.0; w],
-            row_b: vec![0.0; w],
-            row_c: vec![0.0; w],
             col_sum: vec![0.0; w],
         };
         self.buffers = Some(Buffers {
             height: h,
             width: w,
-            pixel_type,
-            raw: vec![vec![0.0; h * w]; self.config.n_dt],
+            raw: RawRing::new(pixel_type, self.config.n_dt, h * w),
             energy: vec![vec![0.0; h * w]; self.config.n_at],
             bands: vec![band; n_bands],
             trace: vec![0.0; h * w],
@@ -317,7 +414,7 @@ impl FluxTensor {
         self.check(&frame)?;
         if self.frames_in == 0 {
             let (h, w) = frame.dim();
-            self.ensure_buffers(h, w, frame.pixel_type());
+            self.start_stream(h, w, frame.pixel_type());
             // Start padding: the first frame stands in for the `latency` frames before it.
             for _ in 0..self.latency() {
                 self.write_raw(Some(&frame));
@@ -366,21 +463,13 @@ impl FluxTensor {
         let Some(b) = self.buffers.as_mut() else {
             return;
         };
-        let n = b.raw.len();
+        let n = self.config.n_dt;
         let slot = self.raw_count % n;
         match frame {
-            Some(f) => f.write_f32(&mut b.raw[slot]),
-            None => {
-                let prev = (self.raw_count + n - 1) % n;
-                let (src, dst) = if prev < slot {
-                    let (a, c) = b.raw.split_at_mut(slot);
-                    (&a[prev], &mut c[0])
-                } else {
-                    let (a, c) = b.raw.split_at_mut(prev);
-                    (&c[0], &mut a[slot])
-                };
-                dst.copy_from_slice(src);
+            Some(f) => {
+                b.raw.write(slot, f);
             }
+            None => b.raw.replicate((self.raw_count + n - 1) % n, slot),
         }
         self.raw_count += 1;
     }
@@ -393,47 +482,47 @@ impl FluxTensor {
         if self.raw_count < n_dt {
             return false;
         }
-        let energy_ready = self.energy_count + 1 >= n_at;
         let Some(b) = self.buffers.as_mut() else {
             return false;
         };
         let (h, w) = (b.height, b.width);
-        // Raw FIFO rows in time order, oldest first.
-        let raw_order: Vec<usize> = (0..n_dt).map(|k| (self.raw_count + k) % n_dt).collect();
         let energy_slot = self.energy_count % n_at;
-        let raw: Vec<&[f32]> = raw_order.iter().map(|&i| &b.raw[i][..]).collect();
-        let mut energy_slots: Vec<&mut Vec<f32>> = b.energy.iter_mut().collect();
-        let (before, rest) = energy_slots.split_at_mut(energy_slot);
+        let recompute = self.energy_count % RECOMPUTE_EVERY == RECOMPUTE_EVERY - 1;
+        let (before, rest) = b.energy.split_at_mut(energy_slot);
         let (current, after) = rest.split_at_mut(1);
-        let others: Vec<&[f32]> = before.iter().chain(after.iter()).map(|v| &v[..]).collect();
-        let current: &mut [f32] = &mut current[0][..];
+        let others: Vec<&[f32]> = if recompute {
+            before.iter().chain(after.iter()).map(|v| &v[..]).collect()
+        } else {
+            Vec::new()
+        };
+        let box_weights = [1.0 / (self.config.n_as * self.config.n_as) as f32; 255];
         let ctx = BandContext {
             h,
             w,
-            raw: &raw,
+            raw: b.raw.ordered(self.raw_count % n_dt),
+            n_dt,
             dt1: &self.dt1.weights,
             dt2: &self.dt2.weights,
             dx: &self.dx.weights,
             px: &self.px.weights,
-            box_r: self.config.n_as / 2,
-            n_as: self.config.n_as,
-            n_at,
+            box_weights: &box_weights[..self.config.n_as],
+            inv_n_at: 1.0 / n_at as f32,
             threshold: self.config.threshold,
             others: &others,
-            energy_ready,
+            recompute,
         };
         let chunk = BAND_ROWS * w;
-        current
+        current[0]
             .par_chunks_mut(chunk)
             .zip(b.trace.par_chunks_mut(chunk))
             .zip(b.mask.par_chunks_mut(chunk))
             .zip(b.bands.par_iter_mut())
             .enumerate()
             .for_each(|(i, (((energy, trace), mask), scratch))| {
-                ctx.band(i * BAND_ROWS, energy, trace, mask, scratch);
+                run_band(&ctx, i * BAND_ROWS, energy, trace, mask, scratch);
             });
         self.energy_count += 1;
-        if !energy_ready {
+        if self.energy_count < n_at {
             return false;
         }
         let cfg = &self.config;
@@ -515,129 +604,209 @@ impl<'a> VideoView<'a> {
 struct BandContext<'a> {
     h: usize,
     w: usize,
-    raw: &'a [&'a [f32]],
+    raw: RawFrames<'a>,
+    n_dt: usize,
     dt1: &'a [f32],
     dt2: &'a [f32],
     dx: &'a [f32],
     px: &'a [f32],
-    box_r: usize,
-    n_as: usize,
-    n_at: usize,
+    /// W x W averaging as a 1-D box applied along both axes, weights 1/W^2 on one of them.
+    box_weights: &'a [f32],
+    inv_n_at: f32,
     threshold: f32,
+    /// The other energy FIFO slots (only filled when `recompute`).
     others: &'a [&'a [f32]],
-    energy_ready: bool,
+    recompute: bool,
 }
 
-impl BandContext<'_> {
-    /// Computes the averaged energy of rows `y0..y0 + energy.len()/w`, and, when the energy
-    /// FIFO is full, their trace and thresholded mask.
-    fn band(
-        &self,
-        y0: usize,
-        energy: &mut [f32],
-        trace: &mut [f32],
-        mask: &mut [bool],
-        s: &mut BandScratch,
-    ) {
-        let (h, w) = (self.h, self.w);
-        let rows = energy.len() / w;
-        let hs = self.px.len() / 2;
-        let r = self.box_r;
-        // Energy rows needed for the box, and horizontal-pass rows needed for those.
-        let e_lo = y0.saturating_sub(r);
-        let e_hi = (y0 + rows + r).min(h); // exclusive
-        let h_lo = e_lo.saturating_sub(hs);
-        let h_hi = (e_hi + hs).min(h);
-        let mut rows_buf: [&[f32]; 8] = [&[]; 8];
-        let n_dt = self.raw.len();
+/// `d1 = sum_k dt1[k] f_k`, `d2 = sum_k dt2[k] f_k` over one row of the n_dt raw frames.
+#[inline(always)]
+fn temporal_row<T: Copy + Into<f32>>(
+    frames: &[&[T]],
+    off: usize,
+    dt1: &[f32],
+    dt2: &[f32],
+    d1: &mut [f32],
+    d2: &mut [f32],
+) {
+    match frames.len() {
+        3 => temporal_row_fixed::<T, 3>(frames, off, dt1, dt2, d1, d2),
+        5 => temporal_row_fixed::<T, 5>(frames, off, dt1, dt2, d1, d2),
+        _ => temporal_row_fixed::<T, 7>(frames, off, dt1, dt2, d1, d2),
+    }
+}
 
-        // 1. Temporal derivatives, then the horizontal passes, per row.
-        for y in h_lo..h_hi {
-            for (k, raw) in self.raw.iter().enumerate() {
-                rows_buf[k] = &raw[y * w..(y + 1) * w];
-            }
-            weighted_sum_rows(&rows_buf[..n_dt], self.dt1, &mut s.d1);
-            weighted_sum_rows(&rows_buf[..n_dt], self.dt2, &mut s.d2);
-            let o = (y - h_lo) * w;
-            correlate_row(&s.d1, self.dx, &mut s.hx[o..o + w]);
-            correlate_row(&s.d1, self.px, &mut s.hs1[o..o + w]);
-            correlate_row(&s.d2, self.px, &mut s.hs2[o..o + w]);
+#[inline(always)]
+fn temporal_row_fixed<T: Copy + Into<f32>, const K: usize>(
+    frames: &[&[T]],
+    off: usize,
+    dt1: &[f32],
+    dt2: &[f32],
+    d1: &mut [f32],
+    d2: &mut [f32],
+) {
+    let n = d1.len();
+    let d2 = &mut d2[..n];
+    let (mut a, mut b) = ([0.0f32; K], [0.0f32; K]);
+    a.copy_from_slice(&dt1[..K]);
+    b.copy_from_slice(&dt2[..K]);
+    let rows: [&[T]; K] = std::array::from_fn(|k| &frames[k][off..off + n]);
+    for x in 0..n {
+        let (mut s1, mut s2) = (0.0f32, 0.0f32);
+        for k in 0..K {
+            let v: f32 = rows[k][x].into();
+            s1 += a[k] * v;
+            s2 += b[k] * v;
         }
+        d1[x] = s1;
+        d2[x] = s2;
+    }
+}
 
-        // 2. Vertical passes, squares, horizontal box sum, per energy row.
-        let at = |buf: &[f32], yy: isize| -> (usize, usize) {
-            let yy = yy.clamp(0, h as isize - 1) as usize;
-            let o = (yy - h_lo) * w;
-            let _ = buf;
-            (o, o + w)
-        };
-        for y in e_lo..e_hi {
-            for (k, out) in [(0usize, &mut s.row_a), (1, &mut s.row_b), (2, &mut s.row_c)] {
-                let (buf, weights) = match k {
-                    0 => (&s.hx, self.px),  // I_xt = p_y (d_x D1)
-                    1 => (&s.hs1, self.dx), // I_yt = d_y (p_x D1)
-                    _ => (&s.hs2, self.px), // I_tt = p_y (p_x D2)
-                };
-                for (j, slot) in rows_buf.iter_mut().enumerate().take(weights.len()) {
-                    let (a, b) = at(buf, y as isize + j as isize - hs as isize);
-                    *slot = &buf[a..b];
-                }
-                weighted_sum_rows(&rows_buf[..weights.len()], weights, out);
-            }
-            for ((a, &b), &c) in s.row_a.iter_mut().zip(&s.row_b).zip(&s.row_c) {
-                *a = *a * *a + b * b + c * c;
-            }
-            let o = (y - e_lo) * w;
-            box_sum_row(&s.row_a, r, &mut s.energy_h[o..o + w]);
+/// One energy row `I_xt^2 + I_yt^2 + I_tt^2` from the horizontal passes, all three vertical
+/// passes in one sweep (the rows stay in registers' reach, one store per pixel).
+#[inline(always)]
+fn vertical_energy<const K: usize>(
+    hx: &[f32],
+    hs1: &[f32],
+    hs2: &[f32],
+    rows: &[usize; MAX_NDT],
+    p: &[f32],
+    d: &[f32],
+    out: &mut [f32],
+) {
+    let n = out.len();
+    let (mut pw, mut dw) = ([0.0f32; K], [0.0f32; K]);
+    pw.copy_from_slice(&p[..K]);
+    dw.copy_from_slice(&d[..K]);
+    let a: [&[f32]; K] = std::array::from_fn(|k| &hx[rows[k]..rows[k] + n]);
+    let b: [&[f32]; K] = std::array::from_fn(|k| &hs1[rows[k]..rows[k] + n]);
+    let c: [&[f32]; K] = std::array::from_fn(|k| &hs2[rows[k]..rows[k] + n]);
+    for x in 0..n {
+        let (mut ixt, mut iyt, mut itt) = (0.0f32, 0.0f32, 0.0f32);
+        for k in 0..K {
+            ixt += pw[k] * a[k][x];
+            iyt += dw[k] * b[k][x];
+            itt += pw[k] * c[k][x];
         }
+        out[x] = ixt * ixt + iyt * iyt + itt * itt;
+    }
+}
 
-        // 3. Vertical box sum down the band (running), normalised to an average.
-        let e_row = |yy: isize| -> usize {
-            let yy = yy.clamp(0, h as isize - 1) as usize;
-            (yy - e_lo) * w
-        };
-        let norm = 1.0 / (self.n_as * self.n_as) as f32;
-        s.col_sum.fill(0.0);
-        for j in -(r as isize)..=r as isize {
-            let o = e_row(y0 as isize + j);
-            for (c, &v) in s.col_sum.iter_mut().zip(&s.energy_h[o..o + w]) {
-                *c += v;
-            }
-        }
-        for i in 0..rows {
-            let y = (y0 + i) as isize;
-            if i > 0 {
-                let add = e_row(y + r as isize);
-                let sub = e_row(y - r as isize - 1);
-                for ((c, &a), &b) in s
-                    .col_sum
-                    .iter_mut()
-                    .zip(&s.energy_h[add..add + w])
-                    .zip(&s.energy_h[sub..sub + w])
-                {
-                    *c += a - b;
-                }
-            }
-            for (e, &c) in energy[i * w..(i + 1) * w].iter_mut().zip(&s.col_sum) {
-                *e = c * norm;
-            }
-        }
+/// Computes one band of rows `y0..y0 + slot.len()/w`: the spatially averaged energy (written
+/// into the FIFO `slot`), the running temporal mean `trace` and the thresholded `mask`.
+/// Compiled for AVX2+FMA too and chosen at run time: these loops are most of the work.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn run_band<'a>(
+    ctx: &BandContext<'a>,
+    y0: usize,
+    slot: &mut [f32],
+    trace: &mut [f32],
+    mask: &mut [bool],
+    s: &mut BandScratch,
+) {
+    let (h, w) = (ctx.h, ctx.w);
+    let rows = slot.len() / w;
+    let hs = ctx.px.len() / 2;
+    let r = ctx.box_weights.len() / 2;
+    // Energy rows needed for the box, and horizontal-pass rows needed for those.
+    let e_lo = y0.saturating_sub(r);
+    let e_hi = (y0 + rows + r).min(h); // exclusive
+    let h_lo = e_lo.saturating_sub(hs);
+    let h_hi = (e_hi + hs).min(h);
 
-        // 4. Temporal average over the energy FIFO and threshold.
-        if self.energy_ready {
-            let off = y0 * w;
-            let n = energy.len();
-            trace.copy_from_slice(energy);
-            for other in self.others {
-                for (t, &v) in trace.iter_mut().zip(&other[off..off + n]) {
+    // 1. Temporal derivatives, then the horizontal passes, per row.
+    for y in h_lo..h_hi {
+        let off = y * w;
+        match ctx.raw {
+            RawFrames::U8(f) => {
+                temporal_row(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
+            }
+            RawFrames::U16(f) => {
+                temporal_row(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
+            }
+            RawFrames::F32(f) => {
+                temporal_row(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
+            }
+        }
+        let o = (y - h_lo) * w;
+        correlate_row_pair(
+            &s.d1,
+            ctx.dx,
+            ctx.px,
+            &mut s.hx[o..o + w],
+            &mut s.hs1[o..o + w],
+        );
+        correlate_row(&s.d2, ctx.px, &mut s.hs2[o..o + w]);
+    }
+
+    // 2. Vertical passes and squares, per energy row:
+    // I_xt = p_y (d_x D1), I_yt = d_y (p_x D1), I_tt = p_y (p_x D2).
+    let h_row = |yy: isize| -> usize { (yy.clamp(0, h as isize - 1) as usize - h_lo) * w };
+    let n_ds = ctx.px.len();
+    for y in e_lo..e_hi {
+        let rows: [usize; MAX_NDT] =
+            std::array::from_fn(|j| h_row(y as isize + j as isize - hs as isize));
+        let o = (y - e_lo) * w;
+        let out = &mut s.energy[o..o + w];
+        match n_ds {
+            3 => vertical_energy::<3>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
+            5 => vertical_energy::<5>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
+            _ => vertical_energy::<7>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
+        }
+    }
+
+    // 3. Box average: running vertical sum down the band, then a horizontal pass per row;
+    // 4. the temporal mean (running, or exact every RECOMPUTE_EVERY frames) and threshold.
+    let e_row = |yy: isize| -> usize { (yy.clamp(0, h as isize - 1) as usize - e_lo) * w };
+    s.col_sum.fill(0.0);
+    for j in -(r as isize)..=r as isize {
+        let o = e_row(y0 as isize + j);
+        for (c, &v) in s.col_sum.iter_mut().zip(&s.energy[o..o + w]) {
+            *c += v;
+        }
+    }
+    for i in 0..rows {
+        let y = (y0 + i) as isize;
+        if i > 0 {
+            let add = e_row(y + r as isize);
+            let sub = e_row(y - r as isize - 1);
+            for ((c, &a), &b) in s
+                .col_sum
+                .iter_mut()
+                .zip(&s.energy[add..add + w])
+                .zip(&s.energy[sub..sub + w])
+            {
+                *c += a - b;
+            }
+        }
+        correlate_row(&s.col_sum, ctx.box_weights, &mut s.row_a);
+        let row = i * w..(i + 1) * w;
+        let (slot_row, trace_row, mask_row) = (
+            &mut slot[row.clone()],
+            &mut trace[row.clone()],
+            &mut mask[row],
+        );
+        if ctx.recompute {
+            let off = (y0 + i) * w;
+            trace_row.copy_from_slice(&s.row_a);
+            for other in ctx.others {
+                for (t, &v) in trace_row.iter_mut().zip(&other[off..off + w]) {
                     *t += v;
                 }
             }
-            let inv = 1.0 / self.n_at as f32;
-            for (m, t) in mask.iter_mut().zip(trace.iter_mut()) {
-                *t *= inv;
-                *m = *t > self.threshold;
+            for ((t, e), &new) in trace_row.iter_mut().zip(slot_row.iter_mut()).zip(&s.row_a) {
+                *t *= ctx.inv_n_at;
+                *e = new;
             }
+        } else {
+            for ((t, e), &new) in trace_row.iter_mut().zip(slot_row.iter_mut()).zip(&s.row_a) {
+                *t += (new - *e) * ctx.inv_n_at;
+                *e = new;
+            }
+        }
+        for (m, &t) in mask_row.iter_mut().zip(trace_row.iter()) {
+            *m = t > ctx.threshold;
         }
     }
 }

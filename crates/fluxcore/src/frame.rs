@@ -72,24 +72,4 @@ impl<'a> FrameView<'a> {
         }
         Ok(())
     }
-
-    /// Writes the frame as f32 into `out` (row-major, `H * W` values).
-    pub(crate) fn write_f32(&self, out: &mut [f32]) {
-        fn copy<T: Copy>(a: &ArrayView2<'_, T>, out: &mut [f32], conv: impl Fn(T) -> f32) {
-            if let Some(src) = a.as_slice() {
-                for (o, &v) in out.iter_mut().zip(src) {
-                    *o = conv(v);
-                }
-            } else {
-                for (o, &v) in out.iter_mut().zip(a.iter()) {
-                    *o = conv(v);
-                }
-            }
-        }
-        match self {
-            FrameView::U8(a) => copy(a, out, f32::from),
-            FrameView::U16(a) => copy(a, out, f32::from),
-            FrameView::F32(a) => copy(a, out, |v| v),
-        }
-    }
 }

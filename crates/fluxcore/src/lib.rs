@@ -14,6 +14,7 @@ pub mod filters;
 pub mod flux;
 pub mod frame;
 pub mod morphology;
+pub mod synth;
 
 pub use error::{Error, Result};
 pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor};

@@ -77,24 +77,37 @@ fn morph_square(
     if r == 0 || width == 0 || height == 0 {
         return;
     }
-    let combine = |o: &mut bool, v: bool| {
-        if dilate {
-            *o |= v
+    if dilate {
+        morph_square_impl::<true>(mask, width, height, r, &mut s.tmp);
+    } else {
+        morph_square_impl::<false>(mask, width, height, r, &mut s.tmp);
+    }
+}
+
+/// Separable square min/max; `DILATE` is a constant so the inner loops are branch-free and
+/// vectorise (bools are combined as bytes).
+fn morph_square_impl<const DILATE: bool>(
+    mask: &mut [bool],
+    width: usize,
+    height: usize,
+    r: usize,
+    tmp: &mut Vec<bool>,
+) {
+    #[inline(always)]
+    fn combine<const DILATE: bool>(dst: &mut [bool], src: &[bool]) {
+        if DILATE {
+            dst.iter_mut().zip(src).for_each(|(o, &v)| *o |= v);
         } else {
-            *o &= v
+            dst.iter_mut().zip(src).for_each(|(o, &v)| *o &= v);
         }
-    };
+    }
     // Horizontal pass into tmp: window clipped to the row.
-    s.tmp.clear();
-    s.tmp.extend_from_slice(mask);
-    for (src, dst) in mask.chunks_exact(width).zip(s.tmp.chunks_exact_mut(width)) {
+    tmp.clear();
+    tmp.extend_from_slice(mask);
+    for (src, dst) in mask.chunks_exact(width).zip(tmp.chunks_exact_mut(width)) {
         for k in 1..=r.min(width - 1) {
-            for (o, &v) in dst[..width - k].iter_mut().zip(&src[k..]) {
-                combine(o, v);
-            }
-            for (o, &v) in dst[k..].iter_mut().zip(&src[..width - k]) {
-                combine(o, v);
-            }
+            combine::<DILATE>(&mut dst[..width - k], &src[k..]);
+            combine::<DILATE>(&mut dst[k..], &src[..width - k]);
         }
     }
     // Vertical pass back into mask: window clipped to the image.
@@ -102,13 +115,33 @@ fn morph_square(
         let lo = y.saturating_sub(r);
         let hi = (y + r).min(height - 1);
         let dst = &mut mask[y * width..(y + 1) * width];
-        dst.copy_from_slice(&s.tmp[lo * width..(lo + 1) * width]);
+        dst.copy_from_slice(&tmp[lo * width..(lo + 1) * width]);
         for yy in lo + 1..=hi {
-            for (o, &v) in dst.iter_mut().zip(&s.tmp[yy * width..(yy + 1) * width]) {
-                combine(o, v);
-            }
+            combine::<DILATE>(dst, &tmp[yy * width..(yy + 1) * width]);
         }
     }
+}
+
+/// First index `>= from` where `row` equals `value`, or `row.len()`. Scans 32 pixels per step
+/// (an unrolled compare-and-or the compiler vectorises), then pins the position down.
+#[inline]
+fn find_from(row: &[bool], from: usize, value: bool) -> usize {
+    const CHUNK: usize = 32;
+    let mut x = from;
+    while x + CHUNK <= row.len() {
+        let hit = match <&[bool; CHUNK]>::try_from(&row[x..x + CHUNK]) {
+            Ok(c) => c.iter().fold(false, |acc, &b| acc | (b == value)),
+            Err(_) => true,
+        };
+        if hit {
+            break;
+        }
+        x += CHUNK;
+    }
+    while x < row.len() && row[x] != value {
+        x += 1;
+    }
+    x
 }
 
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
@@ -143,24 +176,15 @@ fn label_runs(
     s.row_first.clear();
     for (y, row) in mask.chunks_exact(width).enumerate() {
         s.row_first.push(s.runs.len() as u32);
-        let mut x = 0;
+        let mut x = find_from(row, 0, value);
         while x < width {
-            if row[x] != value {
-                match row[x..].iter().position(|&v| v == value) {
-                    Some(p) => x += p,
-                    None => break,
-                }
-            }
-            let len = row[x..]
-                .iter()
-                .position(|&v| v != value)
-                .unwrap_or(width - x);
+            let end = find_from(row, x, !value);
             s.runs.push(Run {
                 row: y as u32,
                 start: x as u32,
-                end: (x + len) as u32,
+                end: end as u32,
             });
-            x += len;
+            x = find_from(row, end, value);
         }
     }
     s.row_first.push(s.runs.len() as u32);
