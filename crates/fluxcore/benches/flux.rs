@@ -1,4 +1,5 @@
 //! Criterion benchmark of the streaming flux tensor at the sizes the issues name.
+#![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use fluxcore::{FluxConfig, FluxTensor, FrameView};

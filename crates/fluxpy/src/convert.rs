@@ -1,6 +1,8 @@
 //! numpy arrays in: dtype and dimension checks with clear errors, zero-copy views.
 
-use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{
+    PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 use crate::errors::raise;
@@ -25,7 +27,10 @@ impl<'py> PixelArray<'py> {
                 "DtypeError",
                 format!(
                     "{what} must be a numpy array, got {}",
-                    obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                    obj.get_type()
+                        .name()
+                        .map(|n| n.to_string())
+                        .unwrap_or_default()
                 ),
             )
         })?;

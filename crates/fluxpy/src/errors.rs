@@ -9,10 +9,7 @@ use pyo3::prelude::*;
 
 /// Builds an instance of `fluxpy._errors.<class>` with `msg`.
 pub fn raise(py: Python<'_>, class: &str, msg: String) -> PyErr {
-    match py
-        .import("fluxpy._errors")
-        .and_then(|m| m.getattr(class))
-    {
+    match py.import("fluxpy._errors").and_then(|m| m.getattr(class)) {
         Ok(cls) => match cls.call1((msg.clone(),)) {
             Ok(inst) => PyErr::from_value(inst),
             Err(e) => e,

@@ -64,6 +64,7 @@ impl PyFluxFrame {
     }
 }
 
+#[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
 fn make_config(
     n_ds: usize,
     n_dt: usize,
@@ -108,7 +109,16 @@ impl PyFluxTensor {
         fill_holes: bool,
         min_area: usize,
     ) -> PyResult<Self> {
-        let cfg = make_config(n_ds, n_dt, n_as, n_at, threshold, closing_radius, fill_holes, min_area);
+        let cfg = make_config(
+            n_ds,
+            n_dt,
+            n_as,
+            n_at,
+            threshold,
+            closing_radius,
+            fill_holes,
+            min_area,
+        );
         let inner = FluxTensor::new(cfg).map_err(|e| to_py(py, e))?;
         Ok(PyFluxTensor { inner })
     }
@@ -148,15 +158,21 @@ impl PyFluxTensor {
         let result = match &arr {
             PixelArray::U8(a) => {
                 let v = as_2d(a.as_array()).map(FrameView::U8);
-                py.allow_threads(|| v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned())))))
+                py.allow_threads(|| {
+                    v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned()))))
+                })
             }
             PixelArray::U16(a) => {
                 let v = as_2d(a.as_array()).map(FrameView::U16);
-                py.allow_threads(|| v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned())))))
+                py.allow_threads(|| {
+                    v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned()))))
+                })
             }
             PixelArray::F32(a) => {
                 let v = as_2d(a.as_array()).map(FrameView::F32);
-                py.allow_threads(|| v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned())))))
+                py.allow_threads(|| {
+                    v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned()))))
+                })
             }
         };
         match result {
@@ -171,7 +187,10 @@ impl PyFluxTensor {
     fn flush(&mut self, py: Python<'_>) -> Vec<PyFluxFrame> {
         let inner = &mut self.inner;
         let frames = py.allow_threads(|| threads::run(|| inner.flush()));
-        frames.into_iter().map(|r| PyFluxFrame::new(py, r)).collect()
+        frames
+            .into_iter()
+            .map(|r| PyFluxFrame::new(py, r))
+            .collect()
     }
 
     /// Forgets the current stream.
@@ -213,7 +232,16 @@ pub fn flux_video<'py>(
     fill_holes: bool,
     min_area: usize,
 ) -> PyResult<VideoResult<'py>> {
-    let cfg = make_config(n_ds, n_dt, n_as, n_at, threshold, closing_radius, fill_holes, min_area);
+    let cfg = make_config(
+        n_ds,
+        n_dt,
+        n_as,
+        n_at,
+        threshold,
+        closing_radius,
+        fill_holes,
+        min_area,
+    );
     let mut ft = FluxTensor::new(cfg).map_err(|e| to_py(py, e))?;
     let arr = PixelArray::extract(video, 3, "video")?;
     let result = match &arr {

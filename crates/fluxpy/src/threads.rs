@@ -24,7 +24,9 @@ pub fn set_num_threads(py: Python<'_>, n: usize) -> PyResult<()> {
         let p = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
-            .map_err(|e| crate::errors::raise(py, "FluxError", format!("cannot start {n} threads: {e}")))?;
+            .map_err(|e| {
+                crate::errors::raise(py, "FluxError", format!("cannot start {n} threads: {e}"))
+            })?;
         Some(Arc::new(p))
     };
     match POOL.write() {

@@ -1,1 +1,101 @@
-fn main() {}
+//! `fluxtrack`: flux tensor motion detection over folders of frames, and a self-contained
+//! demo on a generated sequence with ground truth.
+//!
+//! Errors are printed as `error: <message>` on stderr with exit code 1; usage errors found by
+//! the argument parser exit with code 2.
+
+mod config;
+mod demo;
+mod error;
+mod io;
+mod motion;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use crate::error::{CliError, Result};
+
+/// Moving-object detection in infrared (or any grey) video from stationary cameras, with the
+/// flux tensor of Bunyak et al., "Flux Tensor Constrained Geodesic Active Contours with
+/// Sensor Fusion for Persistent Object Tracking" (J. Multimedia, 2007).
+#[derive(Parser, Debug)]
+#[command(name = "fluxtrack", version)]
+#[command(after_help = "Examples:\n  \
+    fluxtrack motion --input frames/ --out results/\n  \
+    fluxtrack motion --input frames/ --out results/ --config flux.toml --threshold 6\n  \
+    fluxtrack demo --out fluxtrack_demo --frames 120 --size 320x240")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Motion masks for a folder of frames: OUT/motion/<input stem>.png, 0/255 8-bit grey.
+    ///
+    /// Reads every image of the folder in natural order, checks that all have one size and
+    /// bit depth before starting, runs the streaming flux tensor detector and writes one
+    /// mask per input frame. Nothing is half-written: the masks appear in OUT/motion only
+    /// once all are written (replacing an earlier OUT/motion), and nothing is left on error.
+    /// Prints a summary line (frames, time, fps) on stdout.
+    Motion(motion::MotionArgs),
+    /// Runs the detector on a generated sequence with ground truth and writes a report.
+    ///
+    /// Writes DIR/ir/, DIR/motion/, DIR/gt_masks/ (NNNNNN.png), DIR/contact_sheet.png and
+    /// DIR/report.html with the parameters and the mask scores (TP, FP, FN, recall,
+    /// precision, F-measure), and prints the report's path.
+    Demo(demo::DemoArgs),
+}
+
+/// Builds rayon's global pool with `threads` workers (0 = rayon's default).
+fn set_threads(threads: usize) -> Result<()> {
+    if threads == 0 {
+        return Ok(());
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .map_err(|e| CliError::Threads {
+            threads,
+            message: e.to_string(),
+        })
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Motion(args) => {
+            set_threads(args.threads)?;
+            let summary = motion::run(&args)?;
+            println!("fluxtrack motion: {summary}");
+        }
+        Command::Demo(args) => {
+            set_threads(args.threads)?;
+            let s = demo::run(&args)?;
+            let f = s
+                .scores
+                .f_measure()
+                .map_or_else(|| "n/a".to_string(), |f| format!("{f:.3}"));
+            println!(
+                "fluxtrack demo: {} frames of {}x{}, detector {:.1} fps, F-measure {f}",
+                s.frames,
+                s.size.width,
+                s.size.height,
+                s.frames as f64 / s.detector.as_secs_f64().max(1e-9),
+            );
+            println!("report: {}", s.report.display());
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,478 @@
+//! Image folders: listing in natural order, header checks, decoding to grey frames, writing
+//! 8-bit grey PNGs, and staging folders that appear only once complete.
+
+use std::cmp::Ordering;
+use std::ffi::OsString;
+use std::fs::{self, File};
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use fluxcore::FrameView;
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{DynamicImage, ExtendedColorType, ImageDecoder, ImageEncoder, ImageReader};
+use ndarray::Array2;
+use rayon::prelude::*;
+
+use crate::error::{CliError, Result};
+
+/// File extensions read as images (compared case-insensitively).
+pub const IMAGE_EXTENSIONS: [&str; 6] = ["png", "bmp", "jpg", "jpeg", "tif", "tiff"];
+
+/// Compares two names in natural order: runs of ASCII digits compare by their value
+/// (`frame2` < `frame10`), other characters case-insensitively; ties are broken by the
+/// number of leading zeros and then byte-wise, so the order is total.
+pub fn natural_cmp(a: &str, b: &str) -> Ordering {
+    let (mut ra, mut rb) = (a, b);
+    let mut tie = Ordering::Equal;
+    loop {
+        let (ta, rest_a) = split_token(ra);
+        let (tb, rest_b) = split_token(rb);
+        match (ta.is_empty(), tb.is_empty()) {
+            (true, true) => break,
+            (true, false) => return Ordering::Less,
+            (false, true) => return Ordering::Greater,
+            (false, false) => {}
+        }
+        let digits = |t: &str| t.bytes().all(|c| c.is_ascii_digit());
+        let ord = if digits(ta) && digits(tb) {
+            let (za, zb) = (ta.trim_start_matches('0'), tb.trim_start_matches('0'));
+            if tie == Ordering::Equal {
+                // More leading zeros first: "01" < "1" only when all else is equal.
+                tie = tb.len().cmp(&ta.len());
+            }
+            za.len().cmp(&zb.len()).then_with(|| za.cmp(zb))
+        } else {
+            let fold = |t: &str| t.chars().flat_map(char::to_lowercase).collect::<String>();
+            fold(ta).cmp(&fold(tb))
+        };
+        if ord != Ordering::Equal {
+            return ord;
+        }
+        ra = rest_a;
+        rb = rest_b;
+    }
+    tie.then_with(|| a.cmp(b))
+}
+
+/// Splits off the leading run of ASCII digits, or of non-digits.
+fn split_token(s: &str) -> (&str, &str) {
+    let Some(first) = s.bytes().next() else {
+        return ("", "");
+    };
+    let is_digit = first.is_ascii_digit();
+    let end = s
+        .bytes()
+        .position(|c| c.is_ascii_digit() != is_digit)
+        .unwrap_or(s.len());
+    // Digits are ASCII, so `end` always falls on a char boundary.
+    s.split_at(end)
+}
+
+/// Lists the images in `dir` (not recursive) in natural order of their file names.
+pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
+    let meta = match fs::metadata(dir) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(CliError::InputMissing(dir.to_path_buf()))
+        }
+        Err(e) => return Err(CliError::io("cannot read", dir, e)),
+    };
+    if !meta.is_dir() {
+        return Err(CliError::InputNotDir(dir.to_path_buf()));
+    }
+    let mut files = Vec::new();
+    for entry in fs::read_dir(dir).map_err(|e| CliError::io("cannot list", dir, e))? {
+        let entry = entry.map_err(|e| CliError::io("cannot list", dir, e))?;
+        let path = entry.path();
+        let is_image = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| IMAGE_EXTENSIONS.iter().any(|x| x.eq_ignore_ascii_case(e)));
+        // Follows symlinks: a link to an image counts, a folder named x.png does not.
+        if is_image && path.is_file() {
+            files.push(path);
+        }
+    }
+    if files.is_empty() {
+        return Err(CliError::NoImages(dir.to_path_buf()));
+    }
+    files.sort_by(|a, b| natural_cmp(&file_name(a), &file_name(b)));
+    Ok(files)
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Sample depth of the frames of a sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Depth {
+    /// 8 bits per sample, read as grey `u8`.
+    Eight,
+    /// 16 bits per sample, read as grey `u16`.
+    Sixteen,
+}
+
+impl Depth {
+    /// Bits per sample.
+    pub fn bits(self) -> u32 {
+        match self {
+            Depth::Eight => 8,
+            Depth::Sixteen => 16,
+        }
+    }
+}
+
+/// Size and depth of an image, from its header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Header {
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+    /// Sample depth.
+    pub depth: Depth,
+}
+
+fn open(path: &Path) -> Result<ImageReader<std::io::BufReader<File>>> {
+    ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| CliError::io("cannot read", path, e))
+}
+
+fn depth_of(path: &Path, color: image::ColorType) -> Result<Depth> {
+    let bytes_per_sample = color.bytes_per_pixel() / color.channel_count().max(1);
+    match bytes_per_sample {
+        1 => Ok(Depth::Eight),
+        2 => Ok(Depth::Sixteen),
+        _ => Err(CliError::UnsupportedPixel {
+            path: path.to_path_buf(),
+            format: format!("{color:?}"),
+        }),
+    }
+}
+
+/// Reads the header of one image (size and depth) without decoding the pixels.
+pub fn probe(path: &Path) -> Result<Header> {
+    let decoder = open(path)?
+        .into_decoder()
+        .map_err(|source| CliError::Decode {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let (width, height) = decoder.dimensions();
+    let depth = depth_of(path, decoder.color_type())?;
+    if width == 0 || height == 0 {
+        return Err(CliError::UnsupportedPixel {
+            path: path.to_path_buf(),
+            format: format!("an empty {width}x{height} image"),
+        });
+    }
+    Ok(Header {
+        width,
+        height,
+        depth,
+    })
+}
+
+/// Reads every header (in parallel) and checks that all frames share the first frame's size
+/// and depth; the error names the first offending file in order.
+pub fn check_headers(paths: &[PathBuf]) -> Result<Header> {
+    let headers: Vec<Result<Header>> = paths.par_iter().map(|p| probe(p)).collect();
+    let mut first: Option<(Header, &PathBuf)> = None;
+    for (path, header) in paths.iter().zip(headers) {
+        let h = header?;
+        let Some((f, first_path)) = first else {
+            first = Some((h, path));
+            continue;
+        };
+        if (h.width, h.height) != (f.width, f.height) {
+            return Err(CliError::SizeMismatch {
+                path: path.clone(),
+                first: first_path.clone(),
+                width: f.width,
+                height: f.height,
+                got_width: h.width,
+                got_height: h.height,
+            });
+        }
+        if h.depth != f.depth {
+            return Err(CliError::DepthMismatch {
+                path: path.clone(),
+                first: first_path.clone(),
+                expected: f.depth.bits(),
+                got: h.depth.bits(),
+                width: f.width,
+                height: f.height,
+                got_width: h.width,
+                got_height: h.height,
+            });
+        }
+    }
+    first
+        .map(|(h, _)| h)
+        .ok_or_else(|| CliError::Internal("no headers to check".into()))
+}
+
+/// An owned grey frame.
+#[derive(Debug, Clone)]
+pub enum Frame {
+    /// 8-bit grey.
+    U8(Array2<u8>),
+    /// 16-bit grey.
+    U16(Array2<u16>),
+}
+
+impl Frame {
+    /// Borrows the frame for the detector.
+    pub fn view(&self) -> FrameView<'_> {
+        match self {
+            Frame::U8(a) => FrameView::U8(a.view()),
+            Frame::U16(a) => FrameView::U16(a.view()),
+        }
+    }
+}
+
+/// Decodes one image to grey (colour is converted with the Rec. 709 luma weights), checking
+/// that it has the size and depth its header promised.
+pub fn decode(path: &Path, expected: Header) -> Result<Frame> {
+    let img = open(path)?.decode().map_err(|source| CliError::Decode {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let depth = depth_of(path, img.color())?;
+    let (width, height) = (img.width(), img.height());
+    if (width, height, depth) != (expected.width, expected.height, expected.depth) {
+        return Err(CliError::Internal(format!(
+            "{} decoded as {width}x{height} {}-bit, unlike its header",
+            path.display(),
+            depth.bits()
+        )));
+    }
+    let shape = (height as usize, width as usize);
+    let bad_shape = |e: ndarray::ShapeError| CliError::Internal(format!("{}: {e}", path.display()));
+    Ok(match (depth, img) {
+        (Depth::Eight, DynamicImage::ImageLuma8(g)) => {
+            Frame::U8(Array2::from_shape_vec(shape, g.into_raw()).map_err(bad_shape)?)
+        }
+        (Depth::Eight, img) => {
+            Frame::U8(Array2::from_shape_vec(shape, img.to_luma8().into_raw()).map_err(bad_shape)?)
+        }
+        (Depth::Sixteen, DynamicImage::ImageLuma16(g)) => {
+            Frame::U16(Array2::from_shape_vec(shape, g.into_raw()).map_err(bad_shape)?)
+        }
+        (Depth::Sixteen, img) => Frame::U16(
+            Array2::from_shape_vec(shape, img.to_luma16().into_raw()).map_err(bad_shape)?,
+        ),
+    })
+}
+
+/// Writes an 8-bit grey PNG (fast compression: masks and previews, not archival).
+pub fn write_gray8(path: &Path, width: usize, height: usize, pixels: &[u8]) -> Result<()> {
+    let file = File::create(path).map_err(|e| CliError::io("cannot create", path, e))?;
+    let encoder = PngEncoder::new_with_quality(
+        BufWriter::new(file),
+        CompressionType::Fast,
+        FilterType::Adaptive,
+    );
+    let (w, h) = dims_u32(width, height)?;
+    encoder
+        .write_image(pixels, w, h, ExtendedColorType::L8)
+        .map_err(|source| CliError::Encode {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
+/// Writes an 8-bit grey PNG through a temporary sibling, renamed into place when complete.
+pub fn write_gray8_atomic(path: &Path, width: usize, height: usize, pixels: &[u8]) -> Result<()> {
+    let tmp = partial_sibling(path);
+    let result = write_gray8(&tmp, width, height, pixels)
+        .and_then(|()| fs::rename(&tmp, path).map_err(|e| CliError::io("cannot write", path, e)));
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Writes a text file through a temporary sibling, renamed into place when complete.
+pub fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
+    let tmp = partial_sibling(path);
+    let result = fs::write(&tmp, text)
+        .and_then(|()| fs::rename(&tmp, path))
+        .map_err(|e| CliError::io("cannot write", path, e));
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn partial_sibling(path: &Path) -> PathBuf {
+    let mut name = OsString::from(".");
+    name.push(path.file_name().unwrap_or_default());
+    name.push(format!(".partial-{}", std::process::id()));
+    path.with_file_name(name)
+}
+
+fn dims_u32(width: usize, height: usize) -> Result<(u32, u32)> {
+    match (u32::try_from(width), u32::try_from(height)) {
+        (Ok(w), Ok(h)) => Ok((w, h)),
+        _ => Err(CliError::Usage(format!(
+            "image size {width}x{height} is too large for PNG"
+        ))),
+    }
+}
+
+/// A folder `OUT/NAME` built under a temporary name (`OUT/.NAME.partial-<pid>`) and moved
+/// into place by [`commit`](Staging::commit) only when complete. Dropped without a commit,
+/// it removes the temporary folder (and `OUT`, if it created `OUT` and `OUT` is empty), so a
+/// failed run leaves nothing half-written; an existing `OUT/NAME` is replaced only at commit.
+#[derive(Debug)]
+pub struct Staging {
+    out: PathBuf,
+    name: String,
+    tmp: PathBuf,
+    created_out: bool,
+    done: bool,
+}
+
+impl Staging {
+    /// Creates `OUT` if needed and the temporary folder. `OUT` must be a folder if it exists.
+    pub fn create(out: &Path, name: &str) -> Result<Self> {
+        let created_out = match fs::metadata(out) {
+            Ok(m) if m.is_dir() => false,
+            Ok(_) => return Err(CliError::OutNotDir(out.to_path_buf())),
+            Err(_) => {
+                fs::create_dir_all(out).map_err(|e| CliError::io("cannot create", out, e))?;
+                true
+            }
+        };
+        let tmp = out.join(format!(".{name}.partial-{}", std::process::id()));
+        if tmp.exists() {
+            // Left over from an earlier process with our pid that was killed.
+            fs::remove_dir_all(&tmp).map_err(|e| CliError::io("cannot remove", &tmp, e))?;
+        }
+        let staging = Staging {
+            out: out.to_path_buf(),
+            name: name.to_string(),
+            tmp,
+            created_out,
+            done: false,
+        };
+        fs::create_dir(&staging.tmp).map_err(|e| CliError::io("cannot create", &staging.tmp, e))?;
+        Ok(staging)
+    }
+
+    /// The temporary folder to write into.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Where the folder will be once committed.
+    pub fn final_path(&self) -> PathBuf {
+        self.out.join(&self.name)
+    }
+
+    /// Moves the temporary folder to `OUT/NAME`, replacing what was there.
+    pub fn commit(mut self) -> Result<PathBuf> {
+        let target = self.final_path();
+        if fs::symlink_metadata(&target).is_ok() {
+            let old = self
+                .out
+                .join(format!(".{}.old-{}", self.name, std::process::id()));
+            fs::rename(&target, &old).map_err(|e| CliError::io("cannot replace", &target, e))?;
+            if let Err(e) = fs::rename(&self.tmp, &target) {
+                let _ = fs::rename(&old, &target);
+                return Err(CliError::io("cannot create", &target, e));
+            }
+            let removed = if old.is_dir() {
+                fs::remove_dir_all(&old)
+            } else {
+                fs::remove_file(&old)
+            };
+            if let Err(e) = removed {
+                eprintln!(
+                    "warning: cannot remove the previous {} (moved to {}): {e}",
+                    target.display(),
+                    old.display()
+                );
+            }
+        } else {
+            fs::rename(&self.tmp, &target)
+                .map_err(|e| CliError::io("cannot create", &target, e))?;
+        }
+        self.done = true;
+        Ok(target)
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = fs::remove_dir_all(&self.tmp);
+            if self.created_out {
+                // Only succeeds when empty: never removes anything but what we created.
+                let _ = fs::remove_dir(&self.out);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sorted(names: &[&str]) -> Vec<String> {
+        let mut v: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+        v.sort_by(|a, b| natural_cmp(a, b));
+        v
+    }
+
+    #[test]
+    fn natural_order() {
+        assert_eq!(
+            sorted(&["f10.png", "f2.png", "f1.png", "f01.png", "F3.png", "e.png"]),
+            ["e.png", "f01.png", "f1.png", "f2.png", "F3.png", "f10.png"]
+        );
+        assert_eq!(
+            sorted(&["a2b10", "a2b9", "a10b1", "a", "a2"]),
+            ["a", "a2", "a2b9", "a2b10", "a10b1"]
+        );
+        assert_eq!(
+            sorted(&["frame_000010.png", "frame_000002.png"]),
+            ["frame_000002.png", "frame_000010.png"]
+        );
+        // Huge numbers do not overflow.
+        assert_eq!(
+            natural_cmp("x99999999999999999999999", "x100000000000000000000000"),
+            Ordering::Less
+        );
+        assert_eq!(natural_cmp("same", "same"), Ordering::Equal);
+        assert_eq!(natural_cmp("é2", "é10"), Ordering::Less);
+    }
+
+    #[test]
+    fn staging_is_removed_unless_committed() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("new_out");
+        {
+            let s = Staging::create(&out, "motion").unwrap();
+            fs::write(s.path().join("a.png"), b"x").unwrap();
+        }
+        assert!(!out.exists(), "OUT created by us and left empty is removed");
+        let s = Staging::create(&out, "motion").unwrap();
+        fs::write(s.path().join("a.png"), b"x").unwrap();
+        let target = s.commit().unwrap();
+        assert!(target.join("a.png").exists());
+        // Replacing an existing folder.
+        let s = Staging::create(&out, "motion").unwrap();
+        fs::write(s.path().join("b.png"), b"y").unwrap();
+        s.commit().unwrap();
+        assert!(!target.join("a.png").exists());
+        assert!(target.join("b.png").exists());
+        let leftovers: Vec<_> = fs::read_dir(&out).unwrap().collect();
+        assert_eq!(leftovers.len(), 1);
+    }
+}

@@ -1,0 +1,268 @@
+//! `fluxtrack motion`: flux tensor motion masks for a folder of frames.
+//!
+//! Pipeline: a reader thread decodes the frames in order (a few at a time, in parallel on
+//! rayon's global pool) into a bounded channel; the detector runs on the calling thread; the
+//! masks go through a second bounded channel to a writer thread that encodes them as PNG in
+//! parallel on the same pool. Everything is written into a staging folder that becomes
+//! `OUT/motion` only once every mask is on disk.
+
+use std::collections::HashMap;
+use std::ffi::OsString;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use fluxcore::{FluxConfig, FluxTensor};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use crate::config::FluxArgs;
+use crate::error::{CliError, Result};
+use crate::io::{self, Frame, Header, Staging};
+
+/// Frames decoded ahead of the detector, and masks waiting for the encoder.
+const QUEUE: usize = 16;
+
+/// Options of `fluxtrack motion`.
+#[derive(Args, Debug, Clone)]
+pub struct MotionArgs {
+    /// Folder of frames: every .png, .bmp, .jpg, .jpeg, .tif, .tiff (any case), in natural
+    /// order of their names (frame2 before frame10); 8- or 16-bit, grey or colour (converted
+    /// to grey), all of one size and bit depth
+    #[arg(long, short, value_name = "DIR")]
+    pub input: PathBuf,
+    /// Output folder: the masks go to OUT/motion/<input stem>.png (0/255 8-bit grey), which
+    /// appears only when every mask is written and replaces an existing OUT/motion
+    #[arg(long, short, value_name = "OUT")]
+    pub out: PathBuf,
+    /// Worker threads for the detector and the PNG encoding (0 = one per core)
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
+    /// Detector settings.
+    #[command(flatten)]
+    pub flux: FluxArgs,
+}
+
+/// What a run did, for the summary line.
+#[derive(Debug, Clone)]
+pub struct MotionSummary {
+    /// Frames processed.
+    pub frames: usize,
+    /// Wall time of the whole run, reading and writing included.
+    pub wall: Duration,
+    /// Time spent inside the detector.
+    pub detector: Duration,
+    /// The folder holding the masks.
+    pub masks: PathBuf,
+}
+
+impl std::fmt::Display for MotionSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let fps = |d: Duration| {
+            let s = d.as_secs_f64();
+            if s > 0.0 {
+                self.frames as f64 / s
+            } else {
+                f64::INFINITY
+            }
+        };
+        write!(
+            f,
+            "{} frames in {:.2} s: {:.1} fps overall, {:.1} fps detector alone; masks in {}",
+            self.frames,
+            self.wall.as_secs_f64(),
+            fps(self.wall),
+            fps(self.detector),
+            self.masks.display()
+        )
+    }
+}
+
+/// Runs `fluxtrack motion`.
+pub fn run(args: &MotionArgs) -> Result<MotionSummary> {
+    let start = Instant::now();
+    let config = args.flux.resolve()?;
+    let inputs = io::list_images(&args.input)?;
+    let header = io::check_headers(&inputs)?;
+    let names = output_names(&inputs)?;
+    let n = inputs.len();
+
+    let staging = Staging::create(&args.out, "motion")?;
+    let progress = progress_bar(inputs.len() as u64);
+    let detector = pipeline(
+        inputs,
+        header,
+        names,
+        config,
+        staging.path(),
+        progress.clone(),
+    );
+    progress.finish_and_clear();
+    let detector = detector?;
+    let masks = staging.commit()?;
+    Ok(MotionSummary {
+        frames: n,
+        wall: start.elapsed(),
+        detector,
+        masks,
+    })
+}
+
+/// Output file names, one per input (`<stem>.png`); two inputs with one stem are an error.
+fn output_names(inputs: &[PathBuf]) -> Result<Vec<OsString>> {
+    let mut seen: HashMap<OsString, &PathBuf> = HashMap::new();
+    let mut names = Vec::with_capacity(inputs.len());
+    for path in inputs {
+        let mut name = path.file_stem().unwrap_or_default().to_os_string();
+        name.push(".png");
+        if let Some(first) = seen.insert(name.clone(), path) {
+            return Err(CliError::StemClash {
+                first: first.clone(),
+                second: path.clone(),
+                output: format!("motion/{}", name.to_string_lossy()),
+            });
+        }
+        names.push(name);
+    }
+    Ok(names)
+}
+
+fn progress_bar(len: u64) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{spinner} motion [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
+/// Reads, detects and writes every frame; returns the time spent in the detector.
+fn pipeline(
+    inputs: Vec<PathBuf>,
+    header: Header,
+    names: Vec<OsString>,
+    config: FluxConfig,
+    dir: &Path,
+    progress: ProgressBar,
+) -> Result<Duration> {
+    let n = inputs.len();
+    let (width, height) = (header.width as usize, header.height as usize);
+    let (frame_tx, frame_rx) = sync_channel::<Result<Frame>>(QUEUE);
+    let reader = thread::Builder::new()
+        .name("fluxtrack-reader".into())
+        .spawn(move || {
+            // Decodes a few frames at a time in parallel on the pool, delivering them in
+            // order; stops at the first error or when the detector hangs up.
+            let chunk = rayon::current_num_threads().max(1);
+            for paths in inputs.chunks(chunk) {
+                let frames: Vec<Result<Frame>> =
+                    paths.par_iter().map(|p| io::decode(p, header)).collect();
+                for frame in frames {
+                    let failed = frame.is_err();
+                    if frame_tx.send(frame).is_err() || failed {
+                        return;
+                    }
+                }
+            }
+        })
+        .map_err(|e| CliError::Internal(format!("cannot start the reader thread: {e}")))?;
+
+    let (mask_tx, mask_rx) = sync_channel::<(u64, Vec<u8>)>(QUEUE);
+    let out_dir = dir.to_path_buf();
+    let writer = thread::Builder::new()
+        .name("fluxtrack-writer".into())
+        .spawn(move || -> Result<usize> {
+            // Batches of masks encoded in parallel. The pool's workers never block on the
+            // channel (only this thread does), so the detector's own parallel passes always
+            // find free workers.
+            let batch_len = 2 * rayon::current_num_threads().max(1);
+            let mut written = 0;
+            while let Ok(first) = mask_rx.recv() {
+                let mut batch = vec![first];
+                while batch.len() < batch_len {
+                    match mask_rx.try_recv() {
+                        Ok(item) => batch.push(item),
+                        Err(_) => break,
+                    }
+                }
+                batch.par_iter().try_for_each(|(index, pixels)| {
+                    let name = names.get(*index as usize).ok_or_else(|| {
+                        CliError::Internal(format!("result for unknown frame {index}"))
+                    })?;
+                    io::write_gray8(&out_dir.join(name), width, height, pixels)?;
+                    progress.inc(1);
+                    Ok::<(), CliError>(())
+                })?;
+                written += batch.len();
+            }
+            Ok(written)
+        })
+        .map_err(|e| CliError::Internal(format!("cannot start the writer thread: {e}")))?;
+
+    let detected = detect(frame_rx, mask_tx, config, n);
+    // Both channels are closed now: the reader stops at its next send, the writer drains.
+    let read = reader
+        .join()
+        .map_err(|_| CliError::Internal("the reader thread panicked".into()));
+    let written = writer
+        .join()
+        .map_err(|_| CliError::Internal("the writer thread panicked".into()))
+        .and_then(|r| r);
+    read?;
+    match (detected, written) {
+        // A failed writer closes its channel, which the detector sees as WriterGone.
+        (_, Err(e)) => Err(e),
+        (Err(e), Ok(_)) => Err(e),
+        (Ok(elapsed), Ok(count)) if count == n => Ok(elapsed),
+        (Ok(_), Ok(count)) => Err(CliError::Internal(format!(
+            "{count} masks written for {n} frames"
+        ))),
+    }
+}
+
+/// The detector loop: frames in, masks (0/255 bytes, tagged with the frame index) out.
+fn detect(
+    frames: Receiver<Result<Frame>>,
+    masks: SyncSender<(u64, Vec<u8>)>,
+    config: FluxConfig,
+    n: usize,
+) -> Result<Duration> {
+    let writer_gone = || CliError::Internal("the mask writer stopped".into());
+    let to_bytes = |mask: ndarray::ArrayView2<'_, bool>| -> Vec<u8> {
+        mask.iter().map(|&m| if m { 255 } else { 0 }).collect()
+    };
+    let mut ft = FluxTensor::new(config)?;
+    let mut elapsed = Duration::ZERO;
+    let mut received = 0usize;
+    for frame in frames {
+        let frame = frame?;
+        received += 1;
+        let t0 = Instant::now();
+        let result = ft.push(frame.view())?;
+        elapsed += t0.elapsed();
+        if let Some(r) = result {
+            let item = (r.index, to_bytes(r.mask));
+            masks.send(item).map_err(|_| writer_gone())?;
+        }
+    }
+    if received != n {
+        return Err(CliError::Internal(format!(
+            "the reader delivered {received} of {n} frames"
+        )));
+    }
+    let mut tail = Vec::new();
+    let t0 = Instant::now();
+    ft.flush_each(|r| tail.push((r.index, to_bytes(r.mask))));
+    elapsed += t0.elapsed();
+    for item in tail {
+        masks.send(item).map_err(|_| writer_gone())?;
+    }
+    Ok(elapsed)
+}
