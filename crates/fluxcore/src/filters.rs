@@ -132,7 +132,7 @@ impl Kernel {
 
 /// Correlates one row with `kernel`, replicating the row's end values (`out.len() == row.len()`).
 #[inline(always)]
-pub fn correlate_row(row: &[f32], kernel: &[f32], out: &mut [f32]) {
+pub fn correlate_row<const FMA: bool>(row: &[f32], kernel: &[f32], out: &mut [f32]) {
     let n = row.len();
     let h = kernel.len() / 2;
     if n <= 2 * h {
@@ -147,13 +147,13 @@ pub fn correlate_row(row: &[f32], kernel: &[f32], out: &mut [f32]) {
             .iter_mut()
             .zip(row)
             .for_each(|(o, &v)| *o = kernel[0] * v),
-        3 => correlate_fixed::<3>(row, kernel, inner),
-        5 => correlate_fixed::<5>(row, kernel, inner),
-        7 => correlate_fixed::<7>(row, kernel, inner),
-        9 => correlate_fixed::<9>(row, kernel, inner),
-        11 => correlate_fixed::<11>(row, kernel, inner),
-        13 => correlate_fixed::<13>(row, kernel, inner),
-        15 => correlate_fixed::<15>(row, kernel, inner),
+        3 => correlate_fixed::<FMA, 3>(row, kernel, inner),
+        5 => correlate_fixed::<FMA, 5>(row, kernel, inner),
+        7 => correlate_fixed::<FMA, 7>(row, kernel, inner),
+        9 => correlate_fixed::<FMA, 9>(row, kernel, inner),
+        11 => correlate_fixed::<FMA, 11>(row, kernel, inner),
+        13 => correlate_fixed::<FMA, 13>(row, kernel, inner),
+        15 => correlate_fixed::<FMA, 15>(row, kernel, inner),
         _ => {
             let w0 = kernel[0];
             for (o, &v) in inner.iter_mut().zip(&row[..n - 2 * h]) {
@@ -170,7 +170,11 @@ pub fn correlate_row(row: &[f32], kernel: &[f32], out: &mut [f32]) {
 }
 
 #[inline(always)]
-fn correlate_fixed<const K: usize>(row: &[f32], kernel: &[f32], inner: &mut [f32]) {
+fn correlate_fixed<const FMA: bool, const K: usize>(
+    row: &[f32],
+    kernel: &[f32],
+    inner: &mut [f32],
+) {
     let mut w = [0.0f32; K];
     w.copy_from_slice(&kernel[..K]);
     let n = inner.len();
@@ -178,7 +182,7 @@ fn correlate_fixed<const K: usize>(row: &[f32], kernel: &[f32], inner: &mut [f32
     for x in 0..n {
         let mut acc = 0.0;
         for k in 0..K {
-            acc += w[k] * row[x + k];
+            acc = madd::<FMA>(w[k], row[x + k], acc);
         }
         inner[x] = acc;
     }
@@ -205,22 +209,28 @@ fn correlate_clamped(
 
 /// Correlates one row with two kernels of the same length at once (one read of the row).
 #[inline(always)]
-pub fn correlate_row_pair(row: &[f32], k1: &[f32], k2: &[f32], out1: &mut [f32], out2: &mut [f32]) {
+pub fn correlate_row_pair<const FMA: bool>(
+    row: &[f32],
+    k1: &[f32],
+    k2: &[f32],
+    out1: &mut [f32],
+    out2: &mut [f32],
+) {
     let n = row.len();
     let h = k1.len() / 2;
     match k1.len() {
         3 if n > 2 * h && k2.len() == 3 => {
-            correlate_pair_fixed::<3>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
+            correlate_pair_fixed::<FMA, 3>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
         }
         5 if n > 2 * h && k2.len() == 5 => {
-            correlate_pair_fixed::<5>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
+            correlate_pair_fixed::<FMA, 5>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
         }
         7 if n > 2 * h && k2.len() == 7 => {
-            correlate_pair_fixed::<7>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
+            correlate_pair_fixed::<FMA, 7>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
         }
         _ => {
-            correlate_row(row, k1, out1);
-            correlate_row(row, k2, out2);
+            correlate_row::<FMA>(row, k1, out1);
+            correlate_row::<FMA>(row, k2, out2);
             return;
         }
     }
@@ -229,7 +239,7 @@ pub fn correlate_row_pair(row: &[f32], k1: &[f32], k2: &[f32], out1: &mut [f32],
 }
 
 #[inline(always)]
-fn correlate_pair_fixed<const K: usize>(
+fn correlate_pair_fixed<const FMA: bool, const K: usize>(
     row: &[f32],
     k1: &[f32],
     k2: &[f32],
@@ -246,45 +256,22 @@ fn correlate_pair_fixed<const K: usize>(
         let (mut s1, mut s2) = (0.0f32, 0.0f32);
         for k in 0..K {
             let v = row[x + k];
-            s1 += a[k] * v;
-            s2 += b[k] * v;
+            s1 = madd::<FMA>(a[k], v, s1);
+            s2 = madd::<FMA>(b[k], v, s2);
         }
         o1[x] = s1;
         o2[x] = s2;
     }
 }
 
-/// `out = sum_k weights[k] * rows[k]` over equally long rows (one vertical or temporal tap each).
+/// `a * b + c`, fused into one instruction when the caller was compiled for FMA (the
+/// hot loops are instantiated both ways; see `flux::run_band`).
 #[inline(always)]
-pub fn weighted_sum_rows(rows: &[&[f32]], weights: &[f32], out: &mut [f32]) {
-    debug_assert_eq!(rows.len(), weights.len());
-    match rows.len() {
-        3 => weighted_sum_fixed::<3>(rows, weights, out),
-        5 => weighted_sum_fixed::<5>(rows, weights, out),
-        7 => weighted_sum_fixed::<7>(rows, weights, out),
-        _ => {
-            out.fill(0.0);
-            for (row, &w) in rows.iter().zip(weights) {
-                for (o, &v) in out.iter_mut().zip(row.iter()) {
-                    *o += w * v;
-                }
-            }
-        }
-    }
-}
-
-#[inline(always)]
-fn weighted_sum_fixed<const K: usize>(rows: &[&[f32]], weights: &[f32], out: &mut [f32]) {
-    let n = out.len();
-    let mut w = [0.0f32; K];
-    w.copy_from_slice(&weights[..K]);
-    let r: [&[f32]; K] = std::array::from_fn(|k| &rows[k][..n]);
-    for x in 0..n {
-        let mut acc = 0.0;
-        for k in 0..K {
-            acc += w[k] * r[k][x];
-        }
-        out[x] = acc;
+pub(crate) fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
     }
 }
 
@@ -324,7 +311,7 @@ mod tests {
         for n in [3, 5, 7] {
             let d = Kernel::derivative(n).unwrap();
             let mut out = vec![0.0; 20];
-            correlate_row(&row, &d.weights, &mut out);
+            correlate_row::<false>(&row, &d.weights, &mut out);
             for &v in &out[3..17] {
                 assert!((v - 3.0).abs() < 1e-4, "{v}");
             }
@@ -336,7 +323,7 @@ mod tests {
         let d = Kernel::derivative(7).unwrap();
         let row = [1.0f32, 2.0, 4.0];
         let mut out = [0.0f32; 3];
-        correlate_row(&row, &d.weights, &mut out);
+        correlate_row::<false>(&row, &d.weights, &mut out);
         assert!(out.iter().all(|v| v.is_finite()));
     }
 }

@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::filters::{correlate_row, correlate_row_pair, Kernel};
+use crate::filters::{correlate_row, correlate_row_pair, madd, Kernel};
 use crate::frame::{FrameView, PixelType};
 use crate::morphology::{close_square, fill_holes, remove_small_regions, MorphScratch};
 
@@ -139,9 +139,15 @@ impl FluxFrameRef<'_> {
     }
 }
 
-/// Rows per band of the spatial passes: big enough to amortise the halo rows, small enough
-/// that a band's intermediate rows stay in L2 at 1080p.
-const BAND_ROWS: usize = 48;
+/// Rows per band of the spatial passes: a quarter of the frame (the halo rows are computed
+/// twice, so few, tall bands waste less; four keep two cores busy), but no more rows than
+/// keep a band's four intermediate buffers within about 1 MiB (L2), and at least 16. It
+/// depends on the frame size only, so results are the same bits for any thread count.
+fn band_rows(height: usize, width: usize) -> usize {
+    let by_threads = height.div_ceil(4);
+    let by_cache = (1 << 20) / (16 * width.max(1));
+    by_threads.min(by_cache).max(16)
+}
 
 /// Longest temporal derivative filter (n_dt).
 const MAX_NDT: usize = 7;
@@ -268,6 +274,8 @@ struct Buffers {
     /// FIFO of the last n_at spatially averaged energies.
     energy: Vec<Vec<f32>>,
     bands: Vec<BandScratch>,
+    /// Rows per band.
+    band_rows: usize,
     /// Running temporal mean of the energy FIFO = trace(J_F) once the FIFO is full.
     trace: Vec<f32>,
     mask: Vec<bool>,
@@ -381,9 +389,10 @@ impl FluxTensor {
                 return;
             }
         }
-        let n_bands = h.div_ceil(BAND_ROWS);
+        let rows = band_rows(h, w);
+        let n_bands = h.div_ceil(rows);
         let halo = self.px.radius() + self.config.n_as / 2;
-        let band_rows = BAND_ROWS + 2 * halo;
+        let band_rows = rows + 2 * halo;
         let band = BandScratch {
             d1: vec![0.0; w],
             d2: vec![0.0; w],
@@ -400,6 +409,7 @@ impl FluxTensor {
             raw: RawRing::new(pixel_type, self.config.n_dt, h * w),
             energy: vec![vec![0.0; h * w]; self.config.n_at],
             bands: vec![band; n_bands],
+            band_rows: rows,
             trace: vec![0.0; h * w],
             mask: vec![false; h * w],
             morph: MorphScratch::default(),
@@ -511,7 +521,8 @@ impl FluxTensor {
             others: &others,
             recompute,
         };
-        let chunk = BAND_ROWS * w;
+        let chunk = b.band_rows * w;
+        let rows = b.band_rows;
         current[0]
             .par_chunks_mut(chunk)
             .zip(b.trace.par_chunks_mut(chunk))
@@ -519,7 +530,7 @@ impl FluxTensor {
             .zip(b.bands.par_iter_mut())
             .enumerate()
             .for_each(|(i, (((energy, trace), mask), scratch))| {
-                run_band(&ctx, i * BAND_ROWS, energy, trace, mask, scratch);
+                run_band(&ctx, i * rows, energy, trace, mask, scratch);
             });
         self.energy_count += 1;
         if self.energy_count < n_at {
@@ -621,7 +632,7 @@ struct BandContext<'a> {
 
 /// `d1 = sum_k dt1[k] f_k`, `d2 = sum_k dt2[k] f_k` over one row of the n_dt raw frames.
 #[inline(always)]
-fn temporal_row<T: Copy + Into<f32>>(
+fn temporal_row<const FMA: bool, T: Copy + Into<f32>>(
     frames: &[&[T]],
     off: usize,
     dt1: &[f32],
@@ -630,14 +641,14 @@ fn temporal_row<T: Copy + Into<f32>>(
     d2: &mut [f32],
 ) {
     match frames.len() {
-        3 => temporal_row_fixed::<T, 3>(frames, off, dt1, dt2, d1, d2),
-        5 => temporal_row_fixed::<T, 5>(frames, off, dt1, dt2, d1, d2),
-        _ => temporal_row_fixed::<T, 7>(frames, off, dt1, dt2, d1, d2),
+        3 => temporal_row_fixed::<FMA, T, 3>(frames, off, dt1, dt2, d1, d2),
+        5 => temporal_row_fixed::<FMA, T, 5>(frames, off, dt1, dt2, d1, d2),
+        _ => temporal_row_fixed::<FMA, T, 7>(frames, off, dt1, dt2, d1, d2),
     }
 }
 
 #[inline(always)]
-fn temporal_row_fixed<T: Copy + Into<f32>, const K: usize>(
+fn temporal_row_fixed<const FMA: bool, T: Copy + Into<f32>, const K: usize>(
     frames: &[&[T]],
     off: usize,
     dt1: &[f32],
@@ -655,8 +666,8 @@ fn temporal_row_fixed<T: Copy + Into<f32>, const K: usize>(
         let (mut s1, mut s2) = (0.0f32, 0.0f32);
         for k in 0..K {
             let v: f32 = rows[k][x].into();
-            s1 += a[k] * v;
-            s2 += b[k] * v;
+            s1 = madd::<FMA>(a[k], v, s1);
+            s2 = madd::<FMA>(b[k], v, s2);
         }
         d1[x] = s1;
         d2[x] = s2;
@@ -666,7 +677,7 @@ fn temporal_row_fixed<T: Copy + Into<f32>, const K: usize>(
 /// One energy row `I_xt^2 + I_yt^2 + I_tt^2` from the horizontal passes, all three vertical
 /// passes in one sweep (the rows stay in registers' reach, one store per pixel).
 #[inline(always)]
-fn vertical_energy<const K: usize>(
+fn vertical_energy<const FMA: bool, const K: usize>(
     hx: &[f32],
     hs1: &[f32],
     hs2: &[f32],
@@ -685,9 +696,9 @@ fn vertical_energy<const K: usize>(
     for x in 0..n {
         let (mut ixt, mut iyt, mut itt) = (0.0f32, 0.0f32, 0.0f32);
         for k in 0..K {
-            ixt += pw[k] * a[k][x];
-            iyt += dw[k] * b[k][x];
-            itt += pw[k] * c[k][x];
+            ixt = madd::<FMA>(pw[k], a[k][x], ixt);
+            iyt = madd::<FMA>(dw[k], b[k][x], iyt);
+            itt = madd::<FMA>(pw[k], c[k][x], itt);
         }
         out[x] = ixt * ixt + iyt * iyt + itt * itt;
     }
@@ -699,6 +710,23 @@ fn vertical_energy<const K: usize>(
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn run_band<'a>(
     ctx: &BandContext<'a>,
+    y0: usize,
+    slot: &mut [f32],
+    trace: &mut [f32],
+    mask: &mut [bool],
+    s: &mut BandScratch,
+) {
+    if multiversion::target::target_cfg_f!(target_feature = "fma") {
+        band_impl::<true>(ctx, y0, slot, trace, mask, s);
+    } else {
+        band_impl::<false>(ctx, y0, slot, trace, mask, s);
+    }
+}
+
+/// The body of [`run_band`], with `a * b + c` fused when `FMA`.
+#[inline(always)]
+fn band_impl<const FMA: bool>(
+    ctx: &BandContext<'_>,
     y0: usize,
     slot: &mut [f32],
     trace: &mut [f32],
@@ -720,24 +748,24 @@ fn run_band<'a>(
         let off = y * w;
         match ctx.raw {
             RawFrames::U8(f) => {
-                temporal_row(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
+                temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
             }
             RawFrames::U16(f) => {
-                temporal_row(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
+                temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
             }
             RawFrames::F32(f) => {
-                temporal_row(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
+                temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
             }
         }
         let o = (y - h_lo) * w;
-        correlate_row_pair(
+        correlate_row_pair::<FMA>(
             &s.d1,
             ctx.dx,
             ctx.px,
             &mut s.hx[o..o + w],
             &mut s.hs1[o..o + w],
         );
-        correlate_row(&s.d2, ctx.px, &mut s.hs2[o..o + w]);
+        correlate_row::<FMA>(&s.d2, ctx.px, &mut s.hs2[o..o + w]);
     }
 
     // 2. Vertical passes and squares, per energy row:
@@ -750,9 +778,9 @@ fn run_band<'a>(
         let o = (y - e_lo) * w;
         let out = &mut s.energy[o..o + w];
         match n_ds {
-            3 => vertical_energy::<3>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
-            5 => vertical_energy::<5>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
-            _ => vertical_energy::<7>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
+            3 => vertical_energy::<FMA, 3>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
+            5 => vertical_energy::<FMA, 5>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
+            _ => vertical_energy::<FMA, 7>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
         }
     }
 
@@ -780,7 +808,7 @@ fn run_band<'a>(
                 *c += a - b;
             }
         }
-        correlate_row(&s.col_sum, ctx.box_weights, &mut s.row_a);
+        correlate_row::<FMA>(&s.col_sum, ctx.box_weights, &mut s.row_a);
         let row = i * w..(i + 1) * w;
         let (slot_row, trace_row, mask_row) = (
             &mut slot[row.clone()],

@@ -5,6 +5,8 @@
 //! stretches of equal value) with union-find, so the cost follows the number of runs, not the
 //! number of pixels, and scratch space is kept in [`MorphScratch`] for reuse from frame to frame.
 
+use rayon::prelude::*;
+
 /// A maximal horizontal stretch `[start, end)` of equal value on one row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Run {
@@ -77,49 +79,54 @@ fn morph_square(
     if r == 0 || width == 0 || height == 0 {
         return;
     }
+    morph_square_impl(mask, width, height, r, &mut s.tmp, dilate);
+}
+
+/// `dst |= src` (dilation) or `dst &= src` (erosion), byte-wise.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn combine_rows(dst: &mut [bool], src: &[bool], dilate: bool) {
     if dilate {
-        morph_square_impl::<true>(mask, width, height, r, &mut s.tmp);
+        dst.iter_mut().zip(src).for_each(|(o, &v)| *o |= v);
     } else {
-        morph_square_impl::<false>(mask, width, height, r, &mut s.tmp);
+        dst.iter_mut().zip(src).for_each(|(o, &v)| *o &= v);
     }
 }
 
-/// Separable square min/max; `DILATE` is a constant so the inner loops are branch-free and
-/// vectorise (bools are combined as bytes).
-fn morph_square_impl<const DILATE: bool>(
+/// Separable square max (dilation) or min (erosion), rows in parallel.
+fn morph_square_impl(
     mask: &mut [bool],
     width: usize,
     height: usize,
     r: usize,
     tmp: &mut Vec<bool>,
+    dilate: bool,
 ) {
-    #[inline(always)]
-    fn combine<const DILATE: bool>(dst: &mut [bool], src: &[bool]) {
-        if DILATE {
-            dst.iter_mut().zip(src).for_each(|(o, &v)| *o |= v);
-        } else {
-            dst.iter_mut().zip(src).for_each(|(o, &v)| *o &= v);
-        }
-    }
     // Horizontal pass into tmp: window clipped to the row.
     tmp.clear();
-    tmp.extend_from_slice(mask);
-    for (src, dst) in mask.chunks_exact(width).zip(tmp.chunks_exact_mut(width)) {
-        for k in 1..=r.min(width - 1) {
-            combine::<DILATE>(&mut dst[..width - k], &src[k..]);
-            combine::<DILATE>(&mut dst[k..], &src[..width - k]);
-        }
-    }
+    tmp.resize(mask.len(), false);
+    tmp.par_chunks_mut(width)
+        .zip(mask.par_chunks(width))
+        .with_min_len(16)
+        .for_each(|(dst, src)| {
+            dst.copy_from_slice(src);
+            for k in 1..=r.min(width - 1) {
+                combine_rows(&mut dst[..width - k], &src[k..], dilate);
+                combine_rows(&mut dst[k..], &src[..width - k], dilate);
+            }
+        });
     // Vertical pass back into mask: window clipped to the image.
-    for y in 0..height {
-        let lo = y.saturating_sub(r);
-        let hi = (y + r).min(height - 1);
-        let dst = &mut mask[y * width..(y + 1) * width];
-        dst.copy_from_slice(&tmp[lo * width..(lo + 1) * width]);
-        for yy in lo + 1..=hi {
-            combine::<DILATE>(dst, &tmp[yy * width..(yy + 1) * width]);
-        }
-    }
+    let tmp = &tmp[..];
+    mask.par_chunks_mut(width)
+        .enumerate()
+        .with_min_len(16)
+        .for_each(|(y, dst)| {
+            let lo = y.saturating_sub(r);
+            let hi = (y + r).min(height - 1);
+            dst.copy_from_slice(&tmp[lo * width..(lo + 1) * width]);
+            for yy in lo + 1..=hi {
+                combine_rows(dst, &tmp[yy * width..(yy + 1) * width], dilate);
+            }
+        });
 }
 
 /// First index `>= from` where `row` equals `value`, or `row.len()`. Scans 32 pixels per step
