@@ -139,14 +139,12 @@ impl FluxFrameRef<'_> {
     }
 }
 
-/// Rows per band of the spatial passes: a quarter of the frame (the halo rows are computed
-/// twice, so few, tall bands waste less; four keep two cores busy), but no more rows than
-/// keep a band's four intermediate buffers within about 1 MiB (L2), and at least 16. It
-/// depends on the frame size only, so results are the same bits for any thread count.
-fn band_rows(height: usize, width: usize) -> usize {
-    let by_threads = height.div_ceil(4);
-    let by_cache = (1 << 20) / (16 * width.max(1));
-    by_threads.min(by_cache).max(16)
+/// Rows per band of the spatial passes: an eighth of the frame (a band's halo rows are
+/// computed twice, so few, tall bands waste less; eight balance well over a few cores), and
+/// at least 16. It depends on the frame size only, so results are the same bits for any
+/// thread count.
+fn band_rows(height: usize) -> usize {
+    height.div_ceil(8).max(16)
 }
 
 /// Longest temporal derivative filter (n_dt).
@@ -162,11 +160,11 @@ struct BandScratch {
     /// Temporal derivatives of one row: d_t * I and d2_t * I.
     d1: Vec<f32>,
     d2: Vec<f32>,
-    /// Horizontal passes of the band's rows plus halo: d_x(D1), p_x(D1), p_x(D2).
+    /// Rings of the last n_ds horizontal-pass rows: d_x(D1), p_x(D1), p_x(D2).
     hx: Vec<f32>,
     hs1: Vec<f32>,
     hs2: Vec<f32>,
-    /// Energy rows `I_xt^2 + I_yt^2 + I_tt^2` of the band plus the box halo.
+    /// Ring of the last W + 1 energy rows `I_xt^2 + I_yt^2 + I_tt^2`.
     energy: Vec<f32>,
     /// Work row.
     row_a: Vec<f32>,
@@ -389,17 +387,17 @@ impl FluxTensor {
                 return;
             }
         }
-        let rows = band_rows(h, w);
+        let rows = band_rows(h);
         let n_bands = h.div_ceil(rows);
-        let halo = self.px.radius() + self.config.n_as / 2;
-        let band_rows = rows + 2 * halo;
+        let n_ds = self.px.weights.len();
+        let e_ring = self.config.n_as + 1;
         let band = BandScratch {
             d1: vec![0.0; w],
             d2: vec![0.0; w],
-            hx: vec![0.0; band_rows * w],
-            hs1: vec![0.0; band_rows * w],
-            hs2: vec![0.0; band_rows * w],
-            energy: vec![0.0; band_rows * w],
+            hx: vec![0.0; n_ds * w],
+            hs1: vec![0.0; n_ds * w],
+            hs2: vec![0.0; n_ds * w],
+            energy: vec![0.0; e_ring * w],
             row_a: vec![0.0; w],
             col_sum: vec![0.0; w],
         };
@@ -723,7 +721,84 @@ fn run_band<'a>(
     }
 }
 
+/// Computes the energy rows up to and including `upto`, and the horizontal-pass rows they
+/// need; `done` = (next horizontal row, next energy row). A function, not a closure: closures
+/// do not inherit the target features of the multiversioned caller.
+#[inline(always)]
+fn ensure_energy<const FMA: bool>(
+    ctx: &BandContext<'_>,
+    done: &mut (usize, usize),
+    upto: usize,
+    s: &mut BandScratch,
+) {
+    let (h, w) = (ctx.h, ctx.w);
+    let n_ds = ctx.px.len();
+    let hs = n_ds / 2;
+    let e_ring = ctx.box_weights.len() + 1;
+    let (mut next_h, mut next_e) = *done;
+    while next_e <= upto {
+        let need_h = (next_e + hs).min(h - 1);
+        while next_h <= need_h {
+            let off = next_h * w;
+            match ctx.raw {
+                RawFrames::U8(f) => temporal_row::<FMA, _>(
+                    &f[..ctx.n_dt],
+                    off,
+                    ctx.dt1,
+                    ctx.dt2,
+                    &mut s.d1,
+                    &mut s.d2,
+                ),
+                RawFrames::U16(f) => temporal_row::<FMA, _>(
+                    &f[..ctx.n_dt],
+                    off,
+                    ctx.dt1,
+                    ctx.dt2,
+                    &mut s.d1,
+                    &mut s.d2,
+                ),
+                RawFrames::F32(f) => temporal_row::<FMA, _>(
+                    &f[..ctx.n_dt],
+                    off,
+                    ctx.dt1,
+                    ctx.dt2,
+                    &mut s.d1,
+                    &mut s.d2,
+                ),
+            }
+            let o = (next_h % n_ds) * w;
+            correlate_row_pair::<FMA>(
+                &s.d1,
+                ctx.dx,
+                ctx.px,
+                &mut s.hx[o..o + w],
+                &mut s.hs1[o..o + w],
+            );
+            correlate_row::<FMA>(&s.d2, ctx.px, &mut s.hs2[o..o + w]);
+            next_h += 1;
+        }
+        // I_xt = p_y (d_x D1), I_yt = d_y (p_x D1), I_tt = p_y (p_x D2).
+        let taps: [usize; MAX_NDT] = std::array::from_fn(|j| {
+            let y = (next_e + j).saturating_sub(hs).min(h - 1);
+            (y % n_ds) * w
+        });
+        let o = (next_e % e_ring) * w;
+        let out = &mut s.energy[o..o + w];
+        match n_ds {
+            3 => vertical_energy::<FMA, 3>(&s.hx, &s.hs1, &s.hs2, &taps, ctx.px, ctx.dx, out),
+            5 => vertical_energy::<FMA, 5>(&s.hx, &s.hs1, &s.hs2, &taps, ctx.px, ctx.dx, out),
+            _ => vertical_energy::<FMA, 7>(&s.hx, &s.hs1, &s.hs2, &taps, ctx.px, ctx.dx, out),
+        }
+        next_e += 1;
+    }
+    *done = (next_h, next_e);
+}
+
 /// The body of [`run_band`], with `a * b + c` fused when `FMA`.
+///
+/// Rows stream top-down through two small rings, so every intermediate row is computed once
+/// per band and stays in cache: the horizontal passes of the last n_ds rows, and the energy
+/// rows of the last W + 1 rows for the running vertical box sum.
 #[inline(always)]
 fn band_impl<const FMA: bool>(
     ctx: &BandContext<'_>,
@@ -735,58 +810,19 @@ fn band_impl<const FMA: bool>(
 ) {
     let (h, w) = (ctx.h, ctx.w);
     let rows = slot.len() / w;
-    let hs = ctx.px.len() / 2;
-    let r = ctx.box_weights.len() / 2;
-    // Energy rows needed for the box, and horizontal-pass rows needed for those.
-    let e_lo = y0.saturating_sub(r);
-    let e_hi = (y0 + rows + r).min(h); // exclusive
-    let h_lo = e_lo.saturating_sub(hs);
-    let h_hi = (e_hi + hs).min(h);
-
-    // 1. Temporal derivatives, then the horizontal passes, per row.
-    for y in h_lo..h_hi {
-        let off = y * w;
-        match ctx.raw {
-            RawFrames::U8(f) => {
-                temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
-            }
-            RawFrames::U16(f) => {
-                temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
-            }
-            RawFrames::F32(f) => {
-                temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, &mut s.d1, &mut s.d2)
-            }
-        }
-        let o = (y - h_lo) * w;
-        correlate_row_pair::<FMA>(
-            &s.d1,
-            ctx.dx,
-            ctx.px,
-            &mut s.hx[o..o + w],
-            &mut s.hs1[o..o + w],
-        );
-        correlate_row::<FMA>(&s.d2, ctx.px, &mut s.hs2[o..o + w]);
-    }
-
-    // 2. Vertical passes and squares, per energy row:
-    // I_xt = p_y (d_x D1), I_yt = d_y (p_x D1), I_tt = p_y (p_x D2).
-    let h_row = |yy: isize| -> usize { (yy.clamp(0, h as isize - 1) as usize - h_lo) * w };
     let n_ds = ctx.px.len();
-    for y in e_lo..e_hi {
-        let rows: [usize; MAX_NDT] =
-            std::array::from_fn(|j| h_row(y as isize + j as isize - hs as isize));
-        let o = (y - e_lo) * w;
-        let out = &mut s.energy[o..o + w];
-        match n_ds {
-            3 => vertical_energy::<FMA, 3>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
-            5 => vertical_energy::<FMA, 5>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
-            _ => vertical_energy::<FMA, 7>(&s.hx, &s.hs1, &s.hs2, &rows, ctx.px, ctx.dx, out),
-        }
-    }
+    let hs = n_ds / 2;
+    let r = ctx.box_weights.len() / 2;
+    let e_ring = 2 * r + 2;
+    let clamp = |y: isize| -> usize { y.clamp(0, h as isize - 1) as usize };
+    // Next horizontal-pass row and next energy row to compute.
+    let e_first = y0.saturating_sub(r);
+    let next_h = e_first.saturating_sub(hs);
+    let next_e = e_first;
 
-    // 3. Box average: running vertical sum down the band, then a horizontal pass per row;
-    // 4. the temporal mean (running, or exact every RECOMPUTE_EVERY frames) and threshold.
-    let e_row = |yy: isize| -> usize { (yy.clamp(0, h as isize - 1) as usize - e_lo) * w };
+    let mut rows_done = (next_h, next_e);
+    let e_row = |y: isize| -> usize { (clamp(y) % e_ring) * w };
+    ensure_energy::<FMA>(ctx, &mut rows_done, (y0 + r).min(h - 1), s);
     s.col_sum.fill(0.0);
     for j in -(r as isize)..=r as isize {
         let o = e_row(y0 as isize + j);
@@ -797,6 +833,7 @@ fn band_impl<const FMA: bool>(
     for i in 0..rows {
         let y = (y0 + i) as isize;
         if i > 0 {
+            ensure_energy::<FMA>(ctx, &mut rows_done, clamp(y + r as isize), s);
             let add = e_row(y + r as isize);
             let sub = e_row(y - r as isize - 1);
             for ((c, &a), &b) in s
@@ -808,6 +845,8 @@ fn band_impl<const FMA: bool>(
                 *c += a - b;
             }
         }
+        // Horizontal box (weights 1/W^2 make it the W x W average), then the temporal mean
+        // (running, or exact every RECOMPUTE_EVERY frames) and the threshold T.
         correlate_row::<FMA>(&s.col_sum, ctx.box_weights, &mut s.row_a);
         let row = i * w..(i + 1) * w;
         let (slot_row, trace_row, mask_row) = (
