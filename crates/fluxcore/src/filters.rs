@@ -264,6 +264,70 @@ fn correlate_pair_fixed<const FMA: bool, const K: usize>(
     }
 }
 
+/// Replicates the end values of `buf[pad..len - pad]` into its `pad` margins.
+#[inline(always)]
+pub fn replicate_margins(buf: &mut [f32], pad: usize) {
+    let n = buf.len();
+    if n <= 2 * pad {
+        return;
+    }
+    let (first, last) = (buf[pad], buf[n - pad - 1]);
+    buf[..pad].fill(first);
+    buf[n - pad..].fill(last);
+}
+
+/// Correlates a row stored with `pad >= radius` replicated margins on both sides
+/// (`padded.len() == out.len() + 2 pad`) with one or two kernels of the same length: no edge
+/// cases, one pass, the window in registers.
+#[inline(always)]
+pub fn correlate_padded<const FMA: bool>(
+    padded: &[f32],
+    pad: usize,
+    k1: &[f32],
+    out1: &mut [f32],
+    second: Option<(&[f32], &mut [f32])>,
+) {
+    let h = k1.len() / 2;
+    let n = out1.len();
+    let start = pad - h;
+    let row = &padded[start..start + n + 2 * h];
+    match (k1.len(), second) {
+        (3, Some((k2, o2))) => correlate_pair_fixed::<FMA, 3>(row, k1, k2, out1, o2),
+        (5, Some((k2, o2))) => correlate_pair_fixed::<FMA, 5>(row, k1, k2, out1, o2),
+        (7, Some((k2, o2))) => correlate_pair_fixed::<FMA, 7>(row, k1, k2, out1, o2),
+        (_, Some((k2, o2))) => {
+            correlate_valid::<FMA>(row, k1, out1);
+            correlate_valid::<FMA>(row, k2, o2);
+        }
+        (_, None) => correlate_valid::<FMA>(row, k1, out1),
+    }
+}
+
+/// `out[x] = sum_k kernel[k] row[x + k]` for `x < out.len()` (`row.len() >= out.len() + K - 1`).
+#[inline(always)]
+fn correlate_valid<const FMA: bool>(row: &[f32], kernel: &[f32], out: &mut [f32]) {
+    match kernel.len() {
+        3 => correlate_fixed::<FMA, 3>(row, kernel, out),
+        5 => correlate_fixed::<FMA, 5>(row, kernel, out),
+        7 => correlate_fixed::<FMA, 7>(row, kernel, out),
+        9 => correlate_fixed::<FMA, 9>(row, kernel, out),
+        11 => correlate_fixed::<FMA, 11>(row, kernel, out),
+        13 => correlate_fixed::<FMA, 13>(row, kernel, out),
+        15 => correlate_fixed::<FMA, 15>(row, kernel, out),
+        _ => {
+            let n = out.len();
+            for (o, &v) in out.iter_mut().zip(&row[..n]) {
+                *o = kernel[0] * v;
+            }
+            for (k, &w) in kernel.iter().enumerate().skip(1) {
+                for (o, &v) in out.iter_mut().zip(&row[k..n + k]) {
+                    *o = madd::<FMA>(w, v, *o);
+                }
+            }
+        }
+    }
+}
+
 /// `a * b + c`, fused into one instruction when the caller was compiled for FMA (the
 /// hot loops are instantiated both ways; see `flux::run_band`).
 #[inline(always)]

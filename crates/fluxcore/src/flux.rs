@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::filters::{correlate_row, correlate_row_pair, madd, Kernel};
+use crate::filters::{correlate_padded, madd, replicate_margins, Kernel};
 use crate::frame::{FrameView, PixelType};
 use crate::morphology::{close_square, fill_holes, remove_small_regions, MorphScratch};
 
@@ -139,12 +139,13 @@ impl FluxFrameRef<'_> {
     }
 }
 
-/// Rows per band of the spatial passes: an eighth of the frame (a band's halo rows are
-/// computed twice, so few, tall bands waste less; eight balance well over a few cores), and
-/// at least 16. It depends on the frame size only, so results are the same bits for any
-/// thread count.
+/// Rows per band of the spatial passes: one band per 64 rows, between 4 and 16 bands (a
+/// band's first halo rows are computed twice, so few, tall bands waste less; four or more
+/// keep a few cores busy), and at least 16 rows. It depends on the frame size only, so the
+/// results are the same bits for any thread count.
 fn band_rows(height: usize) -> usize {
-    height.div_ceil(8).max(16)
+    let bands = (height / 64).clamp(4, 16);
+    height.div_ceil(bands).max(16)
 }
 
 /// Longest temporal derivative filter (n_dt).
@@ -392,14 +393,14 @@ impl FluxTensor {
         let n_ds = self.px.weights.len();
         let e_ring = self.config.n_as + 1;
         let band = BandScratch {
-            d1: vec![0.0; w],
-            d2: vec![0.0; w],
+            d1: vec![0.0; w + 2 * (n_ds / 2)],
+            d2: vec![0.0; w + 2 * (n_ds / 2)],
             hx: vec![0.0; n_ds * w],
             hs1: vec![0.0; n_ds * w],
             hs2: vec![0.0; n_ds * w],
             energy: vec![0.0; e_ring * w],
             row_a: vec![0.0; w],
-            col_sum: vec![0.0; w],
+            col_sum: vec![0.0; w + 2 * (self.config.n_as / 2)],
         };
         self.buffers = Some(Buffers {
             height: h,
@@ -705,7 +706,7 @@ fn vertical_energy<const FMA: bool, const K: usize>(
 /// Computes one band of rows `y0..y0 + slot.len()/w`: the spatially averaged energy (written
 /// into the FIFO `slot`), the running temporal mean `trace` and the thresholded `mask`.
 /// Compiled for AVX2+FMA too and chosen at run time: these loops are most of the work.
-#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
 fn run_band<'a>(
     ctx: &BandContext<'a>,
     y0: usize,
@@ -740,41 +741,31 @@ fn ensure_energy<const FMA: bool>(
         let need_h = (next_e + hs).min(h - 1);
         while next_h <= need_h {
             let off = next_h * w;
+            // D1, D2 into rows with hs replicated margins, so the horizontal passes need no
+            // edge cases.
+            let (d1, d2) = (&mut s.d1[hs..hs + w], &mut s.d2[hs..hs + w]);
             match ctx.raw {
-                RawFrames::U8(f) => temporal_row::<FMA, _>(
-                    &f[..ctx.n_dt],
-                    off,
-                    ctx.dt1,
-                    ctx.dt2,
-                    &mut s.d1,
-                    &mut s.d2,
-                ),
-                RawFrames::U16(f) => temporal_row::<FMA, _>(
-                    &f[..ctx.n_dt],
-                    off,
-                    ctx.dt1,
-                    ctx.dt2,
-                    &mut s.d1,
-                    &mut s.d2,
-                ),
-                RawFrames::F32(f) => temporal_row::<FMA, _>(
-                    &f[..ctx.n_dt],
-                    off,
-                    ctx.dt1,
-                    ctx.dt2,
-                    &mut s.d1,
-                    &mut s.d2,
-                ),
+                RawFrames::U8(f) => {
+                    temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, d1, d2)
+                }
+                RawFrames::U16(f) => {
+                    temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, d1, d2)
+                }
+                RawFrames::F32(f) => {
+                    temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, d1, d2)
+                }
             }
+            replicate_margins(&mut s.d1, hs);
+            replicate_margins(&mut s.d2, hs);
             let o = (next_h % n_ds) * w;
-            correlate_row_pair::<FMA>(
+            correlate_padded::<FMA>(
                 &s.d1,
+                hs,
                 ctx.dx,
-                ctx.px,
                 &mut s.hx[o..o + w],
-                &mut s.hs1[o..o + w],
+                Some((ctx.px, &mut s.hs1[o..o + w])),
             );
-            correlate_row::<FMA>(&s.d2, ctx.px, &mut s.hs2[o..o + w]);
+            correlate_padded::<FMA>(&s.d2, hs, ctx.px, &mut s.hs2[o..o + w], None);
             next_h += 1;
         }
         // I_xt = p_y (d_x D1), I_yt = d_y (p_x D1), I_tt = p_y (p_x D2).
@@ -823,10 +814,11 @@ fn band_impl<const FMA: bool>(
     let mut rows_done = (next_h, next_e);
     let e_row = |y: isize| -> usize { (clamp(y) % e_ring) * w };
     ensure_energy::<FMA>(ctx, &mut rows_done, (y0 + r).min(h - 1), s);
+    // col_sum holds the vertical box sums with r replicated margins for the horizontal box.
     s.col_sum.fill(0.0);
     for j in -(r as isize)..=r as isize {
         let o = e_row(y0 as isize + j);
-        for (c, &v) in s.col_sum.iter_mut().zip(&s.energy[o..o + w]) {
+        for (c, &v) in s.col_sum[r..r + w].iter_mut().zip(&s.energy[o..o + w]) {
             *c += v;
         }
     }
@@ -836,8 +828,7 @@ fn band_impl<const FMA: bool>(
             ensure_energy::<FMA>(ctx, &mut rows_done, clamp(y + r as isize), s);
             let add = e_row(y + r as isize);
             let sub = e_row(y - r as isize - 1);
-            for ((c, &a), &b) in s
-                .col_sum
+            for ((c, &a), &b) in s.col_sum[r..r + w]
                 .iter_mut()
                 .zip(&s.energy[add..add + w])
                 .zip(&s.energy[sub..sub + w])
@@ -847,7 +838,8 @@ fn band_impl<const FMA: bool>(
         }
         // Horizontal box (weights 1/W^2 make it the W x W average), then the temporal mean
         // (running, or exact every RECOMPUTE_EVERY frames) and the threshold T.
-        correlate_row::<FMA>(&s.col_sum, ctx.box_weights, &mut s.row_a);
+        replicate_margins(&mut s.col_sum, r);
+        correlate_padded::<FMA>(&s.col_sum, r, ctx.box_weights, &mut s.row_a, None);
         let row = i * w..(i + 1) * w;
         let (slot_row, trace_row, mask_row) = (
             &mut slot[row.clone()],
