@@ -102,8 +102,10 @@ fn morph_square_impl(
     dilate: bool,
 ) {
     // Horizontal pass into tmp: window clipped to the row.
-    tmp.clear();
-    tmp.resize(mask.len(), false);
+    if tmp.len() != mask.len() {
+        tmp.clear();
+        tmp.resize(mask.len(), false);
+    }
     tmp.par_chunks_mut(width)
         .zip(mask.par_chunks(width))
         .with_min_len(16)
