@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::filters::{correlate_padded, madd, replicate_margins, Kernel};
 use crate::frame::{FrameView, PixelType};
-use crate::morphology::{close_square, fill_holes, remove_small_regions, MorphScratch};
+use crate::morphology::{postprocess_mask, MorphScratch};
 
 /// Configuration of [`FluxTensor`]; `Default` holds the paper's values.
 ///
@@ -536,11 +536,15 @@ impl FluxTensor {
             return false;
         }
         let cfg = &self.config;
-        close_square(&mut b.mask, w, h, cfg.closing_radius, &mut b.morph);
-        if cfg.fill_holes {
-            fill_holes(&mut b.mask, w, h, &mut b.morph);
-        }
-        remove_small_regions(&mut b.mask, w, h, cfg.min_area, &mut b.morph);
+        postprocess_mask(
+            &mut b.mask,
+            w,
+            h,
+            cfg.closing_radius,
+            cfg.fill_holes,
+            cfg.min_area,
+            &mut b.morph,
+        );
         self.frames_out += 1;
         true
     }

@@ -22,6 +22,8 @@ pub struct Run {
 #[derive(Debug, Default, Clone)]
 pub struct MorphScratch {
     tmp: Vec<bool>,
+    bits: Vec<u64>,
+    bits_tmp: Vec<u64>,
     runs: Vec<Run>,
     row_first: Vec<u32>,
     parent: Vec<u32>,
@@ -197,6 +199,12 @@ fn label_runs(
         }
     }
     s.row_first.push(s.runs.len() as u32);
+    link_runs(height, diagonal, s);
+}
+
+/// Links the runs in `s.runs` (rows delimited by `s.row_first`) of adjacent rows that touch
+/// (8-connectivity with `diagonal`, 4-connectivity otherwise) in the union-find `s.parent`.
+fn link_runs(height: usize, diagonal: bool, s: &mut MorphScratch) {
     s.parent.clear();
     s.parent.extend(0..s.runs.len() as u32);
     let reach = u32::from(diagonal);
@@ -308,6 +316,273 @@ pub fn label_components(
     next
 }
 
+/// A bit-packed copy of a mask: row `y` is `words` u64 words, pixel `x` is bit `x % 64` of
+/// word `x / 64`; bits past the width are kept clear.
+struct Bits<'a> {
+    words: usize,
+    width: usize,
+    height: usize,
+    data: &'a mut Vec<u64>,
+}
+
+impl Bits<'_> {
+    fn row(&self, y: usize) -> &[u64] {
+        &self.data[y * self.words..(y + 1) * self.words]
+    }
+
+    /// Mask of the valid bits of the last word of a row.
+    fn tail_mask(&self) -> u64 {
+        match self.width % 64 {
+            0 => u64::MAX,
+            n => (1u64 << n) - 1,
+        }
+    }
+}
+
+fn pack(mask: &[bool], width: usize, height: usize, out: &mut Vec<u64>) -> usize {
+    let words = width.div_ceil(64);
+    out.clear();
+    out.resize(words * height, 0);
+    for (row, dst) in mask.chunks_exact(width).zip(out.chunks_exact_mut(words)) {
+        for (chunk, word) in row.chunks(64).zip(dst.iter_mut()) {
+            let mut w = 0u64;
+            for (j, bytes) in chunk.chunks(8).enumerate() {
+                // Eight 0/1 bytes to eight bits: the multiply gathers byte i's bit into bit
+                // 56 + i, with no carries between them.
+                let mut b = [0u8; 8];
+                for (d, &v) in b.iter_mut().zip(bytes) {
+                    *d = u8::from(v);
+                }
+                let g = u64::from_le_bytes(b).wrapping_mul(0x0102_0408_1020_4080) >> 56;
+                w |= g << (8 * j);
+            }
+            *word = w;
+        }
+    }
+    words
+}
+
+/// Square dilation (`dilate`) or erosion of the packed mask, windows clipped to the image
+/// (outside pixels never count), using `tmp` for the horizontal pass.
+fn morph_bits(b: &mut Bits<'_>, r: usize, dilate: bool, tmp: &mut Vec<u64>) {
+    let (words, height) = (b.words, b.height);
+    let tail = b.tail_mask();
+    let fill = if dilate { 0 } else { u64::MAX };
+    tmp.clear();
+    tmp.resize(b.data.len(), 0);
+    // A window wider than the row covers it whole: clip the horizontal radius to the row.
+    let rh = r.min(63).min(b.width.saturating_sub(1));
+    for y in 0..height {
+        let src = &b.data[y * words..(y + 1) * words];
+        let dst = &mut tmp[y * words..(y + 1) * words];
+        for i in 0..words {
+            // Outside the row counts as neutral (0 for dilation, 1 for erosion).
+            let cur = if i + 1 == words {
+                (src[i] & tail) | (fill & !tail)
+            } else {
+                src[i]
+            };
+            let prev = if i == 0 { fill } else { src[i - 1] };
+            let next = if i + 1 >= words {
+                fill
+            } else if i + 2 == words {
+                (src[i + 1] & tail) | (fill & !tail)
+            } else {
+                src[i + 1]
+            };
+            let mut acc = cur;
+            for k in 1..=rh as u32 {
+                let from_left = (cur << k) | (prev >> (64 - k));
+                let from_right = (cur >> k) | (next << (64 - k));
+                if dilate {
+                    acc |= from_left | from_right;
+                } else {
+                    acc &= from_left & from_right;
+                }
+            }
+            dst[i] = acc;
+        }
+        dst[words - 1] &= tail;
+    }
+    for y in 0..height {
+        let lo = y.saturating_sub(r);
+        let hi = (y + r).min(height - 1);
+        let dst = &mut b.data[y * words..(y + 1) * words];
+        dst.copy_from_slice(&tmp[lo * words..(lo + 1) * words]);
+        for yy in lo + 1..=hi {
+            for (d, &v) in dst.iter_mut().zip(&tmp[yy * words..(yy + 1) * words]) {
+                if dilate {
+                    *d |= v;
+                } else {
+                    *d &= v;
+                }
+            }
+        }
+    }
+}
+
+/// Collects the runs of `value` of the packed mask into `s.runs` / `s.row_first`.
+fn collect_runs_bits(b: &Bits<'_>, value: bool, s: &mut MorphScratch) {
+    s.runs.clear();
+    s.row_first.clear();
+    let tail = b.tail_mask();
+    for y in 0..b.height {
+        s.row_first.push(s.runs.len() as u32);
+        let row = b.row(y);
+        let word = |i: usize| -> u64 {
+            let w = if value { row[i] } else { !row[i] };
+            if i + 1 == b.words {
+                w & tail
+            } else {
+                w
+            }
+        };
+        let mut start: Option<usize> = None;
+        for i in 0..b.words {
+            let mut w = word(i);
+            let base = i * 64;
+            let mut pos = 0u32;
+            // Walk the transitions inside this word.
+            loop {
+                match start {
+                    None => {
+                        if w == 0 {
+                            break;
+                        }
+                        let t = w.trailing_zeros();
+                        start = Some(base + (pos + t) as usize);
+                        pos += t;
+                        w = if t >= 63 { 0 } else { w >> t };
+                        // w now starts with ones
+                        let ones = (!w).trailing_zeros();
+                        if pos + ones >= 64 {
+                            break; // run continues into the next word
+                        }
+                        s.runs.push(Run {
+                            row: y as u32,
+                            start: start.unwrap_or(0) as u32,
+                            end: (base + (pos + ones) as usize) as u32,
+                        });
+                        start = None;
+                        pos += ones;
+                        w >>= ones;
+                    }
+                    Some(st) => {
+                        let ones = (!w).trailing_zeros().min(64 - pos);
+                        if pos + ones >= 64 {
+                            break;
+                        }
+                        s.runs.push(Run {
+                            row: y as u32,
+                            start: st as u32,
+                            end: (base + (pos + ones) as usize) as u32,
+                        });
+                        start = None;
+                        pos += ones;
+                        w >>= ones;
+                    }
+                }
+            }
+        }
+        if let Some(st) = start {
+            s.runs.push(Run {
+                row: y as u32,
+                start: st as u32,
+                end: b.width as u32,
+            });
+        }
+    }
+    s.row_first.push(s.runs.len() as u32);
+}
+
+/// The whole post-processing of a motion mask in one go: square closing of radius `r`,
+/// hole filling, removal of 8-connected regions under `min_area` pixels. Equivalent to
+/// [`close_square`], [`fill_holes`], [`remove_small_regions`] in turn, but done on a
+/// bit-packed copy (64 pixels per word op) and on runs, writing `mask` once at the end.
+pub fn postprocess_mask(
+    mask: &mut [bool],
+    width: usize,
+    height: usize,
+    r: usize,
+    fill: bool,
+    min_area: usize,
+    s: &mut MorphScratch,
+) {
+    if width == 0 || height == 0 {
+        return;
+    }
+    let mut data = std::mem::take(&mut s.bits);
+    let mut tmp = std::mem::take(&mut s.bits_tmp);
+    if r >= 64 {
+        // Beyond the shift range of one word: close on the byte mask first.
+        close_square(mask, width, height, r, s);
+    }
+    let words = pack(mask, width, height, &mut data);
+    let mut b = Bits {
+        words,
+        width,
+        height,
+        data: &mut data,
+    };
+    if r > 0 && r < 64 {
+        morph_bits(&mut b, r, true, &mut tmp);
+        morph_bits(&mut b, r, false, &mut tmp);
+    }
+    if fill {
+        collect_runs_bits(&b, false, s);
+        link_runs(height, false, s);
+        let n = s.runs.len();
+        s.flag.clear();
+        s.flag.resize(n, false);
+        for i in 0..n {
+            let run = s.runs[i];
+            if run.row == 0
+                || run.row as usize == height - 1
+                || run.start == 0
+                || run.end as usize == width
+            {
+                let root = find(&mut s.parent, i as u32);
+                s.flag[root as usize] = true;
+            }
+        }
+        for i in 0..n {
+            let root = find(&mut s.parent, i as u32);
+            if !s.flag[root as usize] {
+                let run = s.runs[i];
+                let row = &mut b.data[run.row as usize * words..(run.row as usize + 1) * words];
+                for x in run.start as usize..run.end as usize {
+                    row[x / 64] |= 1u64 << (x % 64);
+                }
+            }
+        }
+    }
+    collect_runs_bits(&b, true, s);
+    mask.fill(false);
+    let n = s.runs.len();
+    if min_area > 1 {
+        link_runs(height, true, s);
+        s.area.clear();
+        s.area.resize(n, 0);
+        for i in 0..n {
+            let root = find(&mut s.parent, i as u32) as usize;
+            s.area[root] += u64::from(s.runs[i].end - s.runs[i].start);
+        }
+    }
+    for i in 0..n {
+        let keep = min_area <= 1 || {
+            let root = find(&mut s.parent, i as u32) as usize;
+            s.area[root] >= min_area as u64
+        };
+        if keep {
+            let run = s.runs[i];
+            let base = run.row as usize * width;
+            mask[base + run.start as usize..base + run.end as usize].fill(true);
+        }
+    }
+    s.bits = data;
+    s.bits_tmp = tmp;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -385,6 +660,28 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn postprocess_equals_the_three_steps(
+            bits in proptest::collection::vec(proptest::bool::weighted(0.3), 70 * 9),
+            w in prop_oneof![Just(70usize), Just(64), Just(7), Just(130), Just(2)],
+            r in prop_oneof![0usize..4, Just(70)],
+            fill in any::<bool>(),
+            min_area in 0usize..12,
+        ) {
+            let h = bits.len() / w;
+            let bits = &bits[..w * h];
+            let mut s = MorphScratch::default();
+            let mut a = bits.to_vec();
+            close_square(&mut a, w, h, r, &mut s);
+            if fill {
+                fill_holes(&mut a, w, h, &mut s);
+            }
+            remove_small_regions(&mut a, w, h, min_area, &mut s);
+            let mut b = bits.to_vec();
+            postprocess_mask(&mut b, w, h, r, fill, min_area, &mut s);
+            prop_assert_eq!(a, b);
+        }
+
         #[test]
         fn dilation_matches_naive(bits in proptest::collection::vec(any::<bool>(), 60), r in 0usize..4) {
             let (w, h) = (10, 6);
