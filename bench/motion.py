@@ -12,12 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
-import numpy as np
+# numpy's OpenBLAS threads spin after use and would steal the 2 cores from both detectors.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import fluxpy
-from fluxpy import reference
+import numpy as np  # noqa: E402
+
+import fluxpy  # noqa: E402
+from fluxpy import reference  # noqa: E402
 
 
 def generated_frames(n: int, width: int, height: int, seed: int = 0) -> np.ndarray:

@@ -344,78 +344,103 @@ fn pack(mask: &[bool], width: usize, height: usize, out: &mut Vec<u64>) -> usize
     out.clear();
     out.resize(words * height, 0);
     for (row, dst) in mask.chunks_exact(width).zip(out.chunks_exact_mut(words)) {
-        for (chunk, word) in row.chunks(64).zip(dst.iter_mut()) {
+        pack_row(row, dst);
+    }
+    words
+}
+
+/// Packs one row of bools into bits; whole 64-pixel words as fixed-size arrays, which the
+/// compiler turns into byte compares and a movemask.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn pack_row(row: &[bool], dst: &mut [u64]) {
+    let mut chunks = row.chunks_exact(64);
+    for (chunk, word) in (&mut chunks).zip(dst.iter_mut()) {
+        if let Ok(c) = <&[bool; 64]>::try_from(chunk) {
             let mut w = 0u64;
-            for (j, bytes) in chunk.chunks(8).enumerate() {
-                // Eight 0/1 bytes to eight bits: the multiply gathers byte i's bit into bit
-                // 56 + i, with no carries between them.
-                let mut b = [0u8; 8];
-                for (d, &v) in b.iter_mut().zip(bytes) {
-                    *d = u8::from(v);
-                }
-                let g = u64::from_le_bytes(b).wrapping_mul(0x0102_0408_1020_4080) >> 56;
-                w |= g << (8 * j);
+            for (j, &b) in c.iter().enumerate() {
+                w |= u64::from(b) << j;
             }
             *word = w;
         }
     }
-    words
+    let rest = chunks.remainder();
+    if !rest.is_empty() {
+        if let Some(word) = dst.last_mut() {
+            *word = rest
+                .iter()
+                .enumerate()
+                .fold(0u64, |w, (j, &b)| w | (u64::from(b) << j));
+        }
+    }
 }
 
 /// Square dilation (`dilate`) or erosion of the packed mask, windows clipped to the image
 /// (outside pixels never count), using `tmp` for the horizontal pass.
 fn morph_bits(b: &mut Bits<'_>, r: usize, dilate: bool, tmp: &mut Vec<u64>) {
     let (words, height) = (b.words, b.height);
+    let len = b.data.len();
     let tail = b.tail_mask();
     let fill = if dilate { 0 } else { u64::MAX };
+    // tmp = horizontal result, then one row with a neutral word on each side.
     tmp.clear();
-    tmp.resize(b.data.len(), 0);
+    tmp.resize(len + words + 2, fill);
+    let (horiz, padded) = tmp.split_at_mut(len);
     // A window wider than the row covers it whole: clip the horizontal radius to the row.
-    let rh = r.min(63).min(b.width.saturating_sub(1));
+    let rh = r.min(63).min(b.width.saturating_sub(1)) as u32;
     for y in 0..height {
-        let src = &b.data[y * words..(y + 1) * words];
-        let dst = &mut tmp[y * words..(y + 1) * words];
-        for i in 0..words {
-            // Outside the row counts as neutral (0 for dilation, 1 for erosion).
-            let cur = if i + 1 == words {
-                (src[i] & tail) | (fill & !tail)
-            } else {
-                src[i]
-            };
-            let prev = if i == 0 { fill } else { src[i - 1] };
-            let next = if i + 1 >= words {
-                fill
-            } else if i + 2 == words {
-                (src[i + 1] & tail) | (fill & !tail)
-            } else {
-                src[i + 1]
-            };
+        padded[1..=words].copy_from_slice(&b.data[y * words..(y + 1) * words]);
+        // Bits past the width are neutral too.
+        padded[words] = (padded[words] & tail) | (fill & !tail);
+        let dst = &mut horiz[y * words..(y + 1) * words];
+        for (i, d) in dst.iter_mut().enumerate() {
+            let (prev, cur, next) = (padded[i], padded[i + 1], padded[i + 2]);
             let mut acc = cur;
-            for k in 1..=rh as u32 {
+            for k in 1..=rh {
                 let from_left = (cur << k) | (prev >> (64 - k));
                 let from_right = (cur >> k) | (next << (64 - k));
-                if dilate {
-                    acc |= from_left | from_right;
+                acc = if dilate {
+                    acc | from_left | from_right
                 } else {
-                    acc &= from_left & from_right;
-                }
+                    acc & from_left & from_right
+                };
             }
-            dst[i] = acc;
+            *d = acc;
         }
         dst[words - 1] &= tail;
     }
-    for y in 0..height {
-        let lo = y.saturating_sub(r);
-        let hi = (y + r).min(height - 1);
-        let dst = &mut b.data[y * words..(y + 1) * words];
-        dst.copy_from_slice(&tmp[lo * words..(lo + 1) * words]);
-        for yy in lo + 1..=hi {
-            for (d, &v) in dst.iter_mut().zip(&tmp[yy * words..(yy + 1) * words]) {
-                if dilate {
-                    *d |= v;
-                } else {
-                    *d &= v;
-                }
+    let horiz = &horiz[..];
+    let combine = |d: &mut [u64], src: &[u64]| {
+        if dilate {
+            d.iter_mut().zip(src).for_each(|(d, &v)| *d |= v);
+        } else {
+            d.iter_mut().zip(src).for_each(|(d, &v)| *d &= v);
+        }
+    };
+    // Vertical: the rows whose window lies inside the image in one sweep per offset, the
+    // first and last r rows with their windows clipped.
+    b.data.copy_from_slice(horiz);
+    if height > 2 * r {
+        let inner = r * words..(height - r) * words;
+        for k in 1..=r {
+            let d = k * words;
+            combine(
+                &mut b.data[inner.clone()],
+                &horiz[inner.start - d..inner.end - d],
+            );
+            combine(
+                &mut b.data[inner.clone()],
+                &horiz[inner.start + d..inner.end + d],
+            );
+        }
+    }
+    let edge_rows = (0..r.min(height)).chain(height.saturating_sub(r).max(r.min(height))..height);
+    for y in edge_rows {
+        for yy in y.saturating_sub(r)..=(y + r).min(height - 1) {
+            if yy != y {
+                combine(
+                    &mut b.data[y * words..(y + 1) * words],
+                    &horiz[yy * words..(yy + 1) * words],
+                );
             }
         }
     }
