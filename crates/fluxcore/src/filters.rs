@@ -139,33 +139,7 @@ pub fn correlate_row<const FMA: bool>(row: &[f32], kernel: &[f32], out: &mut [f3
         correlate_clamped(row, kernel, out, 0..n);
         return;
     }
-    let inner = &mut out[h..n - h];
-    // One pass with the window in registers when the length is a common one (the compiler
-    // unrolls the taps and vectorises over x); one pass per tap otherwise.
-    match kernel.len() {
-        1 => inner
-            .iter_mut()
-            .zip(row)
-            .for_each(|(o, &v)| *o = kernel[0] * v),
-        3 => correlate_fixed::<FMA, 3>(row, kernel, inner),
-        5 => correlate_fixed::<FMA, 5>(row, kernel, inner),
-        7 => correlate_fixed::<FMA, 7>(row, kernel, inner),
-        9 => correlate_fixed::<FMA, 9>(row, kernel, inner),
-        11 => correlate_fixed::<FMA, 11>(row, kernel, inner),
-        13 => correlate_fixed::<FMA, 13>(row, kernel, inner),
-        15 => correlate_fixed::<FMA, 15>(row, kernel, inner),
-        _ => {
-            let w0 = kernel[0];
-            for (o, &v) in inner.iter_mut().zip(&row[..n - 2 * h]) {
-                *o = w0 * v;
-            }
-            for (k, &w) in kernel.iter().enumerate().skip(1) {
-                for (o, &v) in inner.iter_mut().zip(&row[k..n - 2 * h + k]) {
-                    *o += w * v;
-                }
-            }
-        }
-    }
+    correlate_valid::<FMA>(row, kernel, &mut out[h..n - h]);
     correlate_clamped(row, kernel, out, (0..h).chain(n - h..n));
 }
 
@@ -205,37 +179,6 @@ fn correlate_clamped(
             .map(|(k, &w)| w * row[(x + k).saturating_sub(h).min(n - 1)])
             .sum();
     }
-}
-
-/// Correlates one row with two kernels of the same length at once (one read of the row).
-#[inline(always)]
-pub fn correlate_row_pair<const FMA: bool>(
-    row: &[f32],
-    k1: &[f32],
-    k2: &[f32],
-    out1: &mut [f32],
-    out2: &mut [f32],
-) {
-    let n = row.len();
-    let h = k1.len() / 2;
-    match k1.len() {
-        3 if n > 2 * h && k2.len() == 3 => {
-            correlate_pair_fixed::<FMA, 3>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
-        }
-        5 if n > 2 * h && k2.len() == 5 => {
-            correlate_pair_fixed::<FMA, 5>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
-        }
-        7 if n > 2 * h && k2.len() == 7 => {
-            correlate_pair_fixed::<FMA, 7>(row, k1, k2, &mut out1[h..n - h], &mut out2[h..n - h])
-        }
-        _ => {
-            correlate_row::<FMA>(row, k1, out1);
-            correlate_row::<FMA>(row, k2, out2);
-            return;
-        }
-    }
-    correlate_clamped(row, k1, out1, (0..h).chain(n - h..n));
-    correlate_clamped(row, k2, out2, (0..h).chain(n - h..n));
 }
 
 #[inline(always)]

@@ -226,26 +226,33 @@ fn link_runs(height: usize, diagonal: bool, s: &mut MorphScratch) {
     }
 }
 
+/// Sets `s.flag[root]` for the linked runs' components that touch the image border; returns
+/// the number of runs. The unflagged background components are the holes.
+fn flag_border_components(width: usize, height: usize, s: &mut MorphScratch) -> usize {
+    let n = s.runs.len();
+    s.flag.clear();
+    s.flag.resize(n, false);
+    for i in 0..n {
+        let run = s.runs[i];
+        let at_border = run.row == 0
+            || run.row as usize == height - 1
+            || run.start == 0
+            || run.end as usize == width;
+        if at_border {
+            let root = find(&mut s.parent, i as u32);
+            s.flag[root as usize] = true;
+        }
+    }
+    n
+}
+
 /// Fills holes: background regions not 4-connected to the image border become foreground.
 pub fn fill_holes(mask: &mut [bool], width: usize, height: usize, s: &mut MorphScratch) {
     if width == 0 || height == 0 {
         return;
     }
     label_runs(mask, width, height, false, false, s);
-    let n = s.runs.len();
-    s.flag.clear();
-    s.flag.resize(n, false);
-    for i in 0..n {
-        let run = s.runs[i];
-        if run.row == 0
-            || run.row as usize == height - 1
-            || run.start == 0
-            || run.end as usize == width
-        {
-            let root = find(&mut s.parent, i as u32);
-            s.flag[root as usize] = true;
-        }
-    }
+    let n = flag_border_components(width, height, s);
     for i in 0..n {
         let root = find(&mut s.parent, i as u32);
         if !s.flag[root as usize] {
@@ -556,20 +563,7 @@ pub fn postprocess_mask(
     if fill {
         collect_runs_bits(&b, false, s);
         link_runs(height, false, s);
-        let n = s.runs.len();
-        s.flag.clear();
-        s.flag.resize(n, false);
-        for i in 0..n {
-            let run = s.runs[i];
-            if run.row == 0
-                || run.row as usize == height - 1
-                || run.start == 0
-                || run.end as usize == width
-            {
-                let root = find(&mut s.parent, i as u32);
-                s.flag[root as usize] = true;
-            }
-        }
+        let n = flag_border_components(width, height, s);
         for i in 0..n {
             let root = find(&mut s.parent, i as u32);
             if !s.flag[root as usize] {

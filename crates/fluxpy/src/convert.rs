@@ -1,5 +1,8 @@
 //! numpy arrays in: dtype and dimension checks with clear errors, zero-copy views.
 
+use fluxcore::flux::VideoView;
+use fluxcore::FrameView;
+use ndarray::{Ix2, Ix3};
 use numpy::{
     PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
 };
@@ -62,5 +65,23 @@ impl<'py> PixelArray<'py> {
             "DtypeError",
             format!("{what} must be uint8, uint16 or float32, got dtype {dtype}; convert it with .astype(np.float32)"),
         ))
+    }
+
+    /// The array as a 2-D frame view (None when it is not 2-D; checked in `extract`).
+    pub fn frame_view(&self) -> Option<FrameView<'_>> {
+        Some(match self {
+            PixelArray::U8(a) => FrameView::U8(a.as_array().into_dimensionality::<Ix2>().ok()?),
+            PixelArray::U16(a) => FrameView::U16(a.as_array().into_dimensionality::<Ix2>().ok()?),
+            PixelArray::F32(a) => FrameView::F32(a.as_array().into_dimensionality::<Ix2>().ok()?),
+        })
+    }
+
+    /// The array as a 3-D video view (None when it is not 3-D; checked in `extract`).
+    pub fn video_view(&self) -> Option<VideoView<'_>> {
+        Some(match self {
+            PixelArray::U8(a) => VideoView::U8(a.as_array().into_dimensionality::<Ix3>().ok()?),
+            PixelArray::U16(a) => VideoView::U16(a.as_array().into_dimensionality::<Ix3>().ok()?),
+            PixelArray::F32(a) => VideoView::F32(a.as_array().into_dimensionality::<Ix3>().ok()?),
+        })
     }
 }

@@ -1,22 +1,12 @@
 //! Bindings of `fluxcore::flux`: `FluxTensor`, `FluxFrame`, `flux_video`.
 
-use fluxcore::flux::VideoView;
-use fluxcore::{FluxConfig, FluxFrame, FluxTensor, FrameView};
-use ndarray::{Ix2, Ix3};
+use fluxcore::{FluxConfig, FluxFrame, FluxTensor};
 use numpy::{IntoPyArray, PyArray2, PyArray3};
 use pyo3::prelude::*;
 
 use crate::convert::PixelArray;
 use crate::errors::{raise, to_py};
 use crate::threads;
-
-fn as_2d<T>(a: ndarray::ArrayViewD<'_, T>) -> Option<ndarray::ArrayView2<'_, T>> {
-    a.into_dimensionality::<Ix2>().ok()
-}
-
-fn as_3d<T>(a: ndarray::ArrayViewD<'_, T>) -> Option<ndarray::ArrayView3<'_, T>> {
-    a.into_dimensionality::<Ix3>().ok()
-}
 
 /// One result of the flux tensor detector.
 #[pyclass(name = "FluxFrame", module = "fluxpy", frozen)]
@@ -155,26 +145,10 @@ impl PyFluxTensor {
     fn push(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<Option<PyFluxFrame>> {
         let arr = PixelArray::extract(frame, 2, "frame")?;
         let inner = &mut self.inner;
-        let result = match &arr {
-            PixelArray::U8(a) => {
-                let v = as_2d(a.as_array()).map(FrameView::U8);
-                py.allow_threads(|| {
-                    v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned()))))
-                })
-            }
-            PixelArray::U16(a) => {
-                let v = as_2d(a.as_array()).map(FrameView::U16);
-                py.allow_threads(|| {
-                    v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned()))))
-                })
-            }
-            PixelArray::F32(a) => {
-                let v = as_2d(a.as_array()).map(FrameView::F32);
-                py.allow_threads(|| {
-                    v.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned()))))
-                })
-            }
-        };
+        let view = arr.frame_view();
+        let result = py.allow_threads(|| {
+            view.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned()))))
+        });
         match result {
             None => Err(raise(py, "ShapeError", "frame must be 2-D".into())),
             Some(Err(e)) => Err(to_py(py, e)),
@@ -244,20 +218,8 @@ pub fn flux_video<'py>(
     );
     let mut ft = FluxTensor::new(cfg).map_err(|e| to_py(py, e))?;
     let arr = PixelArray::extract(video, 3, "video")?;
-    let result = match &arr {
-        PixelArray::U8(a) => {
-            let v = as_3d(a.as_array()).map(VideoView::U8);
-            py.allow_threads(|| v.map(|v| threads::run(|| ft.process_video(v))))
-        }
-        PixelArray::U16(a) => {
-            let v = as_3d(a.as_array()).map(VideoView::U16);
-            py.allow_threads(|| v.map(|v| threads::run(|| ft.process_video(v))))
-        }
-        PixelArray::F32(a) => {
-            let v = as_3d(a.as_array()).map(VideoView::F32);
-            py.allow_threads(|| v.map(|v| threads::run(|| ft.process_video(v))))
-        }
-    };
+    let view = arr.video_view();
+    let result = py.allow_threads(|| view.map(|v| threads::run(|| ft.process_video(v))));
     match result {
         None => Err(raise(py, "ShapeError", "video must be 3-D".into())),
         Some(Err(e)) => Err(to_py(py, e)),
