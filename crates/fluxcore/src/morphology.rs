@@ -226,6 +226,18 @@ fn link_runs(height: usize, diagonal: bool, s: &mut MorphScratch) {
     }
 }
 
+/// Sums the pixels of each linked component into `s.area[root]`; returns the number of runs.
+fn component_areas(s: &mut MorphScratch) -> usize {
+    let n = s.runs.len();
+    s.area.clear();
+    s.area.resize(n, 0);
+    for i in 0..n {
+        let root = find(&mut s.parent, i as u32) as usize;
+        s.area[root] += u64::from(s.runs[i].end - s.runs[i].start);
+    }
+    n
+}
+
 /// Sets `s.flag[root]` for the linked runs' components that touch the image border; returns
 /// the number of runs. The unflagged background components are the holes.
 fn flag_border_components(width: usize, height: usize, s: &mut MorphScratch) -> usize {
@@ -275,13 +287,7 @@ pub fn remove_small_regions(
         return;
     }
     label_runs(mask, width, height, true, true, s);
-    let n = s.runs.len();
-    s.area.clear();
-    s.area.resize(n, 0);
-    for i in 0..n {
-        let root = find(&mut s.parent, i as u32) as usize;
-        s.area[root] += u64::from(s.runs[i].end - s.runs[i].start);
-    }
+    let n = component_areas(s);
     for i in 0..n {
         let root = find(&mut s.parent, i as u32) as usize;
         if s.area[root] < min_area as u64 {
@@ -580,12 +586,7 @@ pub fn postprocess_mask(
     let n = s.runs.len();
     if min_area > 1 {
         link_runs(height, true, s);
-        s.area.clear();
-        s.area.resize(n, 0);
-        for i in 0..n {
-            let root = find(&mut s.parent, i as u32) as usize;
-            s.area[root] += u64::from(s.runs[i].end - s.runs[i].start);
-        }
+        component_areas(s);
     }
     for i in 0..n {
         let keep = min_area <= 1 || {
