@@ -13,7 +13,14 @@ True
 
 from __future__ import annotations
 
-from ._errors import ConfigError, DtypeError, FluxError, NonFiniteError, ShapeError
+from ._errors import (
+    ConfigError,
+    DtypeError,
+    FluxError,
+    FormatError,
+    NonFiniteError,
+    ShapeError,
+)
 from ._fluxpy import (
     FluxFrame,
     FluxTensor,
@@ -29,6 +36,7 @@ __all__ = [
     "FluxError",
     "FluxFrame",
     "FluxTensor",
+    "FormatError",
     "NonFiniteError",
     "ShapeError",
     "__version__",

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DtypeError", "FluxError", "NonFiniteError", "ShapeError"]
+__all__ = [
+    "ConfigError",
+    "DtypeError",
+    "FluxError",
+    "FormatError",
+    "NonFiniteError",
+    "ShapeError",
+]
 
 
 class FluxError(Exception):
@@ -23,3 +30,7 @@ class DtypeError(FluxError, TypeError):
 
 class NonFiniteError(FluxError, ValueError):
     """A float frame holds NaN or an infinity."""
+
+
+class FormatError(FluxError, ValueError):
+    """A file does not hold what its format requires (a MOTChallenge text file, a mask image)."""
