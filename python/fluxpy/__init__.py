@@ -13,6 +13,7 @@ True
 
 from __future__ import annotations
 
+from . import synth
 from ._errors import (
     ConfigError,
     DtypeError,
@@ -43,4 +44,5 @@ __all__ = [
     "flux_video",
     "get_num_threads",
     "set_num_threads",
+    "synth",
 ]

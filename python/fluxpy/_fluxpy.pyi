@@ -63,6 +63,29 @@ def flux_video(
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
     """Runs the detector over a (T, H, W) video; returns (trace, mask), both (T, H, W)."""
 
+def synth_scene(
+    name: str,
+    n_frames: int,
+    height: int,
+    width: int,
+    seed: int,
+    objects: bool = True,
+) -> tuple[
+    npt.NDArray[np.uint8],
+    npt.NDArray[np.uint8],
+    npt.NDArray[np.uint32],
+    npt.NDArray[np.uint8],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.float32],
+    npt.NDArray[np.bool_],
+]:
+    """Renders a scene: (ir (T, H, W), rgb (T, H, W, 3), labels (T, H, W) uint32, cdnet
+    (T, H, W), boxes (N, 7) int64 [frame, id, x, y, w, h, MOT17 class], visibility (N,),
+    hot_spots (H, W)). Use fluxpy.synth.scene instead."""
+
+def synth_scene_names() -> list[str]:
+    """The scene names."""
+
 def set_num_threads(n: int) -> None:
     """Sets the worker threads of every fluxpy call; 0 restores the default."""
 

@@ -1,127 +1,397 @@
-//! Small deterministic synthetic sequences with ground truth, for demos and tests.
+//! Deterministic synthetic sequences with ground truth, for demos, tests and benchmarks.
 //!
-//! [`moving_pattern`] is a stand-in until the full registered IR + RGB scene generator
-//! exists: one 8-bit channel, a static textured background, mild sensor noise and three
-//! moving objects whose pixels are known exactly.
+//! [`scene`] renders registered 8-bit IR and 24-bit RGB video of a stationary camera
+//! watching a street, with exact per-frame ground truth. The scenes reproduce what the
+//! paper (Sections I and VII) says makes real recordings hard: moving cast shadows and
+//! cloud shadows in the visible channel, static IR hot spots (lamp posts, lit windows,
+//! warm ground), the "halo" of uncooled sensors, low IR signal-to-noise ratio, objects
+//! that are not hotter than their surroundings, people walking side by side, and people
+//! crossing. [`moving_pattern`] is the older, single-channel stand-in.
+//!
+//! # Rendering model
+//!
+//! Everything is designed in a 320 x 240 reference frame at 30 frames per second and
+//! mapped to the requested size by scaling x by `width / 320` and y by `height / 240`:
+//! positions, sizes and speeds (pixels per frame) all scale with the frame; the timing
+//! (in frames) does not. A pixel belongs to a shape when its centre does (no
+//! anti-aliasing), so the label image is exact.
+//!
+//! - **Static background**, the same for every scene and seed: a brick facade with
+//!   windows, two lamp posts, grass, a paved sidewalk (where people walk), a curb, a
+//!   two-lane road with a dashed centre line, more grass. IR: a smooth temperature field
+//!   (about 100 grey levels, slowly varying) plus a per-material offset (road +10, grass
+//!   -8 ...) and a faint texture, plus **static hot spots** that never move: lit windows
+//!   (+55), lamp heads (+85 with a glow) and poles (+22), and a patch of warm ground on
+//!   the grass (up to +20). [`Scene::hot_spots`] marks them. RGB: material colours with
+//!   value-noise texture (grass, paving joints, mortar, asphalt).
+//! - **Objects**: people (head disc, rounded-box torso, capsule legs and arms that swing
+//!   with the gait phase, about 36 x 11 reference pixels) and vehicles (side view: body,
+//!   engine hood, cabin with windows, wheels; cars 44 and vans 60 pixels long), on
+//!   constant-velocity paths or paths with a gentle turn (a circular arc), at different
+//!   speeds. Nearer objects (lower foot point) occlude farther ones. Each scene's
+//!   choreography recurs: actor `j`'s instance `k` follows the same path `k * period`
+//!   frames later with its own id `1 + j + k * n_actors`, so objects enter and leave
+//!   through the frame borders however long the sequence (or are in view at frame 0).
+//! - **IR appearance**: an object pixel is the temperature field at the object's centre
+//!   plus a per-part contrast (a pedestrian's head about +44, torso +30, legs +27; a
+//!   car's hood +55, body +22, windows -12), replacing the background. Around each object
+//!   the background gets a **halo**, `-0.35 x contrast x (1 - d/7)^2` at distance `d`
+//!   (reference pixels) from the outline: a dark ring around warm objects, a bright one
+//!   around cold ones. The sensor adds a static column pattern (fixed-pattern noise,
+//!   sigma 1) and per-frame noise of sigma [`IR_NOISE_SIGMA`] (low SNR).
+//! - **RGB appearance**: object colours (clothes, skin, paint). **Cast shadows**: with the
+//!   sun of a scene, a point `h` pixels above the ground at `(x, foot)` casts its shadow
+//!   at `(x + kx h, foot + ky h)`, a darkened, sheared copy of the silhouette on the
+//!   ground (RGB only; CDnet code 50). A **cloud shadow** (soft-edged, irregular ellipse,
+//!   darkening by up to 45 %) sweeps across the frame in the `shadows` scene (RGB only; it
+//!   is background, code 0). Then mild per-frame noise of sigma [`RGB_NOISE_SIGMA`].
+//! - **Noise** is a counter-based splitmix64 generator keyed by (seed, frame, pixel,
+//!   channel): the same on every platform and thread count.
+//!
+//! # Ground truth
+//!
+//! Per frame: [`Scene::labels`], the id of the object seen at each pixel (0 background);
+//! [`Scene::cdnet`], the CDnet 2014 codes ([`CDNET_BACKGROUND`], [`CDNET_SHADOW`] on
+//! cast-shadow pixels that show no object, [`CDNET_BOUNDARY`] on the pixels that have a
+//! 4-neighbour on the other side of an object/non-object boundary, i.e. a band of one
+//! pixel on each side of every outline, and [`CDNET_OBJECT`]); and [`Scene::boxes`], the
+//! box of each object's visible pixels with its class and visibility (visible pixels over
+//! the pixels of its whole silhouette, occluded or outside the frame ones included).
+//!
+//! The seed changes the noise and, per instance, small variations of colour and IR
+//! contrast (not for the camouflaged walkers); the background, the paths, the gait and
+//! hence the labels do not depend on it.
 
-use ndarray::{Array2, Array3};
+mod layout;
+mod pattern;
+mod render;
+mod scenes;
+mod shapes;
 
-/// Reference frame size the object sizes are given for (`320 x 240`).
+use std::fmt;
+use std::str::FromStr;
+
+use ndarray::{Array2, Array3, Array4, Axis};
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+
+pub use pattern::moving_pattern;
+
+/// Reference frame size the scenes are designed for (`320 x 240`).
 const REF_WIDTH: f64 = 320.0;
 const REF_HEIGHT: f64 = 240.0;
 
-/// Mean grey level of the background.
-const BASE_LEVEL: f64 = 110.0;
-/// Peak amplitude of the static "hot spots" added to the background.
-const HOT_SPOT_LEVEL: f64 = 50.0;
-/// Standard deviation of the per-frame noise, in grey levels.
-const NOISE_SIGMA: f64 = 2.0;
+/// Frame rate the speeds are designed for, frames per second.
+pub const FRAME_RATE: u32 = 30;
+/// Standard deviation of the per-frame IR sensor noise, grey levels.
+pub const IR_NOISE_SIGMA: f64 = 3.5;
+/// Standard deviation of the per-frame RGB noise, per channel.
+pub const RGB_NOISE_SIGMA: f64 = 1.5;
+/// Smallest frame width [`scene`] accepts.
+pub const MIN_WIDTH: usize = 64;
+/// Smallest frame height [`scene`] accepts.
+pub const MIN_HEIGHT: usize = 48;
+/// Largest frame side [`scene`] accepts.
+pub const MAX_SIDE: usize = 8192;
+/// Largest sequence [`scene`] renders, `frames x height x width` (2^28 pixels: about
+/// 2.4 GB of output at 9 bytes per pixel).
+pub const MAX_PIXELS: usize = 1 << 28;
 
-/// Generates a `n_frames x height x width` 8-bit sequence and its ground-truth object mask.
-///
-/// The scene, in grey levels:
-/// - a static background: a smooth low-frequency pattern (`110 +- 20`) plus four static
-///   Gaussian "hot spots" (`+50` at their centre) that never move;
-/// - per-frame noise with a standard deviation of 2 grey levels (a sum of four uniforms, so
-///   bounded by +-7), drawn from a counter-based splitmix64 generator keyed by
-///   `(seed, frame, row, column)`;
-/// - three moving objects, each drawn as `background + contrast`, later ones occluding
-///   earlier ones:
-///   1. a `12 x 30` (width x height) rectangle moving right at 1 px/frame, contrast `+60`;
-///   2. a `12 x 30` rectangle moving left at 2 px/frame, contrast `-50`;
-///   3. a disc of radius 8 moving diagonally at 1.5 px/frame, contrast `+45`.
-///
-///   Sizes are for `320 x 240` and scale with the frame size (at least 1 px); speeds are in
-///   pixels per frame whatever the size. Objects bounce off the frame borders, so they stay
-///   in view however long the sequence is.
-///
-/// The levels are chosen so that no pixel clips at 0 or 255: wherever the mask is `true` the
-/// video differs from the background-only render, and nowhere else.
-///
-/// Only the noise depends on `seed`; the background, the motion and hence the mask are the
-/// same for every seed. The output is identical on every platform for the same arguments.
-///
-/// Zero sizes are not an error: if any of `n_frames`, `height`, `width` is 0 the result is a
-/// pair of empty arrays of that shape.
-pub fn moving_pattern(
-    n_frames: usize,
-    height: usize,
-    width: usize,
-    seed: u64,
-) -> (Array3<u8>, Array3<bool>) {
-    render(n_frames, height, width, seed, true)
+/// CDnet code of background pixels.
+pub const CDNET_BACKGROUND: u8 = 0;
+/// CDnet code of moving cast-shadow pixels.
+pub const CDNET_SHADOW: u8 = 50;
+/// CDnet code of the band along object boundaries (ignored when scoring).
+pub const CDNET_BOUNDARY: u8 = 170;
+/// CDnet code of object pixels.
+pub const CDNET_OBJECT: u8 = 255;
+
+/// The named scenes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum SceneName {
+    /// Two people walking towards each other on (nearly) the same line: occlusion, merge
+    /// and split around frame 62; a third person walks on the grass. The demo's default.
+    #[default]
+    Crossing,
+    /// Two people walking shoulder to shoulder (one blob); from frame 50 one turns
+    /// towards the camera and they separate.
+    SideBySide,
+    /// Two people and a car with long moving cast shadows, and a cloud shadow sweeping
+    /// across most of the frame (RGB only): the paper's Fig. 6 difficulty.
+    Shadows,
+    /// One person with near-zero / inverted IR contrast but strong colours, and one
+    /// dressed in the grass's colour but warm in IR.
+    Camouflage,
+    /// Cars and a van at different speeds in two lanes, and a pedestrian.
+    Traffic,
 }
 
-/// Renders the sequence, with or without the objects (the background-only render keeps the
-/// same noise, so it differs from the full render exactly on the objects).
-fn render(
-    n_frames: usize,
-    height: usize,
-    width: usize,
-    seed: u64,
-    with_objects: bool,
-) -> (Array3<u8>, Array3<bool>) {
-    let shape = (n_frames, height, width);
-    let mut video = Array3::<u8>::zeros(shape);
-    let mut mask = Array3::<bool>::from_elem(shape, false);
-    if n_frames == 0 || height == 0 || width == 0 {
-        return (video, mask);
-    }
-    let background = background(height, width);
-    let objects = Scene::new(height, width);
-    // Contrast of the topmost object at each pixel of the current frame (0 = none).
-    let mut contrast = Array2::<f64>::zeros((height, width));
-    let mut inside = Array2::<bool>::from_elem((height, width), false);
-    for t in 0..n_frames {
-        contrast.fill(0.0);
-        inside.fill(false);
-        if with_objects {
-            objects.paint(t, &mut contrast, &mut inside);
+impl SceneName {
+    /// Every scene, in a fixed order.
+    pub const ALL: [SceneName; 5] = [
+        SceneName::Crossing,
+        SceneName::SideBySide,
+        SceneName::Shadows,
+        SceneName::Camouflage,
+        SceneName::Traffic,
+    ];
+
+    /// The scene's name: lowercase, as parsed by [`FromStr`].
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SceneName::Crossing => "crossing",
+            SceneName::SideBySide => "side_by_side",
+            SceneName::Shadows => "shadows",
+            SceneName::Camouflage => "camouflage",
+            SceneName::Traffic => "traffic",
         }
-        let frame_key = splitmix64(seed ^ splitmix64(t as u64));
-        for y in 0..height {
-            for x in 0..width {
-                let key = frame_key ^ splitmix64(((y as u64) << 32) | x as u64);
-                let v = background[[y, x]] + noise(key) + contrast[[y, x]];
-                video[[t, y, x]] = v.round().clamp(0.0, 255.0) as u8;
-                mask[[t, y, x]] = inside[[y, x]];
+    }
+
+    /// A one-line description of the scene.
+    pub fn description(self) -> &'static str {
+        match self {
+            SceneName::Crossing => {
+                "two people walk towards each other on one line (occlusion, merge, split \
+                 around frame 62); a third walks on the grass"
+            }
+            SceneName::SideBySide => {
+                "two people walk shoulder to shoulder as one blob; from frame 50 one turns \
+                 towards the camera and they separate"
+            }
+            SceneName::Shadows => {
+                "two people and a car with long moving cast shadows, and a cloud shadow \
+                 sweeping across most of the frame (RGB only)"
+            }
+            SceneName::Camouflage => {
+                "one person with near-zero IR contrast but strong colours, one in the \
+                 grass's colour but warm in IR"
+            }
+            SceneName::Traffic => {
+                "cars and a van at different speeds in two lanes, and a pedestrian"
             }
         }
     }
-    (video, mask)
+
+    fn names() -> String {
+        SceneName::ALL.map(SceneName::as_str).join(", ")
+    }
 }
 
-/// The static background: low-frequency pattern plus hot spots, before noise.
-fn background(height: usize, width: usize) -> Array2<f64> {
-    use std::f64::consts::TAU;
-    let (h, w) = (height as f64, width as f64);
-    let scale = (w / REF_WIDTH).min(h / REF_HEIGHT);
-    // Hot spots at fixed relative positions, radius (sigma) ~4 px at 320x240.
-    let spots = [(0.15, 0.2), (0.85, 0.15), (0.7, 0.8), (0.25, 0.85)];
-    let sigma = (4.0 * scale).max(0.75);
-    Array2::from_shape_fn((height, width), |(y, x)| {
-        let (fx, fy) = ((x as f64 + 0.5) / w, (y as f64 + 0.5) / h);
-        let mut v = BASE_LEVEL
-            + 10.0 * (TAU * (1.3 * fx + 0.2)).sin() * (TAU * (0.7 * fy)).cos()
-            + 10.0 * (TAU * (0.9 * fx + 1.1 * fy + 0.4)).sin();
-        for &(sx, sy) in &spots {
-            let dx = x as f64 + 0.5 - sx * w;
-            let dy = y as f64 + 0.5 - sy * h;
-            v += HOT_SPOT_LEVEL * (-(dx * dx + dy * dy) / (2.0 * sigma * sigma)).exp();
+impl fmt::Display for SceneName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for SceneName {
+    type Err = Error;
+
+    /// Parses a scene name (exact, lowercase); the error lists the valid names.
+    fn from_str(s: &str) -> Result<Self> {
+        SceneName::ALL
+            .into_iter()
+            .find(|n| n.as_str() == s)
+            .ok_or_else(|| {
+                Error::Config(format!(
+                    "unknown scene {s:?}; the scenes are: {}",
+                    SceneName::names()
+                ))
+            })
+    }
+}
+
+/// What an object is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ObjectClass {
+    /// A pedestrian.
+    Person,
+    /// A car or a van.
+    Vehicle,
+}
+
+impl ObjectClass {
+    /// The MOTChallenge (MOT17) class number: 1 pedestrian, 3 car.
+    pub fn mot_class(self) -> u8 {
+        match self {
+            ObjectClass::Person => 1,
+            ObjectClass::Vehicle => 3,
         }
-        v
-    })
+    }
+
+    /// `"person"` or `"vehicle"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ObjectClass::Person => "person",
+            ObjectClass::Vehicle => "vehicle",
+        }
+    }
 }
 
-/// Approximately Gaussian noise with standard deviation [`NOISE_SIGMA`] from one 64-bit key:
-/// the sum of four 16-bit uniforms (Irwin-Hall), bounded by `+- 2 sqrt(3) sigma`.
-fn noise(key: u64) -> f64 {
-    let bits = splitmix64(key);
-    let sum: f64 = (0..4)
-        .map(|k| ((bits >> (16 * k)) & 0xffff) as f64 / 65536.0 - 0.5)
-        .sum();
-    // Var of one uniform on [-1/2, 1/2) is 1/12, so the sum of four has sigma 1/sqrt(3).
-    sum * NOISE_SIGMA * 3f64.sqrt()
+/// The ground truth of one object in one frame where it is visible.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GtBox {
+    /// Frame index, 0-based.
+    pub frame: usize,
+    /// Object id, 1-based (the value of its pixels in [`Scene::labels`]).
+    pub id: u32,
+    /// Left column of the object's visible pixels (0-based).
+    pub x: usize,
+    /// Top row of the object's visible pixels (0-based).
+    pub y: usize,
+    /// Width of the box of the visible pixels (at least 1).
+    pub w: usize,
+    /// Height of the box of the visible pixels (at least 1).
+    pub h: usize,
+    /// What the object is.
+    pub class: ObjectClass,
+    /// Visible pixels over the pixels of the whole silhouette (occluded parts and parts
+    /// outside the frame count as hidden), in `(0, 1]`.
+    pub visibility: f32,
+}
+
+/// A rendered scene: registered IR and RGB video and its ground truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Which scene.
+    pub name: SceneName,
+    /// 8-bit IR video, `frames x height x width`.
+    pub ir: Array3<u8>,
+    /// 24-bit colour video, `frames x height x width x 3`, channels in RGB order.
+    pub rgb: Array4<u8>,
+    /// Id of the object seen at each pixel (the nearest one), 0 for background;
+    /// `frames x height x width`.
+    pub labels: Array3<u32>,
+    /// CDnet 2014 codes ([`CDNET_BACKGROUND`], [`CDNET_SHADOW`], [`CDNET_BOUNDARY`],
+    /// [`CDNET_OBJECT`]), `frames x height x width`.
+    pub cdnet: Array3<u8>,
+    /// One box per visible object per frame, by frame then id.
+    pub boxes: Vec<GtBox>,
+    /// Static IR hot spots (lamp posts, lit windows, warm ground), `height x width`.
+    pub hot_spots: Array2<bool>,
+}
+
+/// Renders `n_frames` frames of the scene `name` at `height x width` for `seed`.
+///
+/// Deterministic: the same arguments give the same scene on every platform and thread
+/// count. Frames are rendered in parallel on the current rayon pool.
+///
+/// # Errors
+/// [`Error::Config`] when `n_frames` is 0, the frame is smaller than [`MIN_WIDTH`] x
+/// [`MIN_HEIGHT`] or has a side over [`MAX_SIDE`], or the sequence has more than
+/// [`MAX_PIXELS`] pixels.
+pub fn scene(
+    name: SceneName,
+    n_frames: usize,
+    height: usize,
+    width: usize,
+    seed: u64,
+) -> Result<Scene> {
+    render_scene(name, n_frames, height, width, seed, render::Layers::ALL)
+}
+
+/// The same sequence as [`scene`] without its objects (and hence without their halos and
+/// cast shadows): the same background, cloud and noise, all-zero labels, no boxes. Where
+/// it differs from [`scene`]'s video, an object (or its halo or shadow) is.
+///
+/// # Errors
+/// As [`scene`].
+pub fn scene_background(
+    name: SceneName,
+    n_frames: usize,
+    height: usize,
+    width: usize,
+    seed: u64,
+) -> Result<Scene> {
+    let layers = render::Layers {
+        objects: false,
+        shadows: false,
+        cloud: true,
+    };
+    render_scene(name, n_frames, height, width, seed, layers)
+}
+
+fn check_size(n_frames: usize, height: usize, width: usize) -> Result<()> {
+    if n_frames == 0 {
+        return Err(Error::Config("n_frames must be at least 1".into()));
+    }
+    if width < MIN_WIDTH || height < MIN_HEIGHT {
+        return Err(Error::Config(format!(
+            "frame size {width}x{height} (width x height) is too small: the scenes need at \
+             least {MIN_WIDTH}x{MIN_HEIGHT}"
+        )));
+    }
+    if width > MAX_SIDE || height > MAX_SIDE {
+        return Err(Error::Config(format!(
+            "frame size {width}x{height} (width x height) is too large: at most {MAX_SIDE} \
+             per side"
+        )));
+    }
+    match n_frames
+        .checked_mul(height)
+        .and_then(|v| v.checked_mul(width))
+    {
+        Some(px) if px <= MAX_PIXELS => Ok(()),
+        _ => Err(Error::Config(format!(
+            "{n_frames} frames of {width}x{height} is more than the generator's limit of \
+             {MAX_PIXELS} pixels (about {} GB of output); ask for fewer frames",
+            MAX_PIXELS * 9 / 1_000_000_000
+        ))),
+    }
+}
+
+fn render_scene(
+    name: SceneName,
+    n_frames: usize,
+    height: usize,
+    width: usize,
+    seed: u64,
+    layers: render::Layers,
+) -> Result<Scene> {
+    check_size(n_frames, height, width)?;
+    let spec = scenes::spec(name);
+    let bg = layout::background(height, width);
+    // Column non-uniformity of the IR sensor: static, the same for every seed.
+    let fpn: Vec<f32> = (0..width)
+        .map(|c| {
+            let bits = splitmix64(0xf1ed_0000 ^ c as u64);
+            let sum: f32 = (0..4)
+                .map(|k| ((bits >> (16 * k)) & 0xffff) as f32 / 65536.0 - 0.5)
+                .sum();
+            sum * 3f32.sqrt()
+        })
+        .collect();
+    let renderer = render::Renderer {
+        spec: &spec,
+        bg: &bg,
+        fpn,
+        height,
+        width,
+        seed,
+        layers,
+    };
+    let mut ir = Array3::<u8>::zeros((n_frames, height, width));
+    let mut rgb = Array4::<u8>::zeros((n_frames, height, width, 3));
+    let mut labels = Array3::<u32>::zeros((n_frames, height, width));
+    let mut cdnet = Array3::<u8>::zeros((n_frames, height, width));
+    let per_frame: Vec<Vec<GtBox>> = ir
+        .axis_iter_mut(Axis(0))
+        .into_par_iter()
+        .zip(rgb.axis_iter_mut(Axis(0)))
+        .zip(labels.axis_iter_mut(Axis(0)))
+        .zip(cdnet.axis_iter_mut(Axis(0)))
+        .enumerate()
+        .map(|(t, (((ir, rgb), lab), cd))| renderer.frame(t, ir, rgb, lab, cd))
+        .collect();
+    Ok(Scene {
+        name,
+        ir,
+        rgb,
+        labels,
+        cdnet,
+        boxes: per_frame.into_iter().flatten().collect(),
+        hot_spots: bg.hot,
+    })
 }
 
 /// splitmix64 finaliser: a tiny, well-mixed, deterministic 64-bit hash / PRNG step.
@@ -132,193 +402,553 @@ fn splitmix64(x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Position along one axis bouncing between 0 and `span` (triangle wave).
-fn bounce(start: f64, velocity: f64, t: f64, span: f64) -> f64 {
-    if span <= 0.0 {
-        return 0.0;
-    }
-    let p = (start + velocity * t).rem_euclid(2.0 * span);
-    if p > span {
-        2.0 * span - p
-    } else {
-        p
-    }
-}
+#[cfg(test)]
+mod tests {
+    use super::scenes::{spec, Camouflage, Look};
+    use super::*;
+    use std::collections::{BTreeMap, BTreeSet};
 
-/// The three moving objects of [`moving_pattern`].
-struct Scene {
-    height: usize,
-    width: usize,
-    rect_w: f64,
-    rect_h: f64,
-    radius: f64,
-}
+    use std::sync::OnceLock;
 
-impl Scene {
-    fn new(height: usize, width: usize) -> Self {
-        let (sx, sy) = (width as f64 / REF_WIDTH, height as f64 / REF_HEIGHT);
-        Scene {
-            height,
-            width,
-            rect_w: (12.0 * sx).round().max(1.0),
-            rect_h: (30.0 * sy).round().max(1.0),
-            radius: (8.0 * sx.min(sy)).max(1.0),
+    const T: usize = 100;
+    const H: usize = 72;
+    const W: usize = 96;
+
+    fn render_with(name: SceneName, n: usize, h: usize, w: usize, layers: render::Layers) -> Scene {
+        render_scene(name, n, h, w, 3, layers).unwrap()
+    }
+
+    /// The renders several tests share, made once per scene (T x H x W, seed 3).
+    struct Renders {
+        full: Scene,
+        background: Scene,
+        no_shadows: Scene,
+    }
+
+    fn renders(name: SceneName) -> &'static Renders {
+        static CACHE: [OnceLock<Renders>; 5] = [
+            OnceLock::new(),
+            OnceLock::new(),
+            OnceLock::new(),
+            OnceLock::new(),
+            OnceLock::new(),
+        ];
+        let i = SceneName::ALL.iter().position(|&n| n == name).unwrap();
+        CACHE[i].get_or_init(|| {
+            let all = render::Layers::ALL;
+            Renders {
+                full: render_with(name, T, H, W, all),
+                background: scene_background(name, T, H, W, 3).unwrap(),
+                no_shadows: render_with(
+                    name,
+                    T,
+                    H,
+                    W,
+                    render::Layers {
+                        shadows: false,
+                        ..all
+                    },
+                ),
+            }
+        })
+    }
+
+    /// The actor an id belongs to.
+    fn actor_of(name: SceneName, id: u32) -> usize {
+        (id as usize - 1) % spec(name).actors.len()
+    }
+
+    #[test]
+    fn names_round_trip_and_bad_names_list_the_valid_ones() {
+        for n in SceneName::ALL {
+            assert_eq!(n.to_string().parse::<SceneName>(), Ok(n));
+            assert!(!n.description().is_empty());
+        }
+        assert_eq!(SceneName::default(), SceneName::Crossing);
+        let Err(Error::Config(msg)) = "Crossing ".parse::<SceneName>() else {
+            panic!("a bad name parses")
+        };
+        for n in SceneName::ALL {
+            assert!(msg.contains(n.as_str()), "{msg}");
         }
     }
 
-    /// Paints frame `t`'s objects: `contrast` gets the topmost object's contrast, `inside`
-    /// marks every object pixel.
-    fn paint(&self, t: usize, contrast: &mut Array2<f64>, inside: &mut Array2<bool>) {
-        let (w, h) = (self.width as f64, self.height as f64);
-        let t = t as f64;
-        let span_x = (w - self.rect_w).max(0.0);
-        // Rectangle 1: left to right at 1 px/frame, contrast +60.
-        let x1 = bounce(0.1 * span_x, 1.0, t, span_x);
-        let y1 = (0.62 * h - self.rect_h / 2.0).max(0.0);
-        self.rect(x1, y1, 60.0, contrast, inside);
-        // Rectangle 2: right to left at 2 px/frame, contrast -50.
-        let x2 = bounce(0.9 * span_x, -2.0, t, span_x);
-        let y2 = (0.3 * h - self.rect_h / 2.0).max(0.0);
-        self.rect(x2, y2, -50.0, contrast, inside);
-        // Disc: diagonal at 1.5 px/frame, contrast +45.
-        let v = 1.5 / std::f64::consts::SQRT_2;
-        let r = self.radius;
-        let cx = r + bounce(0.3 * (w - 2.0 * r), v, t, (w - 2.0 * r).max(0.0));
-        let cy = r + bounce(0.1 * (h - 2.0 * r), v, t, (h - 2.0 * r).max(0.0));
-        for y in 0..self.height {
-            let dy = y as f64 + 0.5 - cy;
-            if dy.abs() > r {
+    #[test]
+    fn bad_arguments_are_config_errors() {
+        let bad = [
+            (0, 48, 64, "n_frames"),
+            (1, 48, 63, "too small"),
+            (1, 47, 64, "too small"),
+            (1, 48, MAX_SIDE + 1, "too large"),
+            (5000, 4000, 4000, "limit"),
+            (usize::MAX, 4096, 4096, "limit"),
+        ];
+        for (n, h, w, needle) in bad {
+            match scene(SceneName::Crossing, n, h, w, 0) {
+                Err(Error::Config(msg)) => assert!(msg.contains(needle), "{msg}"),
+                other => panic!("{n}x{h}x{w}: {:?}", other.map(|s| s.ir.dim())),
+            }
+        }
+        assert!(scene(SceneName::Traffic, 1, 48, 64, 0).is_ok());
+    }
+
+    #[test]
+    fn deterministic_for_a_seed_and_seeds_differ() {
+        let a = scene(SceneName::Crossing, 6, 72, 96, 7).unwrap();
+        let b = scene(SceneName::Crossing, 6, 72, 96, 7).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.ir.dim(), (6, 72, 96));
+        assert_eq!(a.rgb.dim(), (6, 72, 96, 3));
+        assert_eq!(a.labels.dim(), (6, 72, 96));
+        assert_eq!(a.cdnet.dim(), (6, 72, 96));
+        assert_eq!(a.hot_spots.dim(), (72, 96));
+        let c = scene(SceneName::Crossing, 6, 72, 96, 8).unwrap();
+        let differ =
+            |x: &Array3<u8>, y: &Array3<u8>| x.iter().zip(y).filter(|(p, q)| p != q).count();
+        assert!(differ(&a.ir, &c.ir) > a.ir.len() / 2);
+        let rgb_differ = a.rgb.iter().zip(&c.rgb).filter(|(p, q)| p != q).count();
+        assert!(rgb_differ > a.rgb.len() / 3);
+        // The paths, and hence the labels, do not depend on the seed.
+        assert_eq!(a.labels, c.labels);
+        // The same frames whatever the thread count.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let d = pool.install(|| scene(SceneName::Crossing, 6, 72, 96, 7).unwrap());
+        assert_eq!(a, d);
+    }
+
+    /// Per object: mean absolute IR and RGB difference from the background-only render
+    /// over its pixels, and the fraction of its pixels that differ in IR / RGB.
+    struct Contrast {
+        ir_mean: f64,
+        rgb_mean: f64,
+        ir_differs: f64,
+        rgb_differs: f64,
+    }
+
+    /// Flat row-major views of a scene's arrays (fast in debug builds).
+    struct Flat<'a> {
+        ir: &'a [u8],
+        rgb: &'a [u8],
+        labels: &'a [u32],
+        cdnet: &'a [u8],
+    }
+
+    fn flat(s: &Scene) -> Flat<'_> {
+        Flat {
+            ir: s.ir.as_slice().unwrap(),
+            rgb: s.rgb.as_slice().unwrap(),
+            labels: s.labels.as_slice().unwrap(),
+            cdnet: s.cdnet.as_slice().unwrap(),
+        }
+    }
+
+    fn contrasts(s: &Scene, bg: &Scene) -> BTreeMap<u32, Contrast> {
+        let (s, bg) = (flat(s), flat(bg));
+        let mut acc: BTreeMap<u32, [f64; 5]> = BTreeMap::new();
+        for (i, &id) in s.labels.iter().enumerate() {
+            if id == 0 {
                 continue;
             }
-            for x in 0..self.width {
-                let dx = x as f64 + 0.5 - cx;
-                if dx * dx + dy * dy <= r * r {
-                    contrast[[y, x]] = 45.0;
-                    inside[[y, x]] = true;
+            let a = acc.entry(id).or_default();
+            let di = (f64::from(s.ir[i]) - f64::from(bg.ir[i])).abs();
+            let rgb = |v: &[u8], c: usize| f64::from(v[3 * i + c]);
+            let dc: f64 = (0..3)
+                .map(|c| (rgb(s.rgb, c) - rgb(bg.rgb, c)).abs())
+                .sum::<f64>()
+                / 3.0;
+            a[0] += di;
+            a[1] += dc;
+            a[2] += f64::from(u8::from(di > 0.0));
+            a[3] += f64::from(u8::from(dc > 0.0));
+            a[4] += 1.0;
+        }
+        acc.into_iter()
+            .map(|(id, a)| {
+                let n = a[4];
+                (
+                    id,
+                    Contrast {
+                        ir_mean: a[0] / n,
+                        rgb_mean: a[1] / n,
+                        ir_differs: a[2] / n,
+                        rgb_differs: a[3] / n,
+                    },
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn objects_show_in_the_modality_that_should_show_them() {
+        for name in SceneName::ALL {
+            let (s, bg) = (&renders(name).full, &renders(name).background);
+            assert!(bg.labels.iter().all(|&l| l == 0) && bg.boxes.is_empty());
+            let c = contrasts(s, bg);
+            assert!(!c.is_empty(), "{name}: no objects");
+            for (id, c) in c {
+                let camo = match spec(name).actors[actor_of(name, id)].look {
+                    Look::Person(p) => p.camouflage,
+                    Look::Vehicle(_) => Camouflage::None,
+                };
+                let what = format!(
+                    "{name} id {id} ({camo:?}): IR {:.1} ({:.2}), RGB {:.1} ({:.2})",
+                    c.ir_mean, c.ir_differs, c.rgb_mean, c.rgb_differs
+                );
+                match camo {
+                    Camouflage::None => {
+                        assert!(c.ir_mean > 12.0 && c.ir_differs > 0.9, "{what}");
+                        assert!(c.rgb_differs > 0.9, "{what}");
+                    }
+                    Camouflage::IrFaint => {
+                        assert!(c.ir_mean < 1.5 * IR_NOISE_SIGMA, "{what}");
+                        assert!(c.rgb_mean > 40.0 && c.rgb_differs > 0.95, "{what}");
+                    }
+                    Camouflage::ColourMatched => {
+                        assert!(c.ir_mean > 15.0 && c.ir_differs > 0.9, "{what}");
+                        assert!(c.rgb_mean < 15.0, "{what}");
+                    }
                 }
             }
         }
     }
 
-    /// Paints the rectangle whose top-left corner is at `(x0, y0)` (pixel centres inside).
-    fn rect(
-        &self,
-        x0: f64,
-        y0: f64,
-        level: f64,
-        contrast: &mut Array2<f64>,
-        inside: &mut Array2<bool>,
-    ) {
-        let xs = (x0.round() as usize).min(self.width);
-        let ys = (y0.round() as usize).min(self.height);
-        let xe = (xs + self.rect_w as usize).min(self.width);
-        let ye = (ys + self.rect_h as usize).min(self.height);
-        for y in ys..ye {
-            for x in xs..xe {
-                contrast[[y, x]] = level;
-                inside[[y, x]] = true;
+    #[test]
+    fn camouflage_has_both_kinds() {
+        let kinds: BTreeSet<String> = spec(SceneName::Camouflage)
+            .actors
+            .iter()
+            .filter_map(|a| match a.look {
+                Look::Person(p) => Some(format!("{:?}", p.camouflage)),
+                Look::Vehicle(_) => None,
+            })
+            .collect();
+        assert!(kinds.contains("IrFaint") && kinds.contains("ColourMatched"));
+    }
+
+    #[test]
+    fn shadows_change_rgb_only_and_are_never_objects() {
+        for name in SceneName::ALL {
+            let (s, no_shadow) = (&renders(name).full, &renders(name).no_shadows);
+            assert_eq!(s.ir, no_shadow.ir, "{name}: shadows changed the IR");
+            assert_eq!(s.labels, no_shadow.labels);
+            let (f, g) = (flat(s), flat(no_shadow));
+            let mut n_shadow = 0;
+            for (i, &code) in f.cdnet.iter().enumerate() {
+                let rgb_differs = f.rgb[3 * i..3 * i + 3] != g.rgb[3 * i..3 * i + 3];
+                if code == CDNET_SHADOW {
+                    n_shadow += 1;
+                    assert_eq!(f.labels[i], 0);
+                    assert!(rgb_differs, "{name} pixel {i}: shadow invisible");
+                } else if rgb_differs {
+                    assert_eq!(code, CDNET_BOUNDARY, "{name} pixel {i}");
+                }
+            }
+            let has_sun = spec(name).sun.is_some();
+            assert_eq!(n_shadow > 0, has_sun, "{name}: {n_shadow} shadow pixels");
+            if name == SceneName::Shadows {
+                // Long shadows: more than a fifth of the objects' own area at this small
+                // size, where the boundary band takes a large share of them.
+                let objects = s.labels.iter().filter(|&&l| l != 0).count();
+                assert!(
+                    n_shadow * 5 > objects,
+                    "{n_shadow} shadow, {objects} object pixels"
+                );
             }
         }
     }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use ndarray::Axis;
 
     #[test]
-    fn deterministic_for_a_seed() {
-        let a = moving_pattern(6, 48, 64, 7);
-        let b = moving_pattern(6, 48, 64, 7);
-        assert_eq!(a, b);
-        assert_eq!(a.0.dim(), (6, 48, 64));
-        assert_eq!(a.1.dim(), (6, 48, 64));
-    }
-
-    #[test]
-    fn seeds_differ_in_the_noise_only() {
-        let (va, ma) = moving_pattern(4, 48, 64, 1);
-        let (vb, mb) = moving_pattern(4, 48, 64, 2);
-        assert_eq!(ma, mb, "the motion does not depend on the seed");
-        let differing = va.iter().zip(vb.iter()).filter(|(a, b)| a != b).count();
-        assert!(differing > va.len() / 2, "only {differing} pixels differ");
-        // ... but only by noise: at most 2 * 7 grey levels.
-        assert!(va
-            .iter()
-            .zip(vb.iter())
-            .all(|(&a, &b)| (i16::from(a) - i16::from(b)).abs() <= 14));
-    }
-
-    #[test]
-    fn noise_has_about_the_stated_sigma() {
-        let n = 20_000;
-        let samples: Vec<f64> = (0..n).map(|i| noise(splitmix64(i))).collect();
-        let mean = samples.iter().sum::<f64>() / n as f64;
-        let var = samples.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
-        assert!(mean.abs() < 0.1, "mean {mean}");
+    fn the_cloud_darkens_much_of_the_frame_in_rgb_only() {
+        let s = &renders(SceneName::Shadows).full;
+        let clear = &render_with(
+            SceneName::Shadows,
+            T,
+            H,
+            W,
+            render::Layers {
+                cloud: false,
+                ..render::Layers::ALL
+            },
+        );
+        assert_eq!(s.ir, clear.ir);
+        assert_eq!(s.cdnet, clear.cdnet, "the cloud shadow is background");
+        let t = T - 1;
+        let darker = (0..H)
+            .flat_map(|y| (0..W).map(move |x| (y, x)))
+            .filter(|&(y, x)| {
+                let sum = |v: &Array4<u8>| (0..3).map(|c| u32::from(v[[t, y, x, c]])).sum::<u32>();
+                sum(&s.rgb) + 30 < sum(&clear.rgb)
+            })
+            .count();
         assert!(
-            (var.sqrt() - NOISE_SIGMA).abs() < 0.1,
-            "sigma {}",
-            var.sqrt()
+            darker > H * W / 3,
+            "the cloud darkens {darker} pixels of frame {t}"
         );
     }
 
     #[test]
-    fn mask_is_where_the_video_differs_from_the_background_only_render() {
-        for (t, h, w) in [(30, 240, 320), (12, 64, 96), (5, 7, 5)] {
-            let (video, mask) = moving_pattern(t, h, w, 42);
-            let (bg, bg_mask) = render(t, h, w, 42, false);
-            assert!(bg_mask.iter().all(|&m| !m));
-            for ((&v, &b), &m) in video.iter().zip(bg.iter()).zip(mask.iter()) {
-                assert_eq!(v != b, m, "size {h}x{w}");
+    fn labels_cdnet_and_boxes_agree() {
+        for name in SceneName::ALL {
+            let s = &renders(name).full;
+            let (n, h, w) = s.labels.dim();
+            let f = flat(s);
+            let fg = |i: usize| f.labels[i] != 0;
+            for (i, &code) in f.cdnet.iter().enumerate() {
+                let (t, y, x) = (i / (h * w), i / w % h, i % w);
+                let me = fg(i);
+                let band = (y > 0 && fg(i - w) != me)
+                    || (y + 1 < h && fg(i + w) != me)
+                    || (x > 0 && fg(i - 1) != me)
+                    || (x + 1 < w && fg(i + 1) != me);
+                let want = if band {
+                    vec![CDNET_BOUNDARY]
+                } else if me {
+                    vec![CDNET_OBJECT]
+                } else {
+                    vec![CDNET_BACKGROUND, CDNET_SHADOW]
+                };
+                assert!(
+                    want.contains(&code),
+                    "{name} frame {t} ({x}, {y}): code {code}"
+                );
             }
-            // Each frame holds some object pixels, and not too many.
-            for f in 0..t {
-                let n = mask.index_axis(Axis(0), f).iter().filter(|&&m| m).count();
-                assert!(n > 0 && n < h * w / 2, "frame {f}: {n} object pixels");
+            // Boxes: exactly the extents of each id's pixels, one per id and frame.
+            let mut extents: BTreeMap<(usize, u32), [usize; 5]> = BTreeMap::new();
+            for (i, &id) in f.labels.iter().enumerate() {
+                let (t, y, x) = (i / (h * w), i / w % h, i % w);
+                if id != 0 {
+                    let e = extents.entry((t, id)).or_insert([x, y, x, y, 0]);
+                    *e = [e[0].min(x), e[1].min(y), e[2].max(x), e[3].max(y), e[4] + 1];
+                }
+            }
+            assert_eq!(s.boxes.len(), extents.len(), "{name}");
+            let mut prev = (0, 0);
+            for b in &s.boxes {
+                assert!(
+                    (b.frame, b.id) > prev || prev == (0, 0),
+                    "{name}: boxes out of order"
+                );
+                prev = (b.frame, b.id);
+                let e = extents[&(b.frame, b.id)];
+                assert_eq!(
+                    (b.x, b.y, b.x + b.w - 1, b.y + b.h - 1),
+                    (e[0], e[1], e[2], e[3])
+                );
+                assert!(b.visibility > 0.0 && b.visibility <= 1.0);
+                assert!(b.frame < n);
+                let kind = match spec(name).actors[actor_of(name, b.id)].look {
+                    Look::Person(_) => ObjectClass::Person,
+                    Look::Vehicle(_) => ObjectClass::Vehicle,
+                };
+                assert_eq!(b.class, kind);
             }
         }
     }
 
     #[test]
-    fn objects_move_at_the_stated_speeds() {
-        let (_, mask) = moving_pattern(11, 240, 320, 0);
-        let row_cols =
-            |f: usize, y: usize| -> Vec<usize> { (0..320).filter(|&x| mask[[f, y, x]]).collect() };
-        // Rectangle 1 spans rows 0.62*240 +- 15 (centre row 148); rectangle 2 row 72.
-        let r1_0 = row_cols(0, 150);
-        let r1_10 = row_cols(10, 150);
-        assert_eq!(r1_0.len(), 12);
-        assert_eq!(r1_10[0], r1_0[0] + 10);
-        let r2_0 = row_cols(0, 60);
-        let r2_10 = row_cols(10, 60);
-        assert_eq!(r2_0.len(), 12);
-        assert_eq!(r2_10[0] + 20, r2_0[0]);
+    fn crossing_walkers_overlap_occlude_and_separate() {
+        let s = scene(SceneName::Crossing, T, 120, 160, 0).unwrap();
+        let find = |t: usize, id: u32| s.boxes.iter().find(|b| b.frame == t && b.id == id).copied();
+        let overlap = |a: GtBox, b: GtBox| {
+            a.x < b.x + b.w && b.x < a.x + a.w && a.y < b.y + b.h && b.y < a.y + a.h
+        };
+        let mut first_overlap = None;
+        let mut last_overlap = None;
+        let mut min_vis: f32 = 1.0;
+        for t in 0..T {
+            let (Some(a), Some(b)) = (find(t, 1), find(t, 2)) else {
+                continue;
+            };
+            min_vis = min_vis.min(a.visibility.min(b.visibility));
+            if overlap(a, b) {
+                first_overlap.get_or_insert(t);
+                last_overlap = Some(t);
+            }
+        }
+        let (Some(f), Some(l)) = (first_overlap, last_overlap) else {
+            panic!("the walkers never overlap")
+        };
+        assert!(f > 20 && l < 100, "overlap in frames {f}..={l}");
+        assert!(min_vis < 0.6, "no real occlusion: visibility >= {min_vis}");
+        // Apart before and after.
+        assert!(!overlap(find(0, 1).unwrap(), find(0, 2).unwrap()));
+        assert!(!overlap(find(T - 1, 1).unwrap(), find(T - 1, 2).unwrap()));
+        // The nearer walker (id 1, lower on the ground) is the one in front.
+        let mid = (f + l) / 2;
+        assert!(find(mid, 1).unwrap().visibility > 0.95);
+        // The third person is there too.
+        assert!(find(0, 3).is_some());
     }
 
     #[test]
-    fn static_parts_never_change_beyond_noise() {
-        let (video, mask) = moving_pattern(20, 60, 80, 3);
-        let first = video.index_axis(Axis(0), 0);
-        for f in 1..20 {
-            for ((y, x), &v) in video.index_axis(Axis(0), f).indexed_iter() {
-                if !mask[[f, y, x]] && !mask[[0, y, x]] {
-                    assert!((i16::from(v) - i16::from(first[[y, x]])).abs() <= 14);
+    fn side_by_side_walkers_start_as_one_blob_and_separate() {
+        let s = scene(SceneName::SideBySide, 120, 120, 160, 0).unwrap();
+        let touching = |t: usize| -> bool {
+            // Some pixel of id 1 has an 8-neighbour of id 2.
+            let lab = s.labels.index_axis(Axis(0), t);
+            let (h, w) = lab.dim();
+            (1..h - 1).any(|y| {
+                (1..w - 1).any(|x| {
+                    lab[[y, x]] == 1
+                        && (y - 1..=y + 1).any(|yy| (x - 1..=x + 1).any(|xx| lab[[yy, xx]] == 2))
+                })
+            })
+        };
+        for t in [0, 20, 45] {
+            assert!(touching(t), "frame {t}: apart already");
+        }
+        let gap = |t: usize| {
+            let a = s.boxes.iter().find(|b| b.frame == t && b.id == 1).unwrap();
+            let b = s.boxes.iter().find(|b| b.frame == t && b.id == 2).unwrap();
+            let dx = (b.x as i64 - (a.x + a.w) as i64).max(a.x as i64 - (b.x + b.w) as i64);
+            let dy = (b.y as i64 - (a.y + a.h) as i64).max(a.y as i64 - (b.y + b.h) as i64);
+            dx.max(dy)
+        };
+        assert!(gap(119) >= 3, "still together at the end: gap {}", gap(119));
+    }
+
+    #[test]
+    fn objects_enter_and_leave_through_the_borders() {
+        // Long enough for several cycles of every actor.
+        let (n, h, w) = (300, 48, 64);
+        for name in SceneName::ALL {
+            let s = scene(name, n, h, w, 1).unwrap();
+            let mut first: BTreeMap<u32, GtBox> = BTreeMap::new();
+            let mut last: BTreeMap<u32, GtBox> = BTreeMap::new();
+            for b in &s.boxes {
+                first.entry(b.id).or_insert(*b);
+                last.insert(b.id, *b);
+            }
+            let at_border = |b: &GtBox| b.x == 0 || b.y == 0 || b.x + b.w == w || b.y + b.h == h;
+            for (id, b) in &first {
+                assert!(
+                    b.frame == 0 || at_border(b),
+                    "{name}: id {id} appears at {b:?}"
+                );
+            }
+            for (id, b) in &last {
+                assert!(
+                    b.frame == n - 1 || at_border(b),
+                    "{name}: id {id} vanishes at {b:?}"
+                );
+            }
+            let actors: BTreeSet<usize> = first.keys().map(|&id| actor_of(name, id)).collect();
+            assert_eq!(actors.len(), spec(name).actors.len(), "{name}");
+            assert!(first.len() > actors.len(), "{name}: nobody comes back");
+        }
+    }
+
+    /// The frames `tau` (relative to its path's origin) in which an actor can change a
+    /// pixel, sampled every frame over `[-4 period, 2 period]`.
+    fn alive(name: SceneName, j: usize) -> (f64, f64) {
+        let sp = spec(name);
+        let a = sp.actors[j];
+        let p = a.period as i64;
+        let taus: Vec<f64> = (-4 * p..2 * p)
+            .map(|t| t as f64)
+            .filter(|&tau| {
+                a.body(tau, 1, 0, j, 0)
+                    .reach(sp.sun)
+                    .intersects(scenes::FRAME)
+            })
+            .collect();
+        (taus[0], taus[taus.len() - 1])
+    }
+
+    #[test]
+    fn every_instance_is_gone_before_its_next_cycle_is_due() {
+        // The renderer looks at cycles k >= t / period only (and at most 3 ahead), which
+        // is right when every path crosses the frame within one period.
+        for name in SceneName::ALL {
+            for (j, a) in spec(name).actors.iter().enumerate() {
+                let (enter, exit) = alive(name, j);
+                let p = a.period as f64;
+                assert!(
+                    exit < p,
+                    "{name} actor {j}: still in view {exit} > period {p}"
+                );
+                assert!(enter > -3.0 * p, "{name} actor {j}: enters at {enter}");
+                assert!(enter > -4.0 * p + 1.0 && exit < 2.0 * p - 1.0);
+            }
+        }
+    }
+
+    #[test]
+    fn vehicles_in_one_lane_never_overlap() {
+        // Two full cycles of the longest period, in reference coordinates.
+        let sp = spec(SceneName::Traffic);
+        let longest = sp.actors.iter().map(|a| a.period).max().unwrap();
+        for t in 0..2 * longest + 100 {
+            let cars: Vec<scenes::Body> = scenes::bodies(&sp, t, 0)
+                .into_iter()
+                .filter(|b| b.class == ObjectClass::Vehicle && b.bounds.intersects(scenes::FRAME))
+                .collect();
+            for (i, a) in cars.iter().enumerate() {
+                for b in &cars[i + 1..] {
+                    let same_lane = (a.foot - b.foot).abs() < 1.0;
+                    let apart = a.bounds.x1 <= b.bounds.x0 || b.bounds.x1 <= a.bounds.x0;
+                    assert!(
+                        !same_lane || apart,
+                        "frame {t}: ids {} and {} collide",
+                        a.id,
+                        b.id
+                    );
                 }
             }
         }
     }
 
     #[test]
-    fn zero_sizes_give_empty_arrays() {
-        for (t, h, w) in [(0, 10, 10), (3, 0, 10), (3, 10, 0), (0, 0, 0)] {
-            let (v, m) = moving_pattern(t, h, w, 1);
-            assert_eq!(v.dim(), (t, h, w));
-            assert_eq!(m.dim(), (t, h, w));
+    fn sizes_and_speeds_scale_with_the_frame() {
+        let big = scene(SceneName::Crossing, 1, 240, 320, 0).unwrap();
+        let small = scene(SceneName::Crossing, 60, 120, 160, 0).unwrap();
+        let find =
+            |s: &Scene, t: usize| *s.boxes.iter().find(|b| b.frame == t && b.id == 1).unwrap();
+        let (b, s) = (find(&big, 0), find(&small, 0));
+        assert!((b.x as f64 / 2.0 - s.x as f64).abs() <= 1.0, "{b:?} {s:?}");
+        assert!((b.h as f64 / 2.0 - s.h as f64).abs() <= 1.0, "{b:?} {s:?}");
+        // Walker 1 makes 1.1 px/frame at 320 wide, 0.55 at 160.
+        let centre = |t| {
+            let b = find(&small, t);
+            b.x as f64 + b.w as f64 / 2.0
+        };
+        let speed = (centre(59) - centre(0)) / 59.0;
+        assert!((speed - 0.55).abs() < 0.05, "{speed} px/frame");
+        // And walkers have a gait: their boxes change width.
+        let widths: BTreeSet<usize> = small
+            .boxes
+            .iter()
+            .filter(|b| b.id == 1)
+            .map(|b| b.w)
+            .collect();
+        assert!(widths.len() >= 2, "box widths {widths:?}");
+    }
+
+    #[test]
+    fn every_scene_has_static_hot_spots_and_low_ir_snr() {
+        for name in SceneName::ALL {
+            let bg = scene_background(name, 3, 120, 160, 5).unwrap();
+            let hot = bg.hot_spots.iter().filter(|&&h| h).count();
+            assert!(hot > 50 && hot < 120 * 160 / 8, "{name}: {hot} hot pixels");
+            // Frame-to-frame differences of the static background are noise only:
+            // sigma * sqrt(2).
+            let n = 120 * 160;
+            let var: f64 = bg
+                .ir
+                .index_axis(Axis(0), 0)
+                .iter()
+                .zip(bg.ir.index_axis(Axis(0), 1).iter())
+                .map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2))
+                .sum::<f64>()
+                / n as f64;
+            let sigma = (var / 2.0).sqrt();
+            assert!(
+                (sigma - IR_NOISE_SIGMA).abs() < 0.3,
+                "{name}: sigma {sigma}"
+            );
         }
-        // Tiny frames do not panic either.
-        let (v, m) = moving_pattern(3, 1, 1, 1);
-        assert_eq!((v.len(), m.len()), (3, 3));
     }
 }

@@ -3,6 +3,7 @@
 mod convert;
 mod errors;
 mod flux;
+mod synth;
 mod threads;
 
 use pyo3::prelude::*;
@@ -13,6 +14,8 @@ fn _fluxpy(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<flux::PyFluxTensor>()?;
     m.add_class::<flux::PyFluxFrame>()?;
     m.add_function(wrap_pyfunction!(flux::flux_video, m)?)?;
+    m.add_function(wrap_pyfunction!(synth::synth_scene, m)?)?;
+    m.add_function(wrap_pyfunction!(synth::synth_scene_names, m)?)?;
     m.add_function(wrap_pyfunction!(threads::set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(threads::get_num_threads, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

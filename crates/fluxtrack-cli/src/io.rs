@@ -271,6 +271,21 @@ pub fn decode(path: &Path, expected: Header) -> Result<Frame> {
 
 /// Writes an 8-bit grey PNG (fast compression: masks and previews, not archival).
 pub fn write_gray8(path: &Path, width: usize, height: usize, pixels: &[u8]) -> Result<()> {
+    write_png(path, width, height, pixels, ExtendedColorType::L8)
+}
+
+/// Writes a 24-bit colour PNG from interleaved RGB bytes (fast compression).
+pub fn write_rgb8(path: &Path, width: usize, height: usize, pixels: &[u8]) -> Result<()> {
+    write_png(path, width, height, pixels, ExtendedColorType::Rgb8)
+}
+
+fn write_png(
+    path: &Path,
+    width: usize,
+    height: usize,
+    pixels: &[u8],
+    color: ExtendedColorType,
+) -> Result<()> {
     let file = File::create(path).map_err(|e| CliError::io("cannot create", path, e))?;
     let encoder = PngEncoder::new_with_quality(
         BufWriter::new(file),
@@ -279,7 +294,7 @@ pub fn write_gray8(path: &Path, width: usize, height: usize, pixels: &[u8]) -> R
     );
     let (w, h) = dims_u32(width, height)?;
     encoder
-        .write_image(pixels, w, h, ExtendedColorType::L8)
+        .write_image(pixels, w, h, color)
         .map_err(|source| CliError::Encode {
             path: path.to_path_buf(),
             source,

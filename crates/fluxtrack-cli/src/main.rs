@@ -1,5 +1,6 @@
-//! `fluxtrack`: flux tensor motion detection over folders of frames, and a self-contained
-//! demo on a generated sequence with ground truth.
+//! `fluxtrack`: flux tensor motion detection over folders of frames, a self-contained demo
+//! on a generated sequence with ground truth, and the generator of synthetic registered
+//! IR + RGB sequences.
 //!
 //! Errors are printed as `error: <message>` on stderr with exit code 1; usage errors found by
 //! the argument parser exit with code 2.
@@ -9,6 +10,7 @@ mod demo;
 mod error;
 mod io;
 mod motion;
+mod synth;
 
 use std::process::ExitCode;
 
@@ -24,7 +26,8 @@ use crate::error::{CliError, Result};
 #[command(after_help = "Examples:\n  \
     fluxtrack motion --input frames/ --out results/\n  \
     fluxtrack motion --input frames/ --out results/ --config flux.toml --threshold 6\n  \
-    fluxtrack demo --out fluxtrack_demo --frames 120 --size 320x240")]
+    fluxtrack demo --out fluxtrack_demo --frames 120 --size 320x240\n  \
+    fluxtrack synth crossing --out crossing --frames 120 --size 320x240 --seed 0")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -46,6 +49,18 @@ enum Command {
     /// DIR/report.html with the parameters and the mask scores (TP, FP, FN, recall,
     /// precision, F-measure), and prints the report's path.
     Demo(demo::DemoArgs),
+    /// Writes a generated registered IR + RGB scene with its ground truth.
+    ///
+    /// Scenes: crossing (two people cross: occlusion, merge, split), side_by_side (two
+    /// people walk as one blob, then separate), shadows (long moving cast shadows and a
+    /// sweeping cloud shadow in RGB), camouflage (one person faint in IR, one in the
+    /// background's colour), traffic (vehicles at different speeds and a pedestrian).
+    /// Writes DIR/ir/, DIR/rgb/, DIR/gt_masks/ (CDnet codes 0/50/170/255), named NNNNNN.png
+    /// from 000001, DIR/gt/gt.txt (MOTChallenge: frame, id, bb_left, bb_top, bb_width,
+    /// bb_height, conf, class, visibility; 1-based frames, 0-based pixel coordinates,
+    /// class 1 pedestrian and 3 car as in MOT17) and DIR/seqinfo.ini. Every folder appears
+    /// only once complete.
+    Synth(synth::SynthArgs),
 }
 
 /// Builds rayon's global pool with `threads` workers (0 = rayon's default).
@@ -84,6 +99,11 @@ fn run(cli: Cli) -> Result<()> {
                 s.frames as f64 / s.detector.as_secs_f64().max(1e-9),
             );
             println!("report: {}", s.report.display());
+        }
+        Command::Synth(args) => {
+            set_threads(args.threads)?;
+            let s = synth::run(&args)?;
+            println!("fluxtrack synth: {s}");
         }
     }
     Ok(())

@@ -476,3 +476,219 @@ fn help_lists_the_options() {
         assert!(help.contains(opt), "{opt} missing from help");
     }
 }
+
+/// Reads `DIR/gt/gt.txt` as rows of 9 numbers.
+fn read_gt(path: &Path) -> Vec<[f64; 9]> {
+    fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            assert_eq!(v.len(), 9, "{line}");
+            v.try_into().unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn synth_writes_a_mot_sequence_with_cdnet_masks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "8",
+        "--size",
+        "96x72",
+        "--seed",
+        "5",
+    ]);
+    assert_ok(&o);
+    assert!(
+        stdout(&o).contains("crossing: 8 frames of 96x72"),
+        "{}",
+        stdout(&o)
+    );
+    assert_eq!(names(&out), ["gt", "gt_masks", "ir", "rgb", "seqinfo.ini"]);
+    let frames: Vec<String> = (1..=8).map(|i| format!("{i:06}.png")).collect();
+    for sub in ["ir", "rgb", "gt_masks"] {
+        assert_eq!(names(&out.join(sub)), frames, "{sub}");
+    }
+    let ir = image::open(out.join("ir/000001.png")).unwrap();
+    assert_eq!(
+        (ir.color(), ir.width(), ir.height()),
+        (image::ColorType::L8, 96, 72)
+    );
+    let rgb = image::open(out.join("rgb/000001.png")).unwrap();
+    assert_eq!(rgb.color(), image::ColorType::Rgb8);
+    let rgb = rgb.into_rgb8();
+    assert!(
+        rgb.pixels().any(|p| p[0] != p[1] || p[1] != p[2]),
+        "not in colour"
+    );
+
+    let gt = read_gt(&out.join("gt/gt.txt"));
+    assert!(!gt.is_empty());
+    let mut ids: Vec<u32> = gt.iter().map(|r| r[1] as u32).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(ids, [1, 2, 3]);
+    for r in &gt {
+        let [frame, _, x, y, w, h, conf, class, vis] = *r;
+        assert!((1.0..=8.0).contains(&frame));
+        assert!(x >= 0.0 && y >= 0.0 && w >= 1.0 && h >= 1.0);
+        assert!(x + w <= 96.0 && y + h <= 72.0);
+        assert_eq!((conf, class), (1.0, 1.0), "pedestrians only in crossing");
+        assert!(vis > 0.0 && vis <= 1.0);
+    }
+    // Every object pixel of a mask lies in one of that frame's boxes.
+    for frame in [1u32, 8] {
+        let mask = read_mask(&out.join(format!("gt_masks/{frame:06}.png")));
+        assert!(mask.pixels().all(|p| [0, 50, 170, 255].contains(&p[0])));
+        let boxes: Vec<&[f64; 9]> = gt.iter().filter(|r| r[0] == f64::from(frame)).collect();
+        assert_eq!(boxes.len(), 3);
+        for (x, y, p) in mask.enumerate_pixels() {
+            if p[0] == 255 {
+                let (x, y) = (f64::from(x), f64::from(y));
+                assert!(
+                    boxes
+                        .iter()
+                        .any(|b| x >= b[2] && x < b[2] + b[4] && y >= b[3] && y < b[3] + b[5]),
+                    "frame {frame}: object pixel ({x}, {y}) outside every box"
+                );
+            }
+        }
+    }
+    let ini = fs::read_to_string(out.join("seqinfo.ini")).unwrap();
+    for line in [
+        "[Sequence]",
+        "name=crossing",
+        "imDir=ir",
+        "frameRate=30",
+        "seqLength=8",
+        "imWidth=96",
+        "imHeight=72",
+        "imExt=.png",
+    ] {
+        assert!(ini.lines().any(|l| l == line), "{line} not in {ini}");
+    }
+    // The same arguments give the same files; a rerun replaces the sequence.
+    let first = fs::read(out.join("ir/000004.png")).unwrap();
+    assert_ok(&fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "8",
+        "--size",
+        "96x72",
+        "--seed",
+        "5",
+    ]));
+    assert_eq!(fs::read(out.join("ir/000004.png")).unwrap(), first);
+    assert_eq!(names(&out), ["gt", "gt_masks", "ir", "rgb", "seqinfo.ini"]);
+}
+
+#[test]
+fn synth_vehicles_are_mot_class_3() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("traffic");
+    let o = fluxtrack(&[
+        "synth",
+        "traffic",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "4",
+        "--size",
+        "96x72",
+    ]);
+    assert_ok(&o);
+    let classes: Vec<f64> = read_gt(&out.join("gt/gt.txt"))
+        .iter()
+        .map(|r| r[7])
+        .collect();
+    assert!(
+        classes.contains(&3.0) && classes.contains(&1.0),
+        "{classes:?}"
+    );
+}
+
+#[test]
+fn synth_rejects_bad_names_and_sizes_writing_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let o = fluxtrack(&["synth", "highway", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.starts_with("error: ") && err.contains("\"highway\""),
+        "{err}"
+    );
+    for name in [
+        "crossing",
+        "side_by_side",
+        "shadows",
+        "camouflage",
+        "traffic",
+    ] {
+        assert!(err.contains(name), "{name} not listed: {err}");
+    }
+    assert!(!out.exists());
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        out.to_str().unwrap(),
+        "--size",
+        "32x24",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("too small"), "{}", stderr(&o));
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--frames"), "{}", stderr(&o));
+    assert!(!out.exists());
+    // An output path that is a file.
+    let file = tmp.path().join("file");
+    fs::write(&file, "x").unwrap();
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        file.to_str().unwrap(),
+        "--frames",
+        "2",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("not a folder"), "{}", stderr(&o));
+}
+
+#[test]
+fn synth_help_lists_the_options_and_scenes() {
+    let o = fluxtrack(&["synth", "--help"]);
+    assert_ok(&o);
+    let help = stdout(&o);
+    for word in [
+        "--out",
+        "--frames",
+        "--size",
+        "--seed",
+        "--threads",
+        "crossing",
+        "traffic",
+    ] {
+        assert!(help.contains(word), "{word} missing from help");
+    }
+}
