@@ -4,7 +4,7 @@
 //! `sum_k d[k] f(x + k) ~ f'(x)`.
 //!
 //! Sources of the coefficients. The paper uses "optimized filter sets presented by Scharr et
-//! al." ([12], [13]): derivative/smoothing pairs tuned jointly so that the gradient direction
+//! al." (refs. \[12\], \[13\] of the paper): derivative/smoothing pairs tuned jointly so that the gradient direction
 //! is accurate. For 3 taps these are Scharr's own pair, derivative `[-1, 0, 1] / 2` with
 //! cross-smoothing `[3, 10, 3] / 16` (H. Scharr, "Optimale Operatoren in der digitalen
 //! Bildverarbeitung", PhD thesis, Heidelberg 2000; the 3x3 Scharr operator). For 5 and 7 taps

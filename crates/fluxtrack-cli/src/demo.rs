@@ -1,5 +1,5 @@
-//! `fluxtrack demo`: the detector on a generated sequence with ground truth, with a contact
-//! sheet and an HTML report of the mask scores.
+//! `fluxtrack demo`: the detector on the IR channel of a generated scene with ground truth
+//! (default "crossing"), with a contact sheet and an HTML report of the mask scores.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -30,6 +30,9 @@ pub struct DemoArgs {
     #[arg(long, short, value_name = "DIR", default_value = "fluxtrack_demo")]
     pub out: PathBuf,
     /// Number of frames to generate
+    /// Generated scene (crossing, side_by_side, shadows, camouflage, traffic).
+    #[arg(long, value_name = "NAME", default_value = "crossing", value_parser = parse_scene)]
+    pub scene: synth::SceneName,
     #[arg(long, value_name = "N", default_value_t = 120)]
     pub frames: usize,
     /// Frame size, WIDTHxHEIGHT (object sizes scale with it)
@@ -48,6 +51,11 @@ pub struct DemoArgs {
 }
 
 /// A frame size.
+/// Parses a scene name of `fluxcore::synth` (the error lists the valid names).
+pub fn parse_scene(s: &str) -> std::result::Result<synth::SceneName, String> {
+    s.parse().map_err(|e: fluxcore::Error| e.to_string())
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Size {
     /// Columns.
@@ -86,8 +94,16 @@ pub struct Scores {
 
 impl Scores {
     /// Adds the counts of one mask against its ground truth.
-    pub fn add(&mut self, mask: ArrayView2<'_, bool>, truth: ArrayView2<'_, bool>) {
-        for (&m, &g) in mask.iter().zip(truth.iter()) {
+    ///
+    /// `truth` holds CDnet codes: 255 object (positive), 0 background and 50 cast shadow
+    /// (negative), 170 boundary band and 85 outside the ROI (not scored).
+    pub fn add(&mut self, mask: ArrayView2<'_, bool>, truth: ArrayView2<'_, u8>) {
+        for (&m, &code) in mask.iter().zip(truth.iter()) {
+            let g = match code {
+                synth::CDNET_OBJECT => true,
+                synth::CDNET_BACKGROUND | synth::CDNET_SHADOW => false,
+                _ => continue,
+            };
             match (m, g) {
                 (true, true) => self.tp += 1,
                 (true, false) => self.fp += 1,
@@ -155,7 +171,8 @@ pub fn run(args: &DemoArgs) -> Result<DemoSummary> {
              pixels in all)"
         )));
     }
-    let (video, truth) = synth::moving_pattern(n, height, width, args.seed);
+    let scene = synth::scene(args.scene, n, height, width, args.seed)?;
+    let (video, truth) = (scene.ir, scene.cdnet);
     let picks = pick_frames(n, SHEET_ROWS);
 
     // Detect, keeping every mask and the traces of the contact sheet's frames.
@@ -203,7 +220,7 @@ pub fn run(args: &DemoArgs) -> Result<DemoSummary> {
         io::write_gray8(&dirs[0].path().join(&name), width, height, &frame)?;
         let mask = to_bytes(masks.index_axis(Axis(0), t));
         io::write_gray8(&dirs[1].path().join(&name), width, height, &mask)?;
-        let gt = to_bytes(truth.index_axis(Axis(0), t));
+        let gt: Vec<u8> = truth.index_axis(Axis(0), t).iter().copied().collect();
         io::write_gray8(&dirs[2].path().join(&name), width, height, &gt)?;
         Ok(())
     })?;
@@ -258,7 +275,7 @@ fn trace_to_u8(trace: f32, max: f32) -> u8 {
 fn contact_sheet(
     video: &Array3<u8>,
     masks: &Array3<bool>,
-    truth: &Array3<bool>,
+    truth: &Array3<u8>,
     traces: &[(usize, Array2<f32>)],
     trace_max: f32,
 ) -> Array2<u8> {
@@ -279,7 +296,7 @@ fn contact_sheet(
                     video[[*t, y, x]],
                     trace_to_u8(trace[[y, x]], trace_max),
                     mask_level(masks[[*t, y, x]]),
-                    mask_level(truth[[*t, y, x]]),
+                    truth[[*t, y, x]],
                 ];
                 for (c, v) in cells.into_iter().enumerate() {
                     sheet[[y0 + y, g + c * (w + g) + x]] = v;
@@ -361,11 +378,11 @@ img {{ max-width: 100%; image-rendering: pixelated; }}
 </head>
 <body>
 <h1>fluxtrack demo: flux tensor motion detection</h1>
-<p>A generated 8-bit sequence (<code>fluxcore::synth::moving_pattern</code>): a static
-textured background with static hot spots and noise of about 2 grey levels, two
-person-sized rectangles moving horizontally in opposite directions (1 and 2 px/frame,
-contrast +60 and -50) and a disc moving diagonally (1.5 px/frame, contrast +45), with the
-exact object mask as ground truth.</p>
+<p>The IR channel of the generated registered IR + RGB scene <code>{scene}</code>
+(<code>fluxcore::synth</code>): {description}. Scored against the ground truth with the
+CDnet rules: 255 object, 0 background and 50 cast shadow negative, the 170 boundary band
+not scored. MOG2 baselines on RGB and IR are in the Python demo
+(<code>python -m fluxpy demo</code>), since OpenCV is not a dependency of this tool.</p>
 <h2>Parameters</h2>
 <table>
 {rows}</table>
@@ -378,10 +395,12 @@ exact object mask as ground truth.</p>
 <h2>Contact sheet</h2>
 <p>Rows: frames {picked}. Columns: input; trace(J<sub>F</sub>) on a log scale,
 255&middot;ln(1&nbsp;+&nbsp;trace)&nbsp;/&nbsp;ln(1&nbsp;+&nbsp;{trace_max:.1}), the largest
-trace of the sequence; motion mask; ground-truth mask.</p>
+trace of the sequence; motion mask; ground truth (CDnet codes: 255 object, 170 boundary,
+50 cast shadow).</p>
 <p><img src="contact_sheet.png" alt="contact sheet: input, trace, motion mask and ground truth of frames {picked}"></p>
 <p>All frames: <code>ir/</code> (input), <code>motion/</code> (motion masks),
-<code>gt_masks/</code> (ground truth), named <code>NNNNNN.png</code> from 000000, masks 0/255.</p>
+<code>gt_masks/</code> (ground truth, CDnet codes), named <code>NNNNNN.png</code> from
+000000, motion masks 0/255.</p>
 </body>
 </html>
 "#,
@@ -393,6 +412,8 @@ trace of the sequence; motion mask; ground-truth mask.</p>
         precision = fmt_score(scores.precision()),
         f = fmt_score(scores.f_measure()),
         picked = picked.join(", "),
+        scene = args.scene,
+        description = escape(args.scene.description()),
     )
 }
 
@@ -426,7 +447,7 @@ mod tests {
     #[test]
     fn scores_count() {
         let m = array![[true, true], [false, false]];
-        let g = array![[true, false], [true, false]];
+        let g = array![[255u8, 0], [255, 50]];
         let mut s = Scores::default();
         s.add(m.view(), g.view());
         assert_eq!((s.tp, s.fp, s.fn_, s.tn), (1, 1, 1, 1));

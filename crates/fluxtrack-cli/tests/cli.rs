@@ -438,7 +438,8 @@ fn demo_writes_report_and_contact_sheet() {
     }
     let gt = read_mask(&out.join("gt_masks/000010.png"));
     assert!(gt.pixels().any(|p| p[0] == 255));
-    assert!(gt.pixels().all(|p| p[0] == 0 || p[0] == 255));
+    // The demo's ground truth is the generator's CDnet-coded mask.
+    assert!(gt.pixels().all(|p| [0, 50, 170, 255].contains(&p[0])));
 }
 
 #[test]
