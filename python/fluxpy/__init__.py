@@ -25,10 +25,15 @@ from ._errors import (
 from ._fluxpy import (
     FluxFrame,
     FluxTensor,
+    Segmenter,
     __version__,
+    edge_indicators,
     flux_video,
     get_num_threads,
+    levelset_step,
     set_num_threads,
+    shape_split,
+    signed_distance,
 )
 
 __all__ = [
@@ -39,10 +44,15 @@ __all__ = [
     "FluxTensor",
     "FormatError",
     "NonFiniteError",
+    "Segmenter",
     "ShapeError",
     "__version__",
+    "edge_indicators",
     "flux_video",
     "get_num_threads",
+    "levelset_step",
     "set_num_threads",
+    "shape_split",
+    "signed_distance",
     "synth",
 ]

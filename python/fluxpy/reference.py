@@ -45,6 +45,22 @@ __all__ = [
     "second_derivative_kernel",
     "smoothing_kernel",
     "temporal_padding",
+    # Sections III-V, from reference_segment
+    "COLOR_EDGES",
+    "FUSIONS",
+    "color_structure_tensor",
+    "disk",
+    "edge_indicators",
+    "g_ir",
+    "g_rgb",
+    "gaussian_kernel",
+    "gaussian_smooth",
+    "levelset_evolve",
+    "levelset_step",
+    "shape_split",
+    "signed_distance",
+    "smoothed_gradient",
+    "tensor_eigenvalues",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -451,3 +467,23 @@ def flux_masks(traces: np.ndarray, **kw: Any) -> np.ndarray:
     if traces.shape[0] == 0:
         flux_mask(np.zeros(traces.shape[1:]), **kw)  # still validate the arguments
     return out
+
+
+# Sections III-V (edge indicators, level set, shape split) live in their own module.
+from .reference_segment import (  # noqa: E402
+    COLOR_EDGES,
+    FUSIONS,
+    color_structure_tensor,
+    disk,
+    edge_indicators,
+    g_ir,
+    g_rgb,
+    gaussian_kernel,
+    gaussian_smooth,
+    levelset_evolve,
+    levelset_step,
+    shape_split,
+    signed_distance,
+    smoothed_gradient,
+    tensor_eigenvalues,
+)

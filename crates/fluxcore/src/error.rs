@@ -55,4 +55,21 @@ pub enum Error {
         /// The value found there.
         value: f32,
     },
+    /// Two inputs that must have the same size (IR and colour frame, frame and mask) do not.
+    #[error(
+        "{what} is {got_height}x{got_width} but the IR frame is {expected_height}x{expected_width}; \
+         the IR and colour frames (and the motion mask) must be registered to the same size"
+    )]
+    SizeMismatch {
+        /// What has the wrong size.
+        what: &'static str,
+        /// Rows of the IR frame.
+        expected_height: usize,
+        /// Columns of the IR frame.
+        expected_width: usize,
+        /// Rows of the offending input.
+        got_height: usize,
+        /// Columns of the offending input.
+        got_width: usize,
+    },
 }

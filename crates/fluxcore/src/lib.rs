@@ -9,13 +9,21 @@
 //! `ThreadPool::install` to choose the thread count.
 #![deny(missing_docs)]
 
+pub mod edges;
 pub mod error;
 pub mod filters;
 pub mod flux;
 pub mod frame;
+pub mod levelset;
 pub mod morphology;
+pub mod segment;
+pub mod shape;
 pub mod synth;
 
+pub use edges::{ColorEdge, EdgeConfig, EdgeIndicators, EdgeMaps, Fusion};
 pub use error::{Error, Result};
 pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor};
-pub use frame::{FrameView, PixelType};
+pub use frame::{ColorView, FrameView, PixelType, Rect};
+pub use levelset::ContourConfig;
+pub use segment::{SegmentConfig, SegmentStats, Segmenter, StageConfig};
+pub use shape::SplitConfig;

@@ -1,7 +1,7 @@
 //! numpy arrays in: dtype and dimension checks with clear errors, zero-copy views.
 
 use fluxcore::flux::VideoView;
-use fluxcore::FrameView;
+use fluxcore::{ColorView, FrameView};
 use ndarray::{Ix2, Ix3};
 use numpy::{
     PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
@@ -23,6 +23,17 @@ pub enum PixelArray<'py> {
 impl<'py> PixelArray<'py> {
     /// Accepts a numpy array of `ndim` dimensions; `what` names it in errors.
     pub fn extract(obj: &Bound<'py, PyAny>, ndim: usize, what: &str) -> PyResult<Self> {
+        let want = if ndim == 2 { "(H, W)" } else { "(T, H, W)" };
+        Self::extract_shaped(obj, ndim, want, what)
+    }
+
+    /// As [`PixelArray::extract`], with `want` describing the expected shape in errors.
+    pub fn extract_shaped(
+        obj: &Bound<'py, PyAny>,
+        ndim: usize,
+        want: &str,
+        what: &str,
+    ) -> PyResult<Self> {
         let py = obj.py();
         let untyped = obj.downcast::<PyUntypedArray>().map_err(|_| {
             raise(
@@ -39,7 +50,6 @@ impl<'py> PixelArray<'py> {
         })?;
         if untyped.ndim() != ndim {
             let shape = untyped.shape().to_vec();
-            let want = if ndim == 2 { "(H, W)" } else { "(T, H, W)" };
             return Err(raise(
                 py,
                 "ShapeError",
@@ -74,6 +84,24 @@ impl<'py> PixelArray<'py> {
             PixelArray::U16(a) => FrameView::U16(a.as_array().into_dimensionality::<Ix2>().ok()?),
             PixelArray::F32(a) => FrameView::F32(a.as_array().into_dimensionality::<Ix2>().ok()?),
         })
+    }
+
+    /// The array as an `(H, W, 3)` colour view (None when it is not 3-D).
+    pub fn color_view(&self) -> Option<ColorView<'_>> {
+        Some(match self {
+            PixelArray::U8(a) => ColorView::U8(a.as_array().into_dimensionality::<Ix3>().ok()?),
+            PixelArray::U16(a) => ColorView::U16(a.as_array().into_dimensionality::<Ix3>().ok()?),
+            PixelArray::F32(a) => ColorView::F32(a.as_array().into_dimensionality::<Ix3>().ok()?),
+        })
+    }
+
+    /// Shape of the array.
+    pub fn shape(&self) -> Vec<usize> {
+        match self {
+            PixelArray::U8(a) => a.shape().to_vec(),
+            PixelArray::U16(a) => a.shape().to_vec(),
+            PixelArray::F32(a) => a.shape().to_vec(),
+        }
     }
 
     /// The array as a 3-D video view (None when it is not 3-D; checked in `extract`).

@@ -1,0 +1,363 @@
+//! Motion-constrained object segmentation (Algorithm 1): coarse motion blobs `FGM` to
+//! tight, separated object regions `FGR`.
+//!
+//! For each 8-connected region of `FGM`, independently and in parallel: fill its holes,
+//! compute the fused edge stopping function `g_F` on its bounding box plus a margin, start a
+//! geodesic active contour at its boundary and evolve it inwards (eq. 15) until it stops on
+//! IR or colour edges; the evolved inside, constrained to the blob, may fall apart into
+//! several sub-regions (Alg. 1 line 10); each is then split by shape where people join
+//! (Algorithm 2). Regions get consecutive labels in `FGR` (u32, 0 background).
+
+use ndarray::{Array2, ArrayView2};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::edges::{check_inputs, EdgeConfig, EdgeIndicators, EdgeScratch};
+use crate::error::{Error, Result};
+use crate::frame::{ColorView, FrameView, Rect};
+use crate::levelset::{ContourConfig, ContourSolver};
+use crate::morphology::{fill_holes, label_components, MorphScratch};
+use crate::shape::{shape_split, SplitConfig, SplitScratch};
+
+/// Parameters of the whole segmentation stage.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct SegmentConfig {
+    /// Edge indicators and their fusion (Section IV).
+    pub edges: EdgeConfig,
+    /// Contour evolution (Section III-A).
+    pub contour: ContourConfig,
+    /// Shape-based split (Section V).
+    pub split: SplitConfig,
+    /// Options of the stage itself.
+    pub stage: StageConfig,
+}
+
+/// Options of the segmentation stage around its three steps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StageConfig {
+    /// Fill the holes of each motion blob before the contour starts (Alg. 1 line 7).
+    pub fill_holes: bool,
+    /// Run the active contours; off, `FGR` is the (hole-filled) `FGM` split by shape
+    /// (an ablation).
+    pub active_contours: bool,
+    /// Sub-regions with fewer pixels are dropped.
+    pub min_area: usize,
+}
+
+impl Default for StageConfig {
+    fn default() -> Self {
+        StageConfig {
+            fill_holes: true,
+            active_contours: true,
+            min_area: 20,
+        }
+    }
+}
+
+impl SegmentConfig {
+    /// Checks every value's range.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the offending field.
+    pub fn validate(&self) -> Result<()> {
+        self.edges.validate()?;
+        self.contour.validate()?;
+        self.split.validate()?;
+        if self.stage.min_area > 1_000_000 {
+            return Err(Error::Config(format!(
+                "min_area must be at most 1000000 pixels, got {}",
+                self.stage.min_area
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Counters of one frame's segmentation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SegmentStats {
+    /// Regions (connected components) of the motion mask.
+    pub blobs: usize,
+    /// Regions of the result.
+    pub regions: usize,
+    /// Contour iterations, summed over the blobs.
+    pub iterations: usize,
+    /// Blobs whose contour converged before the iteration cap.
+    pub converged: usize,
+    /// Regions split by shape.
+    pub splits: usize,
+}
+
+/// The work of one blob; its buffers are kept for the next frames.
+#[derive(Debug, Default, Clone)]
+struct BlobJob {
+    rect: Rect,
+    label: u32,
+    mask: Vec<bool>,
+    g: Vec<f32>,
+    evolved: Vec<bool>,
+    sub: Vec<u32>,
+    region: Vec<bool>,
+    parts: Vec<u32>,
+    local: Vec<u32>,
+    n_out: u32,
+    iterations: usize,
+    converged: bool,
+    splits: usize,
+    edge: EdgeScratch,
+    solver: ContourSolver,
+    split: SplitScratch,
+    morph: MorphScratch,
+    areas: Vec<usize>,
+}
+
+/// Inputs shared by every blob of a frame.
+struct FrameCtx<'a, 'i, 'c> {
+    ir: FrameView<'i>,
+    rgb: Option<ColorView<'c>>,
+    fgm_labels: &'a [u32],
+    width: usize,
+    edges: &'a EdgeIndicators,
+    cfg: &'a SegmentConfig,
+}
+
+impl BlobJob {
+    fn run(&mut self, ctx: &FrameCtx<'_, '_, '_>) {
+        let r = self.rect;
+        let (rw, rh) = (r.width(), r.height());
+        let n = rw * rh;
+        self.mask.clear();
+        for y in r.y0..r.y1 {
+            let row = &ctx.fgm_labels[y * ctx.width + r.x0..y * ctx.width + r.x1];
+            self.mask.extend(row.iter().map(|&l| l == self.label));
+        }
+        if ctx.cfg.stage.fill_holes {
+            fill_holes(&mut self.mask, rw, rh, &mut self.morph);
+        }
+        self.evolved.clear();
+        self.evolved.resize(n, false);
+        self.iterations = 0;
+        self.converged = true;
+        self.splits = 0;
+        if ctx.cfg.stage.active_contours {
+            self.g.resize(n, 0.0);
+            ctx.edges
+                .fused_rect(ctx.ir, ctx.rgb, r, &mut self.edge, &mut self.g);
+            let stats = self.solver.evolve(
+                &self.g,
+                rw,
+                rh,
+                &self.mask,
+                &ctx.cfg.contour,
+                &mut self.evolved,
+            );
+            self.iterations = stats.iterations;
+            self.converged = stats.converged;
+            // Motion constraint: the contour never claims pixels outside its blob.
+            for (e, &m) in self.evolved.iter_mut().zip(&self.mask) {
+                *e &= m;
+            }
+        } else {
+            self.evolved.copy_from_slice(&self.mask);
+        }
+        self.sub.resize(n, 0);
+        let n_sub = label_components(&self.evolved, rw, rh, &mut self.sub, &mut self.morph);
+        self.areas.clear();
+        self.areas.resize(n_sub as usize + 1, 0);
+        for &l in &self.sub {
+            self.areas[l as usize] += 1;
+        }
+        self.local.clear();
+        self.local.resize(n, 0);
+        self.parts.resize(n, 0);
+        self.n_out = 0;
+        for j in 1..=n_sub {
+            if self.areas[j as usize] < ctx.cfg.stage.min_area.max(1) {
+                continue;
+            }
+            self.region.clear();
+            self.region.extend(self.sub.iter().map(|&l| l == j));
+            let k = shape_split(
+                &self.region,
+                rw,
+                rh,
+                &ctx.cfg.split,
+                &mut self.split,
+                &mut self.parts,
+            );
+            if k > 1 {
+                self.splits += 1;
+            }
+            for (o, &p) in self.local.iter_mut().zip(&self.parts) {
+                if p > 0 {
+                    *o = self.n_out + p;
+                }
+            }
+            self.n_out += k;
+        }
+    }
+}
+
+/// The segmentation stage: a validated config and buffers reused from frame to frame.
+#[derive(Debug, Clone)]
+pub struct Segmenter {
+    cfg: SegmentConfig,
+    edges: EdgeIndicators,
+    jobs: Vec<BlobJob>,
+    fgm: Vec<bool>,
+    fgm_labels: Vec<u32>,
+    morph: MorphScratch,
+}
+
+impl Segmenter {
+    /// Validates `cfg` and builds the stage.
+    ///
+    /// # Errors
+    /// [`Error::Config`] when a value is out of range.
+    pub fn new(cfg: SegmentConfig) -> Result<Self> {
+        cfg.validate()?;
+        Ok(Segmenter {
+            edges: EdgeIndicators::new(cfg.edges)?,
+            cfg,
+            jobs: Vec::new(),
+            fgm: Vec::new(),
+            fgm_labels: Vec::new(),
+            morph: MorphScratch::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SegmentConfig {
+        &self.cfg
+    }
+
+    /// The edge indicator stage this segmenter uses.
+    pub fn edge_indicators(&self) -> &EdgeIndicators {
+        &self.edges
+    }
+
+    /// Segments one frame: `FGR` as a new label image.
+    ///
+    /// # Errors
+    /// As [`Segmenter::segment_into`].
+    pub fn segment(
+        &mut self,
+        ir: FrameView<'_>,
+        rgb: Option<ColorView<'_>>,
+        motion: ArrayView2<'_, bool>,
+    ) -> Result<(Array2<u32>, SegmentStats)> {
+        let mut labels = Array2::zeros(ir.dim());
+        let stats = self.segment_into(ir, rgb, motion, &mut labels)?;
+        Ok((labels, stats))
+    }
+
+    /// Segments one frame into `labels` (`H x W`, overwritten; 0 background, regions
+    /// `1..=regions`).
+    ///
+    /// # Errors
+    /// [`Error::EmptyFrame`], [`Error::NonFinite`], [`Error::SizeMismatch`] when the colour
+    /// frame, the motion mask or `labels` differ in size from the IR frame, and
+    /// [`Error::Config`] for a colour frame without 3 channels.
+    pub fn segment_into(
+        &mut self,
+        ir: FrameView<'_>,
+        rgb: Option<ColorView<'_>>,
+        motion: ArrayView2<'_, bool>,
+        labels: &mut Array2<u32>,
+    ) -> Result<SegmentStats> {
+        check_inputs(ir, rgb)?;
+        let (h, w) = ir.dim();
+        for (what, dim) in [
+            ("the motion mask", motion.dim()),
+            ("the label image", labels.dim()),
+        ] {
+            if dim != (h, w) {
+                return Err(Error::SizeMismatch {
+                    what,
+                    expected_height: h,
+                    expected_width: w,
+                    got_height: dim.0,
+                    got_width: dim.1,
+                });
+            }
+        }
+        self.fgm.clear();
+        self.fgm.extend(motion.iter().copied());
+        self.fgm_labels.resize(h * w, 0);
+        let n_blobs =
+            label_components(&self.fgm, w, h, &mut self.fgm_labels, &mut self.morph) as usize;
+        // Bounding boxes of the blobs.
+        if self.jobs.len() < n_blobs {
+            self.jobs.resize_with(n_blobs, BlobJob::default);
+        }
+        for (k, job) in self.jobs[..n_blobs].iter_mut().enumerate() {
+            job.label = k as u32 + 1;
+            job.rect = Rect {
+                y0: usize::MAX,
+                x0: usize::MAX,
+                y1: 0,
+                x1: 0,
+            };
+        }
+        for y in 0..h {
+            let row = &self.fgm_labels[y * w..(y + 1) * w];
+            for (x, &l) in row.iter().enumerate() {
+                if l > 0 {
+                    let r = &mut self.jobs[l as usize - 1].rect;
+                    r.y0 = r.y0.min(y);
+                    r.y1 = r.y1.max(y + 1);
+                    r.x0 = r.x0.min(x);
+                    r.x1 = r.x1.max(x + 1);
+                }
+            }
+        }
+        let margin = self.cfg.contour.margin.max(1);
+        for job in &mut self.jobs[..n_blobs] {
+            job.rect = job.rect.expand_clipped(margin, h, w);
+        }
+        let ctx = FrameCtx {
+            ir,
+            rgb,
+            fgm_labels: &self.fgm_labels,
+            width: w,
+            edges: &self.edges,
+            cfg: &self.cfg,
+        };
+        self.jobs[..n_blobs]
+            .par_iter_mut()
+            .with_max_len(1)
+            .for_each(|job| job.run(&ctx));
+        // Paste the blobs' regions with consecutive labels (blobs are disjoint, and so are
+        // their results, which stay inside them).
+        let out = labels
+            .as_slice_mut()
+            .ok_or_else(|| Error::Config("the label image must be contiguous".into()))?;
+        out.fill(0);
+        let mut stats = SegmentStats {
+            blobs: n_blobs,
+            ..SegmentStats::default()
+        };
+        let mut next = 0u32;
+        for job in &self.jobs[..n_blobs] {
+            let r = job.rect;
+            let rw = r.width();
+            for y in r.y0..r.y1 {
+                let src = &job.local[(y - r.y0) * rw..(y - r.y0 + 1) * rw];
+                let dst = &mut out[y * w + r.x0..y * w + r.x1];
+                for (d, &s) in dst.iter_mut().zip(src) {
+                    if s > 0 {
+                        *d = next + s;
+                    }
+                }
+            }
+            next += job.n_out;
+            stats.iterations += job.iterations;
+            stats.converged += usize::from(job.converged);
+            stats.splits += job.splits;
+        }
+        stats.regions = next as usize;
+        Ok(stats)
+    }
+}

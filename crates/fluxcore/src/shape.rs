@@ -1,0 +1,268 @@
+//! Shape-based segmentation refinement (Section V, Algorithm 2): splits a region where
+//! people join through narrow necks.
+//!
+//! The region is eroded with the disk `se1`; with more than one remaining marker, the
+//! markers grow by repeated conditional dilation with the disk `se2` inside the region
+//! (eq. 28), each pixel going to the marker that reaches it first; pixels reached by two
+//! markers in the same round, and pixels of a marker touching (8-neighbourhood) the
+//! territory of a marker with a smaller id, are the partition separators. The split is kept only when
+//! `ValidateSplit` accepts the parts' sizes (see [`SplitConfig`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::morphology::{label_components, MorphScratch};
+
+/// Parameters of the shape-based split. The defaults suit people of the default scene
+/// scale (about 36 x 12 pixels at 320 x 240, the OTCBVS scale): `se1` of radius 3 removes
+/// the head, the limbs and necks up to 6 pixels wide where two people join, while the
+/// torso (about 10 pixels wide) keeps a marker.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SplitConfig {
+    /// Whether the split runs at all.
+    pub enabled: bool,
+    /// se1: radius in pixels of the disk the region is eroded with (>= 1).
+    pub se1_radius: usize,
+    /// se2: radius in pixels of the disk of each conditional dilation (>= 1).
+    pub se2_radius: usize,
+    /// ValidateSplit, minimum size: every part has at least this many pixels.
+    pub min_part_area: usize,
+    /// ValidateSplit, relative size: every part has at least this fraction of the region.
+    pub min_part_fraction: f32,
+    /// ValidateSplit, maximum size of the cut: the separators hold at most this fraction of
+    /// the region.
+    pub max_separator_fraction: f32,
+}
+
+impl Default for SplitConfig {
+    fn default() -> Self {
+        SplitConfig {
+            enabled: true,
+            se1_radius: 3,
+            se2_radius: 2,
+            min_part_area: 60,
+            min_part_fraction: 0.15,
+            max_separator_fraction: 0.25,
+        }
+    }
+}
+
+impl SplitConfig {
+    /// Checks every value's range.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the offending field.
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=50).contains(&self.se1_radius) {
+            return Err(Error::Config(format!(
+                "se1_radius must be in 1..=50 pixels, got {}",
+                self.se1_radius
+            )));
+        }
+        if !(1..=50).contains(&self.se2_radius) {
+            return Err(Error::Config(format!(
+                "se2_radius must be in 1..=50 pixels, got {}",
+                self.se2_radius
+            )));
+        }
+        if !(self.min_part_fraction.is_finite() && (0.0..=0.5).contains(&self.min_part_fraction)) {
+            return Err(Error::Config(format!(
+                "min_part_fraction must be in [0, 0.5], got {}",
+                self.min_part_fraction
+            )));
+        }
+        if !(self.max_separator_fraction.is_finite()
+            && (0.0..=1.0).contains(&self.max_separator_fraction))
+        {
+            return Err(Error::Config(format!(
+                "max_separator_fraction must be in [0, 1], got {}",
+                self.max_separator_fraction
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Offsets `(dy, dx)` of the disk of integer radius `r`: `dy^2 + dx^2 <= r^2`.
+fn disk(r: usize) -> Vec<(isize, isize)> {
+    let r = r as isize;
+    let mut v = Vec::new();
+    for dy in -r..=r {
+        for dx in -r..=r {
+            if dy * dy + dx * dx <= r * r {
+                v.push((dy, dx));
+            }
+        }
+    }
+    v
+}
+
+/// Reusable buffers of [`shape_split`].
+#[derive(Debug, Default, Clone)]
+pub struct SplitScratch {
+    eroded: Vec<bool>,
+    markers: Vec<u32>,
+    owner: Vec<i32>,
+    claim: Vec<i32>,
+    frontier: Vec<u32>,
+    next: Vec<u32>,
+    touched: Vec<u32>,
+    kept: Vec<bool>,
+    morph: MorphScratch,
+    areas: Vec<usize>,
+}
+
+/// Splits one 8-connected region (`region`, `width x height`, true inside) by Algorithm 2.
+/// Writes 1-based part labels into `labels` (0 outside and on separators) and returns the
+/// number of parts: 1 (label 1 on the whole region) when there is a single marker or the
+/// split is rejected, 0 for an empty region.
+pub fn shape_split(
+    region: &[bool],
+    width: usize,
+    height: usize,
+    cfg: &SplitConfig,
+    s: &mut SplitScratch,
+    labels: &mut [u32],
+) -> u32 {
+    let n = width * height;
+    let area = region.iter().filter(|&&v| v).count();
+    let whole = |labels: &mut [u32]| {
+        for (l, &r) in labels.iter_mut().zip(region) {
+            *l = u32::from(r);
+        }
+        u32::from(area > 0)
+    };
+    if area == 0 || !cfg.enabled {
+        return whole(labels);
+    }
+    // RE = R eroded by se1 (outside the grid is background).
+    s.eroded.clear();
+    s.eroded.resize(n, false);
+    let se1 = disk(cfg.se1_radius);
+    for y in 0..height {
+        for x in 0..width {
+            let i = y * width + x;
+            if !region[i] {
+                continue;
+            }
+            s.eroded[i] = se1.iter().all(|&(dy, dx)| {
+                let (yy, xx) = (y as isize + dy, x as isize + dx);
+                yy >= 0
+                    && xx >= 0
+                    && (yy as usize) < height
+                    && (xx as usize) < width
+                    && region[yy as usize * width + xx as usize]
+            });
+        }
+    }
+    s.markers.resize(n, 0);
+    let n_markers = label_components(&s.eroded, width, height, &mut s.markers, &mut s.morph);
+    if n_markers <= 1 {
+        return whole(labels);
+    }
+    // Growth by conditional dilation with se2, first come first served; ties separate.
+    s.owner.clear();
+    s.owner.resize(n, 0);
+    s.claim.clear();
+    s.claim.resize(n, 0);
+    s.frontier.clear();
+    for i in 0..n {
+        if s.markers[i] > 0 {
+            s.owner[i] = s.markers[i] as i32;
+            s.frontier.push(i as u32);
+        }
+    }
+    let se2 = disk(cfg.se2_radius);
+    while !s.frontier.is_empty() {
+        s.touched.clear();
+        for &p in &s.frontier {
+            let p = p as usize;
+            let m = s.owner[p];
+            let (y, x) = ((p / width) as isize, (p % width) as isize);
+            for &(dy, dx) in &se2 {
+                let (yy, xx) = (y + dy, x + dx);
+                if yy < 0 || xx < 0 || yy as usize >= height || xx as usize >= width {
+                    continue;
+                }
+                let q = yy as usize * width + xx as usize;
+                if !region[q] || s.owner[q] != 0 {
+                    continue;
+                }
+                match s.claim[q] {
+                    0 => {
+                        s.claim[q] = m;
+                        s.touched.push(q as u32);
+                    }
+                    c if c != m => s.claim[q] = -1,
+                    _ => {}
+                }
+            }
+        }
+        s.next.clear();
+        for &q in &s.touched {
+            let q = q as usize;
+            s.owner[q] = s.claim[q];
+            s.claim[q] = 0;
+            if s.owner[q] > 0 {
+                s.next.push(q as u32);
+            }
+        }
+        std::mem::swap(&mut s.frontier, &mut s.next);
+    }
+    // Fronts that meet an even number of pixels apart never claim a pixel in the same
+    // round, so their territories touch without a separator: cut there too (a pixel of
+    // marker i with an 8-neighbour owned by a marker j < i).
+    for y in 0..height {
+        for x in 0..width {
+            let i = y * width + x;
+            let m = s.owner[i];
+            if m <= 0 {
+                continue;
+            }
+            let mut cut = false;
+            for dy in -1isize..=1 {
+                for dx in -1isize..=1 {
+                    let (yy, xx) = (y as isize + dy, x as isize + dx);
+                    if yy < 0 || xx < 0 || yy as usize >= height || xx as usize >= width {
+                        continue;
+                    }
+                    let o = s.owner[yy as usize * width + xx as usize];
+                    cut |= o > 0 && o < m;
+                }
+            }
+            if cut {
+                // Marked in `claim` (all zero after the growth) so later pixels still see
+                // this pixel's owner.
+                s.claim[i] = -1;
+            }
+        }
+    }
+    for i in 0..n {
+        if s.claim[i] < 0 {
+            s.owner[i] = -1;
+            s.claim[i] = 0;
+        }
+    }
+    // Parts: components of R without the separators.
+    s.kept.clear();
+    s.kept.extend((0..n).map(|i| region[i] && s.owner[i] >= 0));
+    let separators = (0..n).filter(|&i| region[i] && s.owner[i] < 0).count();
+    let n_parts = label_components(&s.kept, width, height, labels, &mut s.morph);
+    s.areas.clear();
+    s.areas.resize(n_parts as usize + 1, 0);
+    for &l in labels.iter() {
+        s.areas[l as usize] += 1;
+    }
+    let area_f = area as f32;
+    let valid = n_parts >= 2
+        && s.areas[1..]
+            .iter()
+            .all(|&a| a >= cfg.min_part_area && a as f32 >= cfg.min_part_fraction * area_f)
+        && separators as f32 <= cfg.max_separator_fraction * area_f;
+    if valid {
+        n_parts
+    } else {
+        whole(labels)
+    }
+}
