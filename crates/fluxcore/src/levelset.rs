@@ -43,7 +43,7 @@ impl Default for ContourConfig {
             band: 3.0,
             cfl: 0.5,
             margin: 3,
-            convergence: 0.02,
+            convergence: 0.05,
         }
     }
 }
@@ -214,6 +214,119 @@ pub fn signed_distance(
     s.d_out = d_out;
 }
 
+/// Scratch of [`signed_distance_near`].
+#[derive(Debug, Default, Clone)]
+struct NearScratch {
+    col_in: Vec<f32>,
+    col_out: Vec<f32>,
+    best_in: Vec<f32>,
+    best_out: Vec<f32>,
+}
+
+/// The signed distance of [`signed_distance`], exact where `|phi| <= reach - 0.5` and
+/// `+-(reach + 0.5)` beyond (the sign is always right). A pixel within Euclidean distance
+/// `reach` of another lies within `reach` columns of it, so per-column distances followed by
+/// a `2 reach + 1` minimum along the rows are exact there: linear in the pixels, no
+/// divisions. Used for the reinitialisations, where only the narrow band matters.
+fn signed_distance_near(
+    mask: &[bool],
+    width: usize,
+    height: usize,
+    reach: usize,
+    phi: &mut [f32],
+    s: &mut NearScratch,
+) {
+    let n = width * height;
+    let cap = (reach + 1) as f32;
+    s.col_in.resize(n, 0.0);
+    s.col_out.resize(n, 0.0);
+    // Vertical distance to the nearest inside (col_in) and outside (col_out) pixel of the
+    // same column, capped: one pass down, one up.
+    for x in 0..width {
+        let (mut din, mut dout) = (cap, cap);
+        for y in 0..height {
+            let i = y * width + x;
+            if mask[i] {
+                din = 0.0;
+                dout = (dout + 1.0).min(cap);
+            } else {
+                dout = 0.0;
+                din = (din + 1.0).min(cap);
+            }
+            s.col_in[i] = din;
+            s.col_out[i] = dout;
+        }
+        let (mut din, mut dout) = (cap, cap);
+        for y in (0..height).rev() {
+            let i = y * width + x;
+            if mask[i] {
+                din = 0.0;
+                dout = (dout + 1.0).min(cap);
+            } else {
+                dout = 0.0;
+                din = (din + 1.0).min(cap);
+            }
+            s.col_in[i] = s.col_in[i].min(din);
+            s.col_out[i] = s.col_out[i].min(dout);
+        }
+    }
+    near_rows(mask, width, height, reach, cap, s, phi);
+}
+
+/// The row pass of [`signed_distance_near`]: two branch-free minima per pixel (to the
+/// nearest inside and outside pixel), so the loops vectorise.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
+fn near_rows(
+    mask: &[bool],
+    width: usize,
+    height: usize,
+    reach: usize,
+    cap: f32,
+    s: &mut NearScratch,
+    phi: &mut [f32],
+) {
+    // Squared column distances, then a (2 reach + 1)-tap minimum of dx^2 + dy^2 per row.
+    for v in s.col_in.iter_mut() {
+        *v *= *v;
+    }
+    for v in s.col_out.iter_mut() {
+        *v *= *v;
+    }
+    let cap2 = cap * cap;
+    s.best_in.resize(width, 0.0);
+    s.best_out.resize(width, 0.0);
+    for y in 0..height {
+        let row = y * width..(y + 1) * width;
+        let (cin, cout) = (&s.col_in[row.clone()], &s.col_out[row.clone()]);
+        let (m, out) = (&mask[row.clone()], &mut phi[row]);
+        let (bin, bout) = (&mut s.best_in[..width], &mut s.best_out[..width]);
+        bin.copy_from_slice(cin);
+        bout.copy_from_slice(cout);
+        // One pass over the row per column offset: long, vectorisable loops.
+        for d in 1..=reach.min(width - 1) {
+            let dd = (d * d) as f32;
+            let n = width - d;
+            for (b, &c) in bin[..n].iter_mut().zip(&cin[d..]) {
+                *b = b.min(dd + c);
+            }
+            for (b, &c) in bin[d..].iter_mut().zip(&cin[..n]) {
+                *b = b.min(dd + c);
+            }
+            for (b, &c) in bout[..n].iter_mut().zip(&cout[d..]) {
+                *b = b.min(dd + c);
+            }
+            for (b, &c) in bout[d..].iter_mut().zip(&cout[..n]) {
+                *b = b.min(dd + c);
+            }
+        }
+        for x in 0..width {
+            let din = bin[x].min(cap2).sqrt();
+            let dout = bout[x].min(cap2).sqrt();
+            out[x] = if m[x] { 0.5 - dout } else { din - 0.5 };
+        }
+    }
+}
+
 /// Central differences of `g` with replicated edges: `(gx, gy)`.
 pub fn central_gradient(g: &[f32], width: usize, height: usize, gx: &mut [f32], gy: &mut [f32]) {
     for y in 0..height {
@@ -229,69 +342,150 @@ pub fn central_gradient(g: &[f32], width: usize, height: usize, gx: &mut [f32], 
     }
 }
 
-/// The rate `d(phi)/dt` of eq. 15 at pixel `(y, x)` (see the module docs for the scheme).
+/// A `width x height` grid stored with a one-pixel ghost border (`(width + 2) x (height +
+/// 2)`), so the difference stencils need no bounds logic; [`replicate_border`] fills the
+/// ghosts with the nearest edge values (the "replicated edges" of the scheme).
+#[derive(Debug, Default, Clone)]
+struct Padded {
+    data: Vec<f32>,
+    width: usize,
+    height: usize,
+}
+
+impl Padded {
+    fn stride(&self) -> usize {
+        self.width + 2
+    }
+
+    /// Resizes for a `width x height` grid (contents unspecified).
+    fn reshape(&mut self, width: usize, height: usize) {
+        self.width = width;
+        self.height = height;
+        self.data.resize((width + 2) * (height + 2), 0.0);
+    }
+
+    /// Index of grid pixel `(y, x)`.
+    #[inline(always)]
+    fn at(&self, y: usize, x: usize) -> usize {
+        (y + 1) * self.stride() + x + 1
+    }
+
+    /// Copies a row-major `width x height` grid in and fills the ghosts.
+    fn load(&mut self, src: &[f32], width: usize, height: usize) {
+        self.reshape(width, height);
+        let st = self.stride();
+        for y in 0..height {
+            self.data[(y + 1) * st + 1..(y + 1) * st + 1 + width]
+                .copy_from_slice(&src[y * width..(y + 1) * width]);
+        }
+        replicate_border(self);
+    }
+}
+
+/// Fills the ghost border with the nearest edge values (corners with the corner pixel).
+fn replicate_border(p: &mut Padded) {
+    let (w, h, st) = (p.width, p.height, p.stride());
+    if w == 0 || h == 0 {
+        return;
+    }
+    for y in 1..=h {
+        p.data[y * st] = p.data[y * st + 1];
+        p.data[y * st + w + 1] = p.data[y * st + w];
+    }
+    p.data.copy_within(st..2 * st, 0);
+    p.data.copy_within(h * st..(h + 1) * st, (h + 1) * st);
+}
+
+/// Rates `d(phi)/dt` of eq. 15 for the `out.len()` consecutive pixels of one row starting
+/// at padded index `start` (see the module docs for the scheme), writing `dt * rate` into
+/// `out`. `INWARD` (`c >= 0`) selects the upwind side of the propagation term.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn rate(
+fn rates_row<const INWARD: bool>(
     phi: &[f32],
     g: &[f32],
     gx: &[f32],
     gy: &[f32],
-    width: usize,
-    height: usize,
-    y: usize,
-    x: usize,
+    stride: usize,
+    start: usize,
     c: f32,
-) -> f32 {
-    let i = y * width + x;
-    let xl = if x > 0 { i - 1 } else { i };
-    let xr = if x + 1 < width { i + 1 } else { i };
-    let yu = if y > 0 { i - width } else { i };
-    let yd = if y + 1 < height { i + width } else { i };
-    let p = phi[i];
-    let (pl, pr, pu, pd) = (phi[xl], phi[xr], phi[yu], phi[yd]);
-    let dmx = p - pl;
-    let dpx = pr - p;
-    let dmy = p - pu;
-    let dpy = pd - p;
-    let gi = g[i];
-    // Propagation: phi_t + F |grad phi| = 0 with F = -g c.
-    let f = -gi * c;
-    let prop = if f > 0.0 {
-        let a = dmx.max(0.0);
-        let b = dpx.min(0.0);
-        let cc = dmy.max(0.0);
-        let d = dpy.min(0.0);
-        -f * (a * a + b * b + cc * cc + d * d).sqrt()
-    } else {
-        let a = dmx.min(0.0);
-        let b = dpx.max(0.0);
-        let cc = dmy.min(0.0);
-        let d = dpy.max(0.0);
-        -f * (a * a + b * b + cc * cc + d * d).sqrt()
-    };
-    // Curvature (eq. 16), central differences.
-    let phx = 0.5 * (pr - pl);
-    let phy = 0.5 * (pd - pu);
-    let phxx = pr - 2.0 * p + pl;
-    let phyy = pd - 2.0 * p + pu;
-    // Diagonal neighbours, replicated at the edges like the others.
-    let ydr = if y + 1 < height { width } else { 0 };
-    let yur = if y > 0 { width } else { 0 };
-    let xrr = usize::from(x + 1 < width);
-    let xlr = usize::from(x > 0);
-    let phxy =
-        0.25 * (phi[i + ydr + xrr] - phi[i + ydr - xlr] - phi[i - yur + xrr] + phi[i - yur - xlr]);
-    let grad2 = phx * phx + phy * phy;
-    let num = phxx * phy * phy - 2.0 * phx * phy * phxy + phyy * phx * phx;
-    let den = (grad2 + 1e-6) * (grad2 + 1e-6).sqrt();
-    let k = (num / den).clamp(-1.0, 1.0);
-    let curv = gi * k * grad2.sqrt();
-    // Advection grad g . grad phi, upwinded along V = -grad g.
-    let gxi = gx[i];
-    let gyi = gy[i];
-    let adv = gxi * if gxi < 0.0 { dmx } else { dpx } + gyi * if gyi < 0.0 { dmy } else { dpy };
-    prop + curv + adv
+    dt: f32,
+    out: &mut [f32],
+) {
+    let n = out.len();
+    // Rows above, at and below, each with one pixel of context on both sides.
+    let up = &phi[start - stride - 1..start - stride + n + 1];
+    let mid = &phi[start - 1..start + n + 1];
+    let down = &phi[start + stride - 1..start + stride + n + 1];
+    let g = &g[start..start + n];
+    let gx = &gx[start..start + n];
+    let gy = &gy[start..start + n];
+    // Equal lengths stated up front so the loop below compiles without bounds checks and
+    // vectorises.
+    let (up, mid, down) = (&up[..n + 2], &mid[..n + 2], &down[..n + 2]);
+    let (g, gx, gy, out) = (&g[..n], &gx[..n], &gy[..n], &mut out[..n]);
+    for j in 0..n {
+        let p = mid[j + 1];
+        let (pl, pr, pu, pd) = (mid[j], mid[j + 2], up[j + 1], down[j + 1]);
+        let dmx = p - pl;
+        let dpx = pr - p;
+        let dmy = p - pu;
+        let dpy = pd - p;
+        let gi = g[j];
+        // Propagation: phi_t + F |grad phi| = 0 with F = -g c.
+        let f = -gi * c;
+        let prop = if INWARD {
+            let (a, b) = (dmx.min(0.0), dpx.max(0.0));
+            let (e, h) = (dmy.min(0.0), dpy.max(0.0));
+            -f * (a * a + b * b + e * e + h * h).sqrt()
+        } else {
+            let (a, b) = (dmx.max(0.0), dpx.min(0.0));
+            let (e, h) = (dmy.max(0.0), dpy.min(0.0));
+            -f * (a * a + b * b + e * e + h * h).sqrt()
+        };
+        // Curvature (eq. 16), central differences.
+        let phx = 0.5 * (pr - pl);
+        let phy = 0.5 * (pd - pu);
+        let phxx = pr - 2.0 * p + pl;
+        let phyy = pd - 2.0 * p + pu;
+        let phxy = 0.25 * (down[j + 2] - down[j] - up[j + 2] + up[j]);
+        let grad2 = phx * phx + phy * phy;
+        let num = phxx * phy * phy - 2.0 * phx * phy * phxy + phyy * phx * phx;
+        let e2 = grad2 + 1e-6;
+        // max/min rather than clamp: clamp's NaN semantics keep the loop scalar.
+        #[allow(clippy::manual_clamp)]
+        let k = (num / (e2 * e2.sqrt())).max(-1.0).min(1.0);
+        let curv = gi * k * grad2.sqrt();
+        // Advection grad g . grad phi, upwinded along V = -grad g.
+        let (gxi, gyi) = (gx[j], gy[j]);
+        let adv = gxi * if gxi < 0.0 { dmx } else { dpx } + gyi * if gyi < 0.0 { dmy } else { dpy };
+        out[j] = dt * (prop + curv + adv);
+    }
+}
+
+/// `g` and its central-difference gradient, padded.
+#[derive(Debug, Default, Clone)]
+struct Speed {
+    g: Padded,
+    gx: Padded,
+    gy: Padded,
+}
+
+impl Speed {
+    fn load(&mut self, g: &[f32], width: usize, height: usize) {
+        self.g.load(g, width, height);
+        self.gx.reshape(width, height);
+        self.gy.reshape(width, height);
+        let st = self.g.stride();
+        // The ghosts of g replicate its edges, which is what central_gradient does.
+        for y in 0..height {
+            for x in 0..width {
+                let i = (y + 1) * st + x + 1;
+                self.gx.data[i] = 0.5 * (self.g.data[i + 1] - self.g.data[i - 1]);
+                self.gy.data[i] = 0.5 * (self.g.data[i + st] - self.g.data[i - st]);
+            }
+        }
+    }
 }
 
 /// One explicit update of eq. 15 on the whole grid: returns `phi + dt * d(phi)/dt` (row-major,
@@ -321,14 +515,33 @@ pub fn levelset_step(
             "c and dt must be finite, got {c} and {dt}"
         )));
     }
-    let mut gx = vec![0.0; n];
-    let mut gy = vec![0.0; n];
-    central_gradient(g, width, height, &mut gx, &mut gy);
-    let mut out = vec![0.0; n];
+    let mut sp = Speed::default();
+    sp.load(g, width, height);
+    let mut p = Padded::default();
+    p.load(phi, width, height);
+    let mut out = phi.to_vec();
+    let mut row = vec![0.0f32; width];
     for y in 0..height {
-        for x in 0..width {
-            let i = y * width + x;
-            out[i] = phi[i] + dt * rate(phi, g, &gx, &gy, width, height, y, x, c);
+        let start = p.at(y, 0);
+        let args = (
+            &p.data,
+            &sp.g.data,
+            &sp.gx.data,
+            &sp.gy.data,
+            p.stride(),
+            start,
+        );
+        if c >= 0.0 {
+            rates_row::<true>(
+                args.0, args.1, args.2, args.3, args.4, args.5, c, dt, &mut row,
+            );
+        } else {
+            rates_row::<false>(
+                args.0, args.1, args.2, args.3, args.4, args.5, c, dt, &mut row,
+            );
+        }
+        for (o, d) in out[y * width..(y + 1) * width].iter_mut().zip(&row) {
+            *o += d;
         }
     }
     Ok(out)
@@ -343,27 +556,80 @@ pub struct ContourStats {
     pub converged: bool,
     /// The time step used.
     pub dt: f32,
+    /// Reinitialisations of the signed distance (one per convergence check).
+    pub reinitialisations: usize,
+}
+
+/// One explicit step of eq. 15 on the band's spans (rates first, then the update, so the
+/// step is the same Jacobi update as [`levelset_step`]); returns the largest |change|.
+/// Compiled for AVX2 too and chosen at run time: this loop is most of the solver's work.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
+fn step_band(
+    phi: &mut [f32],
+    speed: &Speed,
+    stride: usize,
+    spans: &[Span],
+    delta: &mut [f32],
+    c: f32,
+    dt: f32,
+) -> f32 {
+    let mut off = 0;
+    for sp in spans {
+        let (start, len) = (sp.start as usize, sp.len as usize);
+        // The solver's c is validated > 0: the front moves inwards.
+        rates_row::<true>(
+            phi,
+            &speed.g.data,
+            &speed.gx.data,
+            &speed.gy.data,
+            stride,
+            start,
+            c,
+            dt,
+            &mut delta[off..off + len],
+        );
+        off += len;
+    }
+    let mut step_max = 0.0f32;
+    let mut off = 0;
+    for sp in spans {
+        let (start, len) = (sp.start as usize, sp.len as usize);
+        for (p, d) in phi[start..start + len]
+            .iter_mut()
+            .zip(&delta[off..off + len])
+        {
+            *p += d;
+            step_max = step_max.max(d.abs());
+        }
+        off += len;
+    }
+    step_max
+}
+
+/// A run of consecutive narrow-band pixels on one row: padded start index and length.
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    start: u32,
+    len: u32,
 }
 
 /// Narrow-band solver of eq. 15 on one small grid (a blob's bounding box plus margin); all
 /// buffers are reused from call to call.
 #[derive(Debug, Default, Clone)]
 pub struct ContourSolver {
-    phi: Vec<f32>,
-    gx: Vec<f32>,
-    gy: Vec<f32>,
+    phi: Padded,
+    speed: Speed,
+    flat: Vec<f32>,
     delta: Vec<f32>,
-    band: Vec<u32>,
+    spans: Vec<Span>,
+    band_pixels: usize,
     inside: Vec<bool>,
+    front: Vec<(u32, f32)>,
     edt: EdtScratch,
+    near: NearScratch,
 }
 
 impl ContourSolver {
-    /// The level-set function after the last [`evolve`](ContourSolver::evolve).
-    pub fn phi(&self) -> &[f32] {
-        &self.phi
-    }
-
     /// Evolves the contour of `init` (a `width x height` mask, true inside) on the edge
     /// stopping function `g` until the zero level set stops moving or the iteration cap;
     /// writes the final inside (`phi < 0`) into `out`.
@@ -380,60 +646,58 @@ impl ContourSolver {
         if n == 0 {
             return ContourStats::default();
         }
-        self.phi.resize(n, 0.0);
-        self.gx.resize(n, 0.0);
-        self.gy.resize(n, 0.0);
-        central_gradient(g, width, height, &mut self.gx, &mut self.gy);
+        self.speed.load(g, width, height);
         let c = cfg.c;
         let mut speed_max = 0.0f32;
         let mut g_max = 0.0f32;
-        for i in 0..n {
-            speed_max = speed_max.max(g[i] * c + self.gx[i].abs() + self.gy[i].abs());
-            g_max = g_max.max(g[i]);
+        let st = width + 2;
+        for y in 0..height {
+            for x in 0..width {
+                let i = (y + 1) * st + x + 1;
+                let gi = self.speed.g.data[i];
+                speed_max = speed_max
+                    .max(gi * c + self.speed.gx.data[i].abs() + self.speed.gy.data[i].abs());
+                g_max = g_max.max(gi);
+            }
         }
         let mut dt = cfg.cfl / speed_max.max(1e-6);
         if g_max > 0.0 {
             dt = dt.min(0.25 / g_max);
         }
-        // Reinitialise before the front can leave the band: it moves at most
-        // dt * (speed_max + g_max) per iteration (propagation, advection, curvature <= g).
-        let per_iter = dt * (speed_max + g_max);
-        let reinit_every = (((cfg.band - 1.0) / per_iter.max(1e-6)).floor() as usize).clamp(1, 50);
-
         self.inside.clear();
         self.inside.extend_from_slice(init);
-        signed_distance(&self.inside, width, height, &mut self.phi, &mut self.edt);
+        self.flat.resize(n, 0.0);
+        signed_distance(&self.inside, width, height, &mut self.flat, &mut self.edt);
+        self.phi.load(&self.flat, width, height);
         self.rebuild_band(cfg.band);
         let mut stats = ContourStats {
             dt,
             ..ContourStats::default()
         };
         let mut quiet = 0;
+        // Reinitialise before the front can leave the band: the largest change of phi in an
+        // iteration bounds how far the zero level moved; rebuild once their sum reaches
+        // `band - 1` (the band keeps a pixel of slack for the differences' stencil).
+        let slack = cfg.band - 1.0;
         while stats.iterations < cfg.max_iterations {
-            for _ in 0..reinit_every.min(cfg.max_iterations - stats.iterations) {
-                self.delta.resize(self.band.len(), 0.0);
-                for (d, &i) in self.delta.iter_mut().zip(&self.band) {
-                    let i = i as usize;
-                    *d = dt
-                        * rate(
-                            &self.phi,
-                            g,
-                            &self.gx,
-                            &self.gy,
-                            width,
-                            height,
-                            i / width,
-                            i % width,
-                            c,
-                        );
-                }
-                for (d, &i) in self.delta.iter().zip(&self.band) {
-                    self.phi[i as usize] += d;
-                }
+            let mut moved = 0.0f32;
+            while moved < slack && stats.iterations < cfg.max_iterations {
+                let step_max = self.iterate(c, dt);
                 stats.iterations += 1;
+                moved += step_max;
+                if step_max < 1e-4 {
+                    // Nothing moves any more (g ~ 0 along the whole front).
+                    break;
+                }
             }
             let (changed, contour) = self.reinitialise(width, height, cfg.band);
-            if changed as f32 <= cfg.convergence * contour.max(1) as f32 {
+            stats.reinitialisations += 1;
+            if contour == 0 {
+                // The contour vanished (or fills the grid): nothing left to move.
+                stats.converged = true;
+                break;
+            }
+            if changed as f32 <= cfg.convergence * contour as f32 {
                 quiet += 1;
                 if quiet >= 2 {
                     stats.converged = true;
@@ -442,16 +706,29 @@ impl ContourSolver {
             } else {
                 quiet = 0;
             }
-            if contour == 0 {
-                // The contour vanished (or fills the grid): nothing left to move.
-                stats.converged = true;
-                break;
+        }
+        for y in 0..height {
+            for x in 0..width {
+                out[y * width + x] = self.phi.data[(y + 1) * st + x + 1] < 0.0;
             }
         }
-        for (o, &p) in out.iter_mut().zip(&self.phi) {
-            *o = p < 0.0;
-        }
         stats
+    }
+
+    /// One explicit step on the band; returns the largest |change| of phi.
+    fn iterate(&mut self, c: f32, dt: f32) -> f32 {
+        replicate_border(&mut self.phi);
+        self.delta.resize(self.band_pixels, 0.0);
+        let st = self.phi.stride();
+        step_band(
+            &mut self.phi.data,
+            &self.speed,
+            st,
+            &self.spans,
+            &mut self.delta,
+            c,
+            dt,
+        )
     }
 
     /// Rebuilds `phi` as a signed distance of its sign, keeping the sub-pixel position of
@@ -459,52 +736,56 @@ impl ContourSolver {
     /// that changed side since the last reinitialisation and the contour's length in
     /// pixels (inside pixels with an outside 4-neighbour).
     fn reinitialise(&mut self, width: usize, height: usize, band: f32) -> (usize, usize) {
-        let n = width * height;
+        replicate_border(&mut self.phi);
+        let st = self.phi.stride();
+        let phi = &self.phi.data;
         let mut changed = 0;
-        for i in 0..n {
-            let now = self.phi[i] < 0.0;
-            if now != self.inside[i] {
-                changed += 1;
-                self.inside[i] = now;
-            }
-        }
-        // Front pixels and their first-order distance to the interface.
-        self.delta.clear();
-        self.band.clear();
-        let mut contour = 0;
         for y in 0..height {
             for x in 0..width {
+                let now = phi[(y + 1) * st + x + 1] < 0.0;
                 let i = y * width + x;
-                let s = self.inside[i];
-                let nb = [
-                    (x > 0).then(|| i - 1),
-                    (x + 1 < width).then(|| i + 1),
-                    (y > 0).then(|| i - width),
-                    (y + 1 < height).then(|| i + width),
-                ];
-                if nb.iter().flatten().any(|&j| self.inside[j] != s) {
-                    if s {
-                        contour += 1;
-                    }
-                    let p = self.phi[i];
-                    let pl = self.phi[nb[0].unwrap_or(i)];
-                    let pr = self.phi[nb[1].unwrap_or(i)];
-                    let pu = self.phi[nb[2].unwrap_or(i)];
-                    let pd = self.phi[nb[3].unwrap_or(i)];
-                    let gx = 0.5 * (pr - pl);
-                    let gy = 0.5 * (pd - pu);
-                    let norm = (gx * gx + gy * gy).sqrt().max(1e-3);
-                    let d = (p / norm).clamp(-1.0, 1.0);
-                    self.band.push(i as u32);
-                    self.delta.push(d);
+                if now != self.inside[i] {
+                    changed += 1;
+                    self.inside[i] = now;
                 }
             }
         }
-        signed_distance(&self.inside, width, height, &mut self.phi, &mut self.edt);
-        for (&i, &d) in self.band.iter().zip(&self.delta) {
+        // Front pixels and their first-order distance to the interface. The ghosts
+        // replicate the edges, so no sign change is seen across the grid's border.
+        self.front.clear();
+        let mut contour = 0;
+        for y in 0..height {
+            for x in 0..width {
+                let i = (y + 1) * st + x + 1;
+                let p = phi[i];
+                let s = p < 0.0;
+                let (pl, pr, pu, pd) = (phi[i - 1], phi[i + 1], phi[i - st], phi[i + st]);
+                if (pl < 0.0) != s || (pr < 0.0) != s || (pu < 0.0) != s || (pd < 0.0) != s {
+                    contour += usize::from(s);
+                    let gx = 0.5 * (pr - pl);
+                    let gy = 0.5 * (pd - pu);
+                    let norm = (gx * gx + gy * gy).sqrt().max(1e-3);
+                    self.front.push((i as u32, (p / norm).clamp(-1.0, 1.0)));
+                }
+            }
+        }
+        let reach = band.ceil() as usize + 2;
+        signed_distance_near(
+            &self.inside,
+            width,
+            height,
+            reach,
+            &mut self.flat,
+            &mut self.near,
+        );
+        for y in 0..height {
+            self.phi.data[(y + 1) * st + 1..(y + 1) * st + 1 + width]
+                .copy_from_slice(&self.flat[y * width..(y + 1) * width]);
+        }
+        for &(i, d) in &self.front {
             let i = i as usize;
             // Keep the sign consistent with the mask: a value exactly 0 stays outside.
-            self.phi[i] = if self.inside[i] {
+            self.phi.data[i] = if self.phi.data[i] < 0.0 {
                 d.min(-1e-4)
             } else {
                 d.max(0.0)
@@ -515,10 +796,23 @@ impl ContourSolver {
     }
 
     fn rebuild_band(&mut self, band: f32) {
-        self.band.clear();
-        for (i, &p) in self.phi.iter().enumerate() {
-            if p.abs() <= band {
-                self.band.push(i as u32);
+        // One span per row, from its first to its last band pixel: the pixels between (deep
+        // inside or outside, where phi is flat at the reinitialisation's cap) do not move,
+        // and long spans vectorise far better than many short ones.
+        self.spans.clear();
+        self.band_pixels = 0;
+        let (w, h, st) = (self.phi.width, self.phi.height, self.phi.stride());
+        for y in 0..h {
+            let row = (y + 1) * st + 1;
+            let vals = &self.phi.data[row..row + w];
+            let first = vals.iter().position(|p| p.abs() <= band);
+            let last = vals.iter().rposition(|p| p.abs() <= band);
+            if let (Some(a), Some(b)) = (first, last) {
+                self.spans.push(Span {
+                    start: (row + a) as u32,
+                    len: (b + 1 - a) as u32,
+                });
+                self.band_pixels += b + 1 - a;
             }
         }
     }
