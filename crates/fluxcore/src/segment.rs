@@ -361,3 +361,152 @@ impl Segmenter {
         Ok(stats)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{Array2, Array3};
+
+    /// Two bright people-sized ellipses on a dark noisy background, and a motion blob
+    /// around each that is 6 pixels too large.
+    fn two_people() -> (Array2<u8>, Array3<u8>, Array2<bool>, Array2<u32>) {
+        let (h, w) = (80, 100);
+        let inside =
+            |x: f32, y: f32, cx: f32| ((x - cx) / 6.0).powi(2) + ((y - 40.0) / 18.0).powi(2) <= 1.0;
+        let truth = Array2::from_shape_fn((h, w), |(y, x)| {
+            let (x, y) = (x as f32, y as f32);
+            if inside(x, y, 30.0) {
+                1
+            } else if inside(x, y, 70.0) {
+                2
+            } else {
+                0
+            }
+        });
+        let ir = truth.mapv(|l| if l > 0 { 150u8 } else { 90 });
+        let rgb = Array3::from_shape_fn((h, w, 3), |(y, x, c)| {
+            if truth[(y, x)] > 0 {
+                [200u8, 40, 40][c]
+            } else {
+                [90u8, 120, 90][c]
+            }
+        });
+        let motion = Array2::from_shape_fn((h, w), |(y, x)| {
+            let (x, y) = (x as f32, y as f32);
+            let big = |cx: f32| ((x - cx) / 12.0).powi(2) + ((y - 40.0) / 24.0).powi(2) <= 1.0;
+            big(30.0) || big(70.0)
+        });
+        (ir, rgb, motion, truth)
+    }
+
+    #[test]
+    fn contours_shrink_blobs_onto_the_objects() {
+        let (ir, rgb, motion, truth) = two_people();
+        let mut seg = Segmenter::new(SegmentConfig::default()).unwrap();
+        let (labels, stats) = seg
+            .segment(
+                FrameView::U8(ir.view()),
+                Some(ColorView::U8(rgb.view())),
+                motion.view(),
+            )
+            .unwrap();
+        assert_eq!(stats.blobs, 2);
+        assert_eq!(stats.regions, 2);
+        let fg = labels.mapv(|l| l > 0);
+        let gt = truth.mapv(|l| l > 0);
+        let inter = fg.iter().zip(&gt).filter(|(&a, &b)| a && b).count() as f32;
+        let dice = 2.0 * inter
+            / (fg.iter().filter(|&&v| v).count() + gt.iter().filter(|&&v| v).count()) as f32;
+        let dice_motion = 2.0 * motion.iter().zip(&gt).filter(|(&a, &b)| a && b).count() as f32
+            / (motion.iter().filter(|&&v| v).count() + gt.iter().filter(|&&v| v).count()) as f32;
+        assert!(
+            dice > 0.9 && dice > dice_motion + 0.2,
+            "{dice} vs {dice_motion}"
+        );
+        // IR only gives the same objects here (both edges are in IR too).
+        let (ir_only, _) = seg
+            .segment(FrameView::U8(ir.view()), None, motion.view())
+            .unwrap();
+        assert_eq!(*ir_only.iter().max().unwrap(), 2);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let (ir, rgb, motion, _) = two_people();
+        let mut seg = Segmenter::new(SegmentConfig::default()).unwrap();
+        let small = rgb.slice(ndarray::s![..40, .., ..]);
+        let e = seg
+            .segment(
+                FrameView::U8(ir.view()),
+                Some(ColorView::U8(small)),
+                motion.view(),
+            )
+            .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                Error::SizeMismatch {
+                    what: "the colour frame",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let m = motion.slice(ndarray::s![.., ..50]);
+        let e = seg.segment(FrameView::U8(ir.view()), None, m).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                Error::SizeMismatch {
+                    what: "the motion mask",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let nan = ir.mapv(f32::from);
+        let mut nan = nan;
+        nan[(3, 4)] = f32::NAN;
+        let e = seg
+            .segment(FrameView::F32(nan.view()), None, motion.view())
+            .unwrap_err();
+        assert!(matches!(e, Error::NonFinite { row: 3, col: 4, .. }), "{e}");
+        let bad = SegmentConfig {
+            contour: ContourConfig {
+                c: -1.0,
+                ..ContourConfig::default()
+            },
+            ..SegmentConfig::default()
+        };
+        assert!(matches!(Segmenter::new(bad), Err(Error::Config(_))));
+        // Still usable after the errors; an empty mask gives no regions.
+        let none = Array2::from_elem(motion.dim(), false);
+        let (labels, stats) = seg
+            .segment(FrameView::U8(ir.view()), None, none.view())
+            .unwrap();
+        assert_eq!(stats.regions, 0);
+        assert!(labels.iter().all(|&l| l == 0));
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let (ir, rgb, motion, _) = two_people();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut seg = Segmenter::new(SegmentConfig::default()).unwrap();
+                seg.segment(
+                    FrameView::U8(ir.view()),
+                    Some(ColorView::U8(rgb.view())),
+                    motion.view(),
+                )
+                .unwrap()
+                .0
+            })
+        };
+        assert_eq!(run(1), run(3));
+    }
+}

@@ -266,3 +266,100 @@ pub fn shape_split(
         whole(labels)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shape(w: usize, h: usize, f: impl Fn(f32, f32) -> bool) -> Vec<bool> {
+        (0..w * h)
+            .map(|i| f((i % w) as f32, (i / w) as f32))
+            .collect()
+    }
+
+    fn split(region: &[bool], w: usize, h: usize) -> (u32, Vec<u32>) {
+        let mut labels = vec![0; w * h];
+        let n = shape_split(
+            region,
+            w,
+            h,
+            &SplitConfig::default(),
+            &mut SplitScratch::default(),
+            &mut labels,
+        );
+        (n, labels)
+    }
+
+    #[test]
+    fn two_disks_on_a_bridge_split_whatever_the_gap() {
+        let (w, h) = (100, 60);
+        for c2 in 60..68 {
+            let c2 = c2 as f32;
+            let region = shape(w, h, |x, y| {
+                (x - 20.0).hypot(y - 30.0) <= 14.0
+                    || (x - c2).hypot(y - 30.0) <= 14.0
+                    || ((y - 30.0).abs() <= 1.0 && x > 20.0 && x < c2)
+            });
+            let (n, labels) = split(&region, w, h);
+            assert_eq!(n, 2, "gap to {c2}");
+            // The two disk centres are in different parts; separators only on the bridge.
+            assert_ne!(labels[30 * w + 20], labels[30 * w + c2 as usize]);
+            for (i, (&l, &r)) in labels.iter().zip(&region).enumerate() {
+                if r && l == 0 {
+                    let x = (i % w) as f32;
+                    assert!(x > 30.0 && x < c2 - 10.0, "separator at x = {x}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn compact_shapes_stay_whole() {
+        let (w, h) = (60, 80);
+        let ellipse = shape(w, h, |x, y| {
+            ((x - 30.0) / 12.0).powi(2) + ((y - 40.0) / 30.0).powi(2) <= 1.0
+        });
+        let (n, labels) = split(&ellipse, w, h);
+        assert_eq!(n, 1);
+        assert!(labels
+            .iter()
+            .zip(&ellipse)
+            .all(|(&l, &r)| l == u32::from(r)));
+        // A person-like shape: a head on a narrow neck does not make a second part.
+        let person = shape(w, h, |x, y| {
+            ((x - 30.0) / 7.0).powi(2) + ((y - 45.0) / 18.0).powi(2) <= 1.0
+                || (x - 30.0).hypot(y - 22.0) <= 4.0
+                || ((x - 30.0).abs() <= 1.0 && (22.0..30.0).contains(&y))
+        });
+        assert_eq!(split(&person, w, h).0, 1);
+        assert_eq!(split(&vec![false; w * h], w, h).0, 0);
+    }
+
+    #[test]
+    fn validation_rejects_a_small_part() {
+        let (w, h) = (80, 50);
+        // A big disk and a 9x9 knob on a thin neck: two markers, the knob too small.
+        let region = shape(w, h, |x, y| {
+            (x - 25.0).hypot(y - 25.0) <= 15.0
+                || ((52.0..61.0).contains(&x) && (21.0..30.0).contains(&y))
+                || ((y - 25.0).abs() <= 1.0 && (38.0..53.0).contains(&x))
+        });
+        let (n, _) = split(&region, w, h);
+        assert_eq!(n, 1);
+        let mut labels = vec![0; w * h];
+        let loose = SplitConfig {
+            min_part_area: 10,
+            min_part_fraction: 0.01,
+            ..SplitConfig::default()
+        };
+        let n = shape_split(
+            &region,
+            w,
+            h,
+            &loose,
+            &mut SplitScratch::default(),
+            &mut labels,
+        );
+        assert_eq!(n, 2);
+    }
+}
