@@ -91,19 +91,26 @@ def main() -> None:
     import cv2
 
     fluxpy.set_num_threads(args.threads)
-    print(f"fluxpy {fluxpy.__version__} threads={fluxpy.get_num_threads()}; "
-          f"OpenCV {cv2.__version__} threads={cv2.getNumThreads()}")
-    header = f"{'size':>10} {'fluxpy fps':>11} {'MOG2 fps':>9} {'NumPy ref fps':>14} " \
-             f"{'x MOG2':>7} {'x ref':>7}"
+    print(
+        f"fluxpy {fluxpy.__version__} threads={fluxpy.get_num_threads()}; "
+        f"OpenCV {cv2.__version__} threads={cv2.getNumThreads()}"
+    )
+    header = (
+        f"{'size':>10} {'fluxpy fps':>11} {'MOG2 fps':>9} {'NumPy ref fps':>14} "
+        f"{'x MOG2':>7} {'x ref':>7}"
+    )
     print(header)
     rows = []
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.lower().split("x"))
         r = bench_size(w, h, args.seconds)
         rows.append(r)
-        print(f"{r['size']:>10} {r['fluxpy_fps']:>11.1f} {r['mog2_fps']:>9.1f} "
-              f"{r['reference_fps']:>14.2f} {r['ratio_vs_mog2']:>7.2f} "
-              f"{r['ratio_vs_reference']:>7.1f}", flush=True)
+        print(
+            f"{r['size']:>10} {r['fluxpy_fps']:>11.1f} {r['mog2_fps']:>9.1f} "
+            f"{r['reference_fps']:>14.2f} {r['ratio_vs_mog2']:>7.2f} "
+            f"{r['ratio_vs_reference']:>7.1f}",
+            flush=True,
+        )
     print("targets: x MOG2 >= 5, x ref >= 20")
     if args.json:
         with open(args.json, "w") as f:

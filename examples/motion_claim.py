@@ -58,8 +58,9 @@ def highway(folder: Path) -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--frames", type=int, default=150)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
@@ -70,12 +71,15 @@ def main() -> int:
         result["cdnet_highway"] = highway(args.data / "cdnet_highway_1_900")
     print(f"{'sequence':>16} {'MOG2 RGB':>9} {'MOG2 IR/grey':>13} {'flux IR/grey':>13}")
     for name, r in result["synthetic"].items():
-        print(f"{name:>16} {r['MOG2 on RGB']:>9.3f} {r['MOG2 on IR']:>13.3f} "
-              f"{r['flux on IR']:>13.3f}")
+        print(
+            f"{name:>16} {r['MOG2 on RGB']:>9.3f} {r['MOG2 on IR']:>13.3f} {r['flux on IR']:>13.3f}"
+        )
     if "cdnet_highway" in result:
         r = result["cdnet_highway"]
-        print(f"{'CDnet highway':>16} {r['MOG2 on RGB']:>9.3f} {r['MOG2 on grey']:>13.3f} "
-              f"{r['flux on grey']:>13.3f}")
+        print(
+            f"{'CDnet highway':>16} {r['MOG2 on RGB']:>9.3f} {r['MOG2 on grey']:>13.3f} "
+            f"{r['flux on grey']:>13.3f}"
+        )
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
     return 0

@@ -61,9 +61,13 @@ def mog2_masks(frames: list[np.ndarray], postprocess: bool) -> tuple[list[np.nda
         # The same post-processing as FGM, with the detector's defaults.
         cfg = fluxpy.FluxTensor().config
         out = [
-            reference.flux_mask(m.astype(np.float32), threshold=0.5,
-                                closing_radius=cfg["closing_radius"],
-                                fill_holes=cfg["fill_holes"], min_area=cfg["min_area"])
+            reference.flux_mask(
+                m.astype(np.float32),
+                threshold=0.5,
+                closing_radius=cfg["closing_radius"],
+                fill_holes=cfg["fill_holes"],
+                min_area=cfg["min_area"],
+            )
             for m in out
         ]
     return out, fps
@@ -82,8 +86,13 @@ def run_cdnet(folder: Path) -> dict:
         "MOG2 + FGM post-processing": mog2_masks(frames, postprocess=True),
     }.items():
         s = cdnet.score_sequence(masks, seq)
-        results[name] = {"recall": s.recall, "precision": s.precision,
-                         "f_measure": s.f_measure, "pwc": s.pwc, "fps": fps}
+        results[name] = {
+            "recall": s.recall,
+            "precision": s.precision,
+            "f_measure": s.f_measure,
+            "pwc": s.pwc,
+            "fps": fps,
+        }
     return results
 
 
@@ -111,26 +120,33 @@ def run_otcbvs(folder: Path) -> dict:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawTextHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     if not args.data.is_dir():
         print(f"error: shared recordings not found at {args.data}", file=sys.stderr)
         return 1
-    out = {"cdnet_highway": run_cdnet(args.data / "cdnet_highway_1_900"),
-           "otcbvs03_person1_ir": run_otcbvs(args.data / "otcbvs03_person1")}
+    out = {
+        "cdnet_highway": run_cdnet(args.data / "cdnet_highway_1_900"),
+        "otcbvs03_person1_ir": run_otcbvs(args.data / "otcbvs03_person1"),
+    }
     print("CDnet baseline/highway, frames 470-900, ROI.bmp")
     print(f"{'method':>28} {'Recall':>7} {'Precision':>9} {'F':>6} {'PWC':>6} {'fps':>8}")
     for k, v in out["cdnet_highway"].items():
-        print(f"{k:>28} {v['recall']:>7.3f} {v['precision']:>9.3f} {v['f_measure']:>6.3f} "
-              f"{v['pwc']:>6.2f} {v['fps']:>8.1f}")
+        print(
+            f"{k:>28} {v['recall']:>7.3f} {v['precision']:>9.3f} {v['f_measure']:>6.3f} "
+            f"{v['pwc']:>6.2f} {v['fps']:>8.1f}"
+        )
     print("\nOTCBVS 03 person1 IR, labelled person (223 frames)")
     print(f"{'method':>28} {'found':>6} {'box cover':>9} {'mask %img':>9} {'fps':>8}")
     for k, v in out["otcbvs03_person1_ir"].items():
-        print(f"{k:>28} {v['frames_found']:>6.3f} {v['mean_box_coverage']:>9.3f} "
-              f"{100 * v['mask_fraction_of_image']:>9.2f} {v['fps']:>8.1f}")
+        print(
+            f"{k:>28} {v['frames_found']:>6.3f} {v['mean_box_coverage']:>9.3f} "
+            f"{100 * v['mask_fraction_of_image']:>9.2f} {v['fps']:>8.1f}"
+        )
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
     return 0

@@ -26,8 +26,11 @@ def test_demo_writes_the_report(tmp_path: Path, capsys) -> None:
 
 
 def test_demo_cli_errors_are_clear(tmp_path: Path) -> None:
-    r = subprocess.run([sys.executable, "-m", "fluxpy", "demo", "--scene", "nope",
-                        "--out", str(tmp_path / "x")], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "fluxpy", "demo", "--scene", "nope", "--out", str(tmp_path / "x")],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 1
     assert "error:" in r.stderr and "crossing" in r.stderr
     assert not (tmp_path / "x").exists()

@@ -64,8 +64,9 @@ def test_tall_frame_crosses_many_bands() -> None:
 def test_mask_matches_reference_postprocessing() -> None:
     video = moving_square_video(n_frames=14, noise=4.0, seed=5)
     traces, masks = fluxpy.flux_video(video, threshold=4.0, closing_radius=2, min_area=20)
-    want = reference.flux_masks(reference.flux_trace(video), threshold=4.0,
-                                closing_radius=2, fill_holes=True, min_area=20)
+    want = reference.flux_masks(
+        reference.flux_trace(video), threshold=4.0, closing_radius=2, fill_holes=True, min_area=20
+    )
     # Pixels whose trace is within rounding of T may fall either way; everywhere else the
     # masks must agree exactly.
     undecided = np.abs(traces - 4.0) < 1e-3
@@ -98,6 +99,7 @@ def test_uint16_scaled_video_needs_scaled_threshold() -> None:
 
 # --- physics -------------------------------------------------------------------------------
 
+
 def test_static_scene_gives_zero_trace() -> None:
     frame = np.random.default_rng(0).integers(0, 256, (40, 50), dtype=np.uint8)
     video = np.repeat(frame[None], 12, axis=0)
@@ -129,7 +131,7 @@ def test_moving_square_is_detected_where_it_is_in_its_frame() -> None:
         ys, xs = np.nonzero(mask[t])
         assert abs(xs.mean() - (x0 + 5.5)) < 2.0 and abs(ys.mean() - (y0 + 5.5)) < 2.0
         # Far from the square: nothing.
-        assert not mask[t, :, min(x0 + 30, 63):].any()
+        assert not mask[t, :, min(x0 + 30, 63) :].any()
         assert trace[t, 40:, :].max() < 1.0
 
 
@@ -143,6 +145,7 @@ def test_adding_a_constant_changes_nothing() -> None:
 
 
 # --- stream contract ---------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("n_frames", [1, 3, 5, 6, 17])
 def test_one_result_per_frame_in_order(n_frames: int) -> None:
@@ -223,6 +226,7 @@ def test_set_num_threads_changes_nothing_in_results() -> None:
 
 
 # --- bad input ---------------------------------------------------------------------------
+
 
 def started() -> fluxpy.FluxTensor:
     ft = fluxpy.FluxTensor()

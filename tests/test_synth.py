@@ -19,8 +19,9 @@ T = 40
 
 
 @cache
-def render(name: str, objects: bool = True, n: int = T, size: tuple[int, int] = SMALL,
-           seed: int = 3) -> synth.SynthScene:
+def render(
+    name: str, objects: bool = True, n: int = T, size: tuple[int, int] = SMALL, seed: int = 3
+) -> synth.SynthScene:
     return synth.scene(name, n_frames=n, size=size, seed=seed, objects=objects)
 
 
@@ -164,8 +165,12 @@ def test_crossing_walkers_overlap_then_separate() -> None:
         return b[k]
 
     def overlap(p: np.void, q: np.void) -> bool:
-        return bool(p["x"] < q["x"] + q["w"] and q["x"] < p["x"] + p["w"]
-                    and p["y"] < q["y"] + q["h"] and q["y"] < p["y"] + p["h"])
+        return bool(
+            p["x"] < q["x"] + q["w"]
+            and q["x"] < p["x"] + p["w"]
+            and p["y"] < q["y"] + q["h"]
+            and q["y"] < p["y"] + p["h"]
+        )
 
     both = [t for t in range(100) if {1, 2} <= set(b["id"][b["frame"] == t].tolist())]
     hits = [t for t in both if overlap(box(t, 1), box(t, 2))]

@@ -8,8 +8,11 @@ import sys
 def main() -> int:
     """Dispatches the subcommands of ``python -m fluxpy``."""
     if len(sys.argv) < 2 or sys.argv[1] not in ("demo",):
-        print("usage: python -m fluxpy demo [--scene NAME] [--out DIR] [--frames N] "
-              "[--size WxH] [--seed S]", file=sys.stderr)
+        print(
+            "usage: python -m fluxpy demo [--scene NAME] [--out DIR] [--frames N] "
+            "[--size WxH] [--seed S]",
+            file=sys.stderr,
+        )
         return 2
     from .demo import main as demo_main
 

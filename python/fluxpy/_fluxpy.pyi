@@ -91,3 +91,66 @@ def set_num_threads(n: int) -> None:
 
 def get_num_threads() -> int:
     """Number of worker threads fluxpy calls use now."""
+
+class Segmenter:
+    """Motion-constrained segmentation (Algorithm 1): FGM blobs to FGR object labels.
+
+    Keyword options (defaults): sigma=1.0, ir_contrast=3.0, rgb_contrast=20.0,
+    color_edge="beltrami" ("cumani", "harris", "shi_tomasi"), harris_k=0.5, fusion="min"
+    ("ir", "rgb", "tensor"), ir_weight=3.0, c=1.0, max_iterations=150, band=3.0, cfl=0.5,
+    margin=3, convergence=0.05, split=True, se1_radius=3, se2_radius=2, min_part_area=60,
+    min_part_fraction=0.15, max_separator_fraction=0.25, max_column_overlap=0.5,
+    fill_holes=True,
+    active_contours=True, min_area=20.
+    """
+
+    def __init__(self, **config: object) -> None: ...
+    @property
+    def config(self) -> dict[str, object]:
+        """The configuration (the constructor's keywords)."""
+    @property
+    def last_stats(self) -> dict[str, int]:
+        """Counters of the last segment call: blobs, regions, iterations, converged, splits."""
+    def segment(
+        self,
+        ir: npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32],
+        rgb: npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32] | None,
+        motion_mask: npt.NDArray[np.bool_] | npt.NDArray[np.uint8],
+    ) -> npt.NDArray[np.uint32]:
+        """Segments one frame: FGR as uint32 (H, W) labels, 0 background."""
+
+def edge_indicators(
+    ir: npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32],
+    rgb: npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32] | None = None,
+    *,
+    sigma: float = 1.0,
+    ir_contrast: float = 3.0,
+    rgb_contrast: float = 20.0,
+    color_edge: str = "beltrami",
+    harris_k: float = 0.5,
+    fusion: str = "min",
+    ir_weight: float = 3.0,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """(g_IR, g_RGB, g_F), each float32 (H, W) in (0, 1] (eqs. 17-27)."""
+
+def signed_distance(mask: npt.NDArray[np.bool_] | npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
+    """Exact signed distance of a (H, W) mask, negative inside."""
+
+def levelset_step(
+    phi: npt.NDArray[np.float32],
+    g: npt.NDArray[np.float32],
+    c: float = 1.0,
+    dt: float = 0.25,
+) -> npt.NDArray[np.float32]:
+    """One explicit update of eq. 15 on the whole grid."""
+
+def shape_split(
+    region: npt.NDArray[np.bool_] | npt.NDArray[np.uint8],
+    se1_radius: int = 3,
+    se2_radius: int = 2,
+    min_part_area: int = 60,
+    min_part_fraction: float = 0.15,
+    max_separator_fraction: float = 0.25,
+    max_column_overlap: float = 0.5,
+) -> npt.NDArray[np.uint32]:
+    """Shape-based split (Algorithm 2) of one region: uint32 part labels, 0 on separators."""

@@ -64,8 +64,9 @@ def _grey_to_rgb(a: np.ndarray) -> np.ndarray:
     return np.repeat(a[..., None], 3, axis=2)
 
 
-def contact_sheet(scene: synth.SynthScene, trace: np.ndarray, results: list[MethodResult],
-                  n_rows: int = 6) -> np.ndarray:
+def contact_sheet(
+    scene: synth.SynthScene, trace: np.ndarray, results: list[MethodResult], n_rows: int = 6
+) -> np.ndarray:
     """(rows * H, cols * W, 3) uint8: per sampled frame IR, RGB, trace, each mask, GT."""
     t = len(scene.ir)
     picks = np.linspace(min(8, t - 1), t - 1, num=min(n_rows, t)).astype(int)
@@ -73,25 +74,37 @@ def contact_sheet(scene: synth.SynthScene, trace: np.ndarray, results: list[Meth
     scale = np.log1p(max(float(trace.max()), 1e-6))
     rows = []
     for i in picks:
-        tiles = [_grey_to_rgb(scene.ir[i]), scene.rgb[i],
-                 _grey_to_rgb((255 * np.log1p(np.maximum(trace[i], 0)) / scale).astype(np.uint8))]
+        tiles = [
+            _grey_to_rgb(scene.ir[i]),
+            scene.rgb[i],
+            _grey_to_rgb((255 * np.log1p(np.maximum(trace[i], 0)) / scale).astype(np.uint8)),
+        ]
         tiles += [_grey_to_rgb(r.masks[i].astype(np.uint8) * 255) for r in results]
         gt = scene.cdnet[i]
         tiles.append(_grey_to_rgb(gt))
-        row = np.concatenate([np.pad(x, ((2, 2), (2, 2), (0, 0)), constant_values=90)
-                              for x in tiles], axis=1)
+        row = np.concatenate(
+            [np.pad(x, ((2, 2), (2, 2), (0, 0)), constant_values=90) for x in tiles], axis=1
+        )
         rows.append(row)
     return np.concatenate(rows, axis=0)
 
 
-def write_report(out: Path, scene_name: str, scene: synth.SynthScene, trace: np.ndarray,
-                 results: list[MethodResult]) -> Path:
+def write_report(
+    out: Path,
+    scene_name: str,
+    scene: synth.SynthScene,
+    trace: np.ndarray,
+    results: list[MethodResult],
+) -> Path:
     """Writes ir/, rgb/, motion/, contact_sheet.png and report.html into `out`."""
     from PIL import Image
 
-    for sub, frames in (("ir", scene.ir), ("rgb", scene.rgb),
-                        ("motion", results[0].masks.astype(np.uint8) * 255),
-                        ("gt_masks", scene.cdnet)):
+    for sub, frames in (
+        ("ir", scene.ir),
+        ("rgb", scene.rgb),
+        ("motion", results[0].masks.astype(np.uint8) * 255),
+        ("gt_masks", scene.cdnet),
+    ):
         (out / sub).mkdir(parents=True, exist_ok=True)
         for i, f in enumerate(frames):
             Image.fromarray(f).save(out / sub / f"{i + 1:06d}.png")
@@ -100,7 +113,9 @@ def write_report(out: Path, scene_name: str, scene: synth.SynthScene, trace: np.
     rows = "\n".join(
         f"<tr><td>{html.escape(r.name)}</td><td>{r.scores.recall:.3f}</td>"
         f"<td>{r.scores.precision:.3f}</td><td>{r.scores.f_measure:.3f}</td>"
-        f"<td>{r.scores.pwc:.2f}</td><td>{r.fps:.0f}</td></tr>" for r in results)
+        f"<td>{r.scores.pwc:.2f}</td><td>{r.fps:.0f}</td></tr>"
+        for r in results
+    )
     t, h, w = scene.ir.shape
     page = f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>fluxtrack demo: {html.escape(scene_name)}</title>
@@ -130,8 +145,11 @@ coarse stage: the segmentation stage will tighten it.</p>
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m fluxpy demo``."""
-    parser = argparse.ArgumentParser(prog="python -m fluxpy demo", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m fluxpy demo",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--scene", default="crossing", help=f"one of {', '.join(synth.SCENES)}")
     parser.add_argument("--out", type=Path, default=Path("fluxpy_demo"))
     parser.add_argument("--frames", type=int, default=120)
@@ -152,7 +170,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 1
     for r in results:
-        print(f"{r.name:>20}: F-measure {r.scores.f_measure:.3f} (recall {r.scores.recall:.3f}, "
-              f"precision {r.scores.precision:.3f})")
+        print(
+            f"{r.name:>20}: F-measure {r.scores.f_measure:.3f} (recall {r.scores.recall:.3f}, "
+            f"precision {r.scores.precision:.3f})"
+        )
     print(f"report: {report.resolve()}")
     return 0

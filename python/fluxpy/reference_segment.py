@@ -584,6 +584,7 @@ def shape_split(
     min_part_area: int = 60,
     min_part_fraction: float = 0.15,
     max_separator_fraction: float = 0.25,
+    max_column_overlap: float = 0.5,
 ) -> np.ndarray:
     """Split one region at narrow necks by erosion markers and competitive dilation.
 
@@ -614,6 +615,9 @@ def shape_split(
         Smallest accepted part as a fraction of the region's area.
     max_separator_fraction : float
         Largest accepted separator area as a fraction of the region's area.
+    max_column_overlap : float
+        Upright shape model: the largest overlap of two parts' column ranges, as a fraction
+        of the narrower part's width (1 disables the check).
 
     Returns
     -------
@@ -676,4 +680,16 @@ def shape_split(
         return kept
     if int(separator.sum()) > max_separator_fraction * area:
         return kept
+    # Upright shape model: the parts must stand side by side; any two parts' column ranges
+    # overlap by at most max_column_overlap of the narrower one's width.
+    cols = []
+    for i in range(1, n_parts + 1):
+        xs = np.nonzero((parts == i).any(axis=0))[0]
+        cols.append((int(xs.min()), int(xs.max()) + 1))
+    for a in range(n_parts):
+        for b in range(a + 1, n_parts):
+            overlap = max(0, min(cols[a][1], cols[b][1]) - max(cols[a][0], cols[b][0]))
+            narrower = min(cols[a][1] - cols[a][0], cols[b][1] - cols[b][0])
+            if overlap > max_column_overlap * narrower:
+                return kept
     return parts.astype(np.int32)

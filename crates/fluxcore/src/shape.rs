@@ -33,6 +33,12 @@ pub struct SplitConfig {
     /// ValidateSplit, maximum size of the cut: the separators hold at most this fraction of
     /// the region.
     pub max_separator_fraction: f32,
+    /// ValidateSplit, upright shape model (our addition): any two parts' column ranges
+    /// overlap by at most this fraction of the narrower part's width. People are upright
+    /// ellipses, so people joined in a group stand side by side, while a cut across one
+    /// person (at the waist, where the contour carved the hips) stacks the parts vertically.
+    /// 1 disables the check.
+    pub max_column_overlap: f32,
 }
 
 impl Default for SplitConfig {
@@ -44,6 +50,7 @@ impl Default for SplitConfig {
             min_part_area: 60,
             min_part_fraction: 0.15,
             max_separator_fraction: 0.25,
+            max_column_overlap: 0.5,
         }
     }
 }
@@ -80,6 +87,13 @@ impl SplitConfig {
                 self.max_separator_fraction
             )));
         }
+        if !(self.max_column_overlap.is_finite() && (0.0..=1.0).contains(&self.max_column_overlap))
+        {
+            return Err(Error::Config(format!(
+                "max_column_overlap must be in [0, 1], got {}",
+                self.max_column_overlap
+            )));
+        }
         Ok(())
     }
 }
@@ -111,6 +125,7 @@ pub struct SplitScratch {
     kept: Vec<bool>,
     morph: MorphScratch,
     areas: Vec<usize>,
+    cols: Vec<(usize, usize)>,
 }
 
 /// Splits one 8-connected region (`region`, `width x height`, true inside) by Algorithm 2.
@@ -254,8 +269,28 @@ pub fn shape_split(
     for &l in labels.iter() {
         s.areas[l as usize] += 1;
     }
+    // Column range of each part.
+    s.cols.clear();
+    s.cols.resize(n_parts as usize + 1, (usize::MAX, 0));
+    for (i, &l) in labels.iter().enumerate() {
+        if l > 0 {
+            let c = &mut s.cols[l as usize];
+            let x = i % width;
+            c.0 = c.0.min(x);
+            c.1 = c.1.max(x + 1);
+        }
+    }
+    let side_by_side = (1..=n_parts as usize).all(|a| {
+        (a + 1..=n_parts as usize).all(|b| {
+            let (ca, cb) = (s.cols[a], s.cols[b]);
+            let overlap = ca.1.min(cb.1).saturating_sub(ca.0.max(cb.0));
+            let narrower = (ca.1 - ca.0).min(cb.1 - cb.0);
+            overlap as f32 <= cfg.max_column_overlap * narrower as f32
+        })
+    });
     let area_f = area as f32;
     let valid = n_parts >= 2
+        && side_by_side
         && s.areas[1..]
             .iter()
             .all(|&a| a >= cfg.min_part_area && a as f32 >= cfg.min_part_fraction * area_f)

@@ -128,6 +128,7 @@ pub const SEGMENT_KEYS: &[&str] = &[
     "min_part_area",
     "min_part_fraction",
     "max_separator_fraction",
+    "max_column_overlap",
     "fill_holes",
     "active_contours",
     "min_area",
@@ -160,6 +161,7 @@ pub fn set_segment_option(
         "min_part_area" => cfg.split.min_part_area = value.extract()?,
         "min_part_fraction" => cfg.split.min_part_fraction = value.extract()?,
         "max_separator_fraction" => cfg.split.max_separator_fraction = value.extract()?,
+        "max_column_overlap" => cfg.split.max_column_overlap = value.extract()?,
         "fill_holes" => cfg.stage.fill_holes = value.extract()?,
         "active_contours" => cfg.stage.active_contours = value.extract()?,
         "min_area" => cfg.stage.min_area = value.extract()?,
@@ -193,6 +195,7 @@ pub fn segment_config_dict<'py>(
     d.set_item("min_part_area", c.split.min_part_area)?;
     d.set_item("min_part_fraction", c.split.min_part_fraction)?;
     d.set_item("max_separator_fraction", c.split.max_separator_fraction)?;
+    d.set_item("max_column_overlap", c.split.max_column_overlap)?;
     d.set_item("fill_holes", c.stage.fill_holes)?;
     d.set_item("active_contours", c.stage.active_contours)?;
     d.set_item("min_area", c.stage.min_area)?;
@@ -433,7 +436,8 @@ pub fn levelset_step<'py>(
 /// 0 outside and on the separators.
 #[pyfunction]
 #[pyo3(signature = (region, se1_radius=3, se2_radius=2, min_part_area=60,
-    min_part_fraction=0.15, max_separator_fraction=0.25))]
+    min_part_fraction=0.15, max_separator_fraction=0.25, max_column_overlap=0.5))]
+#[allow(clippy::too_many_arguments)]
 pub fn shape_split<'py>(
     py: Python<'py>,
     region: &Bound<'py, PyAny>,
@@ -442,8 +446,10 @@ pub fn shape_split<'py>(
     min_part_area: usize,
     min_part_fraction: f32,
     max_separator_fraction: f32,
+    max_column_overlap: f32,
 ) -> PyResult<Bound<'py, PyArray2<u32>>> {
     let cfg = shape::SplitConfig {
+        max_column_overlap,
         enabled: true,
         se1_radius,
         se2_radius,
