@@ -170,32 +170,40 @@ pub fn set_segment_option(
     Ok(true)
 }
 
+/// An f32 as the f64 with the same shortest decimal form, so 0.15 shows as 0.15 in Python.
+fn short(v: f32) -> f64 {
+    v.to_string().parse().unwrap_or(f64::from(v))
+}
+
 /// The segmentation config as a flat dict with the keywords of [`SEGMENT_KEYS`].
 pub fn segment_config_dict<'py>(
     py: Python<'py>,
     c: &SegmentConfig,
     d: &Bound<'py, PyDict>,
 ) -> PyResult<()> {
-    d.set_item("sigma", c.edges.sigma)?;
-    d.set_item("ir_contrast", c.edges.ir_contrast)?;
-    d.set_item("rgb_contrast", c.edges.rgb_contrast)?;
+    d.set_item("sigma", short(c.edges.sigma))?;
+    d.set_item("ir_contrast", short(c.edges.ir_contrast))?;
+    d.set_item("rgb_contrast", short(c.edges.rgb_contrast))?;
     d.set_item("color_edge", c.edges.color_edge.as_str())?;
-    d.set_item("harris_k", c.edges.harris_k)?;
+    d.set_item("harris_k", short(c.edges.harris_k))?;
     d.set_item("fusion", c.edges.fusion.as_str())?;
-    d.set_item("ir_weight", c.edges.ir_weight)?;
-    d.set_item("c", c.contour.c)?;
+    d.set_item("ir_weight", short(c.edges.ir_weight))?;
+    d.set_item("c", short(c.contour.c))?;
     d.set_item("max_iterations", c.contour.max_iterations)?;
-    d.set_item("band", c.contour.band)?;
-    d.set_item("cfl", c.contour.cfl)?;
+    d.set_item("band", short(c.contour.band))?;
+    d.set_item("cfl", short(c.contour.cfl))?;
     d.set_item("margin", c.contour.margin)?;
-    d.set_item("convergence", c.contour.convergence)?;
+    d.set_item("convergence", short(c.contour.convergence))?;
     d.set_item("split", c.split.enabled)?;
     d.set_item("se1_radius", c.split.se1_radius)?;
     d.set_item("se2_radius", c.split.se2_radius)?;
     d.set_item("min_part_area", c.split.min_part_area)?;
-    d.set_item("min_part_fraction", c.split.min_part_fraction)?;
-    d.set_item("max_separator_fraction", c.split.max_separator_fraction)?;
-    d.set_item("max_column_overlap", c.split.max_column_overlap)?;
+    d.set_item("min_part_fraction", short(c.split.min_part_fraction))?;
+    d.set_item(
+        "max_separator_fraction",
+        short(c.split.max_separator_fraction),
+    )?;
+    d.set_item("max_column_overlap", short(c.split.max_column_overlap))?;
     d.set_item("fill_holes", c.stage.fill_holes)?;
     d.set_item("active_contours", c.stage.active_contours)?;
     d.set_item("min_area", c.stage.min_area)?;
