@@ -45,22 +45,6 @@ __all__ = [
     "second_derivative_kernel",
     "smoothing_kernel",
     "temporal_padding",
-    # Sections III-V, from reference_segment
-    "COLOR_EDGES",
-    "FUSIONS",
-    "color_structure_tensor",
-    "disk",
-    "edge_indicators",
-    "g_ir",
-    "g_rgb",
-    "gaussian_kernel",
-    "gaussian_smooth",
-    "levelset_evolve",
-    "levelset_step",
-    "shape_split",
-    "signed_distance",
-    "smoothed_gradient",
-    "tensor_eigenvalues",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -470,20 +454,7 @@ def flux_masks(traces: np.ndarray, **kw: Any) -> np.ndarray:
 
 
 # Sections III-V (edge indicators, level set, shape split) live in their own module.
-from .reference_segment import (  # noqa: E402
-    COLOR_EDGES,
-    FUSIONS,
-    color_structure_tensor,
-    disk,
-    edge_indicators,
-    g_ir,
-    g_rgb,
-    gaussian_kernel,
-    gaussian_smooth,
-    levelset_evolve,
-    levelset_step,
-    shape_split,
-    signed_distance,
-    smoothed_gradient,
-    tensor_eigenvalues,
-)
+from . import reference_segment as _segment  # noqa: E402
+from .reference_segment import *  # noqa: E402, F403
+
+__all__ += _segment.__all__

@@ -327,21 +327,6 @@ fn near_rows(
     }
 }
 
-/// Central differences of `g` with replicated edges: `(gx, gy)`.
-pub fn central_gradient(g: &[f32], width: usize, height: usize, gx: &mut [f32], gy: &mut [f32]) {
-    for y in 0..height {
-        let up = y.saturating_sub(1) * width;
-        let down = (y + 1).min(height - 1) * width;
-        let mid = y * width;
-        for x in 0..width {
-            let left = x.saturating_sub(1);
-            let right = (x + 1).min(width - 1);
-            gx[mid + x] = 0.5 * (g[mid + right] - g[mid + left]);
-            gy[mid + x] = 0.5 * (g[down + x] - g[up + x]);
-        }
-    }
-}
-
 /// A `width x height` grid stored with a one-pixel ghost border (`(width + 2) x (height +
 /// 2)`), so the difference stencils need no bounds logic; [`replicate_border`] fills the
 /// ghosts with the nearest edge values (the "replicated edges" of the scheme).

@@ -126,6 +126,17 @@ pub struct SplitScratch {
     morph: MorphScratch,
     areas: Vec<usize>,
     cols: Vec<(usize, usize)>,
+    /// The two structuring elements and the radii they were built for.
+    se1: (usize, Vec<(isize, isize)>),
+    se2: (usize, Vec<(isize, isize)>),
+}
+
+/// The disk of radius `r` in `cache`, rebuilt only when the radius changes.
+fn cached_disk(cache: &mut (usize, Vec<(isize, isize)>), r: usize) -> &[(isize, isize)] {
+    if cache.0 != r || cache.1.is_empty() {
+        *cache = (r, disk(r));
+    }
+    &cache.1
 }
 
 /// Splits one 8-connected region (`region`, `width x height`, true inside) by Algorithm 2.
@@ -154,7 +165,7 @@ pub fn shape_split(
     // RE = R eroded by se1 (outside the grid is background).
     s.eroded.clear();
     s.eroded.resize(n, false);
-    let se1 = disk(cfg.se1_radius);
+    let se1 = cached_disk(&mut s.se1, cfg.se1_radius);
     for y in 0..height {
         for x in 0..width {
             let i = y * width + x;
@@ -188,14 +199,14 @@ pub fn shape_split(
             s.frontier.push(i as u32);
         }
     }
-    let se2 = disk(cfg.se2_radius);
+    let se2 = cached_disk(&mut s.se2, cfg.se2_radius);
     while !s.frontier.is_empty() {
         s.touched.clear();
         for &p in &s.frontier {
             let p = p as usize;
             let m = s.owner[p];
             let (y, x) = ((p / width) as isize, (p % width) as isize);
-            for &(dy, dx) in &se2 {
+            for &(dy, dx) in se2 {
                 let (yy, xx) = (y + dy, x + dx);
                 if yy < 0 || xx < 0 || yy as usize >= height || xx as usize >= width {
                     continue;

@@ -386,8 +386,18 @@ pub fn signed_distance<'py>(
     py.allow_threads(|| {
         levelset::signed_distance(&flat, w, h, &mut phi, &mut EdtScratch::default())
     });
+    grid_to_py(py, h, w, phi)
+}
+
+/// A row-major `h x w` grid as a new numpy array.
+fn grid_to_py<T: numpy::Element>(
+    py: Python<'_>,
+    h: usize,
+    w: usize,
+    data: Vec<T>,
+) -> PyResult<Bound<'_, PyArray2<T>>> {
     let arr =
-        Array2::from_shape_vec((h, w), phi).map_err(|e| raise(py, "ShapeError", e.to_string()))?;
+        Array2::from_shape_vec((h, w), data).map_err(|e| raise(py, "ShapeError", e.to_string()))?;
     Ok(arr.into_pyarray(py))
 }
 
@@ -435,9 +445,7 @@ pub fn levelset_step<'py>(
     let out = py
         .allow_threads(|| levelset::levelset_step(&ps, &gs, w, h, c, dt))
         .map_err(|e| to_py(py, e))?;
-    let arr =
-        Array2::from_shape_vec((h, w), out).map_err(|e| raise(py, "ShapeError", e.to_string()))?;
-    Ok(arr.into_pyarray(py))
+    grid_to_py(py, h, w, out)
 }
 
 /// Shape-based split (Algorithm 2) of one 8-connected region: uint32 part labels (H, W),
@@ -474,7 +482,5 @@ pub fn shape_split<'py>(
     py.allow_threads(|| {
         shape::shape_split(&flat, w, h, &cfg, &mut SplitScratch::default(), &mut labels)
     });
-    let arr = Array2::from_shape_vec((h, w), labels)
-        .map_err(|e| raise(py, "ShapeError", e.to_string()))?;
-    Ok(arr.into_pyarray(py))
+    grid_to_py(py, h, w, labels)
 }
