@@ -19,6 +19,7 @@ from ._errors import (
     DtypeError,
     FluxError,
     FormatError,
+    ModalityError,
     NonFiniteError,
     ShapeError,
 )
@@ -35,6 +36,7 @@ from ._fluxpy import (
     shape_split,
     signed_distance,
 )
+from .tracking import FrameResult, TrackedObject, Tracker, TrackingResult
 
 __all__ = [
     "ConfigError",
@@ -43,9 +45,14 @@ __all__ = [
     "FluxFrame",
     "FluxTensor",
     "FormatError",
+    "FrameResult",
+    "ModalityError",
     "NonFiniteError",
     "Segmenter",
     "ShapeError",
+    "TrackedObject",
+    "Tracker",
+    "TrackingResult",
     "__version__",
     "edge_indicators",
     "flux_video",

@@ -7,6 +7,7 @@ __all__ = [
     "DtypeError",
     "FluxError",
     "FormatError",
+    "ModalityError",
     "NonFiniteError",
     "ShapeError",
 ]
@@ -30,6 +31,10 @@ class DtypeError(FluxError, TypeError):
 
 class NonFiniteError(FluxError, ValueError):
     """A float frame holds NaN or an infinity."""
+
+
+class ModalityError(FluxError, ValueError):
+    """RGB frames were given for some frames of a stream and not for others."""
 
 
 class FormatError(FluxError, ValueError):

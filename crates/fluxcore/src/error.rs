@@ -72,4 +72,16 @@ pub enum Error {
         /// Columns of the offending input.
         got_width: usize,
     },
+    /// A colour frame was given for some frames of a stream and not for others.
+    #[error(
+        "frame {frame} {}; give an RGB frame with every IR frame or with none \
+         (call reset() to start a stream of the other kind)",
+        if *with_rgb { "has no RGB frame but the stream started with RGB" } else { "has an RGB frame but the stream started without one" }
+    )]
+    Modality {
+        /// 0-based index of the offending frame in the stream.
+        frame: u64,
+        /// Whether the stream started with RGB frames.
+        with_rgb: bool,
+    },
 }

@@ -56,6 +56,16 @@ impl<'a> FrameView<'a> {
         }
     }
 
+    /// The pixel at row `y`, column `x` as f32 (panics out of bounds, as indexing does).
+    #[inline]
+    pub fn value(&self, y: usize, x: usize) -> f32 {
+        match self {
+            FrameView::U8(a) => f32::from(a[(y, x)]),
+            FrameView::U16(a) => f32::from(a[(y, x)]),
+            FrameView::F32(a) => a[(y, x)],
+        }
+    }
+
     /// Checks that the frame is non-empty and, for floats, finite.
     pub fn validate(&self) -> Result<()> {
         let (height, width) = self.dim();
@@ -103,6 +113,16 @@ impl<'a> ColorView<'a> {
             ColorView::U8(_) => PixelType::U8,
             ColorView::U16(_) => PixelType::U16,
             ColorView::F32(_) => PixelType::F32,
+        }
+    }
+
+    /// The (R, G, B) pixel at row `y`, column `x` as f32 (panics out of bounds).
+    #[inline]
+    pub fn value(&self, y: usize, x: usize) -> [f32; 3] {
+        match self {
+            ColorView::U8(a) => [0, 1, 2].map(|c| f32::from(a[(y, x, c)])),
+            ColorView::U16(a) => [0, 1, 2].map(|c| f32::from(a[(y, x, c)])),
+            ColorView::F32(a) => [0, 1, 2].map(|c| a[(y, x, c)]),
         }
     }
 

@@ -16,14 +16,20 @@ pub mod flux;
 pub mod frame;
 pub mod levelset;
 pub mod morphology;
+pub mod pipeline;
 pub mod segment;
 pub mod shape;
 pub mod synth;
+pub mod track;
 
 pub use edges::{ColorEdge, EdgeConfig, EdgeIndicators, EdgeMaps, Fusion};
 pub use error::{Error, Result};
 pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor};
 pub use frame::{ColorView, FrameView, PixelType, Rect};
 pub use levelset::ContourConfig;
+pub use pipeline::{FrameOutput, OwnedFrameOutput, Pipeline, PipelineConfig, StageTimes};
 pub use segment::{SegmentConfig, SegmentStats, Segmenter, StageConfig};
 pub use shape::SplitConfig;
+pub use track::{
+    Event, EventKind, ObjectTracker, TrackConfig, TrackedObject, TrackingSummary, Trajectory,
+};

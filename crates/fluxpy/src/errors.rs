@@ -27,6 +27,7 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
             "ShapeError"
         }
         Error::DtypeMismatch { .. } => "DtypeError",
+        Error::Modality { .. } => "ModalityError",
         Error::NonFinite { .. } => "NonFiniteError",
     };
     raise(py, class, e.to_string())

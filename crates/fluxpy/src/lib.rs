@@ -6,6 +6,7 @@ mod flux;
 mod segment;
 mod synth;
 mod threads;
+mod track;
 
 use pyo3::prelude::*;
 
@@ -20,6 +21,7 @@ fn _fluxpy(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(segment::signed_distance, m)?)?;
     m.add_function(wrap_pyfunction!(segment::levelset_step, m)?)?;
     m.add_function(wrap_pyfunction!(segment::shape_split, m)?)?;
+    m.add_class::<track::PyTracker>()?;
     m.add_function(wrap_pyfunction!(synth::synth_scene, m)?)?;
     m.add_function(wrap_pyfunction!(synth::synth_scene_names, m)?)?;
     m.add_function(wrap_pyfunction!(threads::set_num_threads, m)?)?;

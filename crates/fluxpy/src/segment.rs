@@ -27,13 +27,13 @@ fn parse<T: FromStr<Err = fluxcore::Error>>(py: Python<'_>, s: &str) -> PyResult
 }
 
 /// An IR frame and an optional colour frame, borrowed from numpy.
-struct Inputs<'py> {
+pub struct Inputs<'py> {
     ir: PixelArray<'py>,
     rgb: Option<PixelArray<'py>>,
 }
 
 impl<'py> Inputs<'py> {
-    fn extract(ir: &Bound<'py, PyAny>, rgb: Option<&Bound<'py, PyAny>>) -> PyResult<Self> {
+    pub fn extract(ir: &Bound<'py, PyAny>, rgb: Option<&Bound<'py, PyAny>>) -> PyResult<Self> {
         let ir = PixelArray::extract_shaped(ir, 2, "(H, W)", "ir")?;
         let rgb = match rgb {
             Some(r) if !r.is_none() => {
@@ -55,7 +55,7 @@ impl<'py> Inputs<'py> {
         Ok(Inputs { ir, rgb })
     }
 
-    fn views(&self) -> Option<(FrameView<'_>, Option<ColorView<'_>>)> {
+    pub fn views(&self) -> Option<(FrameView<'_>, Option<ColorView<'_>>)> {
         let ir = self.ir.frame_view()?;
         let rgb = match &self.rgb {
             Some(a) => Some(a.color_view()?),
@@ -211,7 +211,7 @@ pub fn segment_config_dict<'py>(
     Ok(())
 }
 
-fn unknown_key(py: Python<'_>, key: &str, keys: &[&str]) -> PyErr {
+pub fn unknown_key(py: Python<'_>, key: &str, keys: &[&str]) -> PyErr {
     raise(
         py,
         "ConfigError",

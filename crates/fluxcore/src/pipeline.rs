@@ -1,0 +1,396 @@
+//! The whole system, streaming (Fig. 1 of the paper, ARCHITECTURE.md): flux tensor motion
+//! detection on IR, fused-edge segmentation of the motion blobs on IR + RGB, tracking.
+//!
+//! The motion result for frame `t` exists once frame `t + latency` has arrived, so
+//! [`Pipeline`] keeps the raw frames it still needs in a ring of `latency + 1` frames and
+//! runs the later stages on frame `t` then. Every input frame gets exactly one result, in
+//! order; [`Pipeline::finish`] returns the tail with the trajectories and events.
+
+use std::time::{Duration, Instant};
+
+use ndarray::{Array2, Array3, ArrayView2};
+use serde::{Deserialize, Serialize};
+
+use crate::edges::check_inputs;
+use crate::error::{Error, Result};
+use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
+use crate::frame::{ColorView, FrameView};
+use crate::segment::{SegmentConfig, SegmentStats, Segmenter};
+use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
+
+/// The configuration of every stage; a TOML file with `[flux]`, `[segment.edges]`,
+/// `[segment.contour]`, `[segment.split]`, `[segment.stage]` and `[track]` tables maps onto
+/// it (missing keys keep the paper's defaults, unknown keys are an error).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PipelineConfig {
+    /// Motion detection (Section II).
+    pub flux: FluxConfig,
+    /// Segmentation (Sections III–V).
+    pub segment: SegmentConfig,
+    /// Tracking (Section VI).
+    pub track: TrackConfig,
+}
+
+impl PipelineConfig {
+    /// Checks every stage's values.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the offending field.
+    pub fn validate(&self) -> Result<()> {
+        self.flux.validate()?;
+        self.segment.validate()?;
+        self.track.validate()
+    }
+
+    /// Parses and validates a TOML document.
+    ///
+    /// # Errors
+    /// [`Error::Config`] with the parser's message (line, unknown key, wrong type).
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        let cfg: PipelineConfig =
+            toml::from_str(text).map_err(|e| Error::Config(format!("TOML: {e}")))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The configuration as a TOML document.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+}
+
+/// Time spent in each stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// Motion detection.
+    pub motion: Duration,
+    /// Segmentation.
+    pub segment: Duration,
+    /// Tracking.
+    pub track: Duration,
+}
+
+/// One frame's result, borrowed from the pipeline (valid until the next call).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameOutput<'a> {
+    /// Index of the frame it describes.
+    pub index: u64,
+    /// Motion mask `FGM`.
+    pub motion: ArrayView2<'a, bool>,
+    /// Refined regions `FGR` (labels of the segmentation, 0 background).
+    pub regions: ArrayView2<'a, u32>,
+    /// Object ids per pixel (0 background).
+    pub ids: ArrayView2<'a, u32>,
+    /// The objects seen in the frame.
+    pub objects: &'a [TrackedObject],
+    /// Segmentation counters.
+    pub segment_stats: SegmentStats,
+}
+
+/// One frame's result, owned.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OwnedFrameOutput {
+    /// Index of the frame it describes.
+    pub index: u64,
+    /// Motion mask `FGM`.
+    pub motion: Array2<bool>,
+    /// Refined regions `FGR`.
+    pub regions: Array2<u32>,
+    /// Object ids per pixel.
+    pub ids: Array2<u32>,
+    /// The objects seen in the frame.
+    pub objects: Vec<TrackedObject>,
+    /// Segmentation counters.
+    pub segment_stats: SegmentStats,
+}
+
+impl FrameOutput<'_> {
+    /// Copies the result into owned arrays.
+    pub fn to_owned(&self) -> OwnedFrameOutput {
+        OwnedFrameOutput {
+            index: self.index,
+            motion: self.motion.to_owned(),
+            regions: self.regions.to_owned(),
+            ids: self.ids.to_owned(),
+            objects: self.objects.to_vec(),
+            segment_stats: self.segment_stats,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+enum OwnedFrame {
+    U8(Array2<u8>),
+    U16(Array2<u16>),
+    F32(Array2<f32>),
+}
+
+impl OwnedFrame {
+    fn view(&self) -> FrameView<'_> {
+        match self {
+            OwnedFrame::U8(a) => FrameView::U8(a.view()),
+            OwnedFrame::U16(a) => FrameView::U16(a.view()),
+            OwnedFrame::F32(a) => FrameView::F32(a.view()),
+        }
+    }
+
+    /// Copies `v` in, reusing the buffer when type and size agree.
+    fn store(slot: &mut Option<OwnedFrame>, v: FrameView<'_>) {
+        match (slot.as_mut(), v) {
+            (Some(OwnedFrame::U8(a)), FrameView::U8(b)) if a.dim() == b.dim() => a.assign(&b),
+            (Some(OwnedFrame::U16(a)), FrameView::U16(b)) if a.dim() == b.dim() => a.assign(&b),
+            (Some(OwnedFrame::F32(a)), FrameView::F32(b)) if a.dim() == b.dim() => a.assign(&b),
+            (_, FrameView::U8(b)) => *slot = Some(OwnedFrame::U8(b.to_owned())),
+            (_, FrameView::U16(b)) => *slot = Some(OwnedFrame::U16(b.to_owned())),
+            (_, FrameView::F32(b)) => *slot = Some(OwnedFrame::F32(b.to_owned())),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+enum OwnedColor {
+    U8(Array3<u8>),
+    U16(Array3<u16>),
+    F32(Array3<f32>),
+}
+
+impl OwnedColor {
+    fn view(&self) -> ColorView<'_> {
+        match self {
+            OwnedColor::U8(a) => ColorView::U8(a.view()),
+            OwnedColor::U16(a) => ColorView::U16(a.view()),
+            OwnedColor::F32(a) => ColorView::F32(a.view()),
+        }
+    }
+
+    fn store(slot: &mut Option<OwnedColor>, v: ColorView<'_>) {
+        match (slot.as_mut(), v) {
+            (Some(OwnedColor::U8(a)), ColorView::U8(b)) if a.dim() == b.dim() => a.assign(&b),
+            (Some(OwnedColor::U16(a)), ColorView::U16(b)) if a.dim() == b.dim() => a.assign(&b),
+            (Some(OwnedColor::F32(a)), ColorView::F32(b)) if a.dim() == b.dim() => a.assign(&b),
+            (_, ColorView::U8(b)) => *slot = Some(OwnedColor::U8(b.to_owned())),
+            (_, ColorView::U16(b)) => *slot = Some(OwnedColor::U16(b.to_owned())),
+            (_, ColorView::F32(b)) => *slot = Some(OwnedColor::F32(b.to_owned())),
+        }
+    }
+}
+
+/// Segmentation and tracking of one frame whose motion mask is known.
+struct Back<'a> {
+    segmenter: &'a mut Segmenter,
+    tracker: &'a mut ObjectTracker,
+    regions: &'a mut Array2<u32>,
+    times: &'a mut StageTimes,
+}
+
+impl Back<'_> {
+    fn run(
+        &mut self,
+        r: FluxFrameRef<'_>,
+        ir: FrameView<'_>,
+        rgb: Option<ColorView<'_>>,
+    ) -> Result<SegmentStats> {
+        if self.regions.dim() != ir.dim() {
+            *self.regions = Array2::zeros(ir.dim());
+        }
+        let t0 = Instant::now();
+        let stats = self.segmenter.segment_into(ir, rgb, r.mask, self.regions)?;
+        let t1 = Instant::now();
+        self.tracker.update(r.index, self.regions.view(), ir, rgb)?;
+        self.times.segment += t1 - t0;
+        self.times.track += t1.elapsed();
+        Ok(stats)
+    }
+}
+
+/// The streaming tracker: IR (and optionally RGB) frames in, tracked objects out.
+#[derive(Debug, Clone)]
+pub struct Pipeline {
+    cfg: PipelineConfig,
+    flux: FluxTensor,
+    segmenter: Segmenter,
+    tracker: ObjectTracker,
+    ring_ir: Vec<Option<OwnedFrame>>,
+    ring_rgb: Vec<Option<OwnedColor>>,
+    with_rgb: Option<bool>,
+    frames_in: u64,
+    regions: Array2<u32>,
+    times: StageTimes,
+}
+
+impl Pipeline {
+    /// Validates `cfg` and builds every stage.
+    ///
+    /// # Errors
+    /// [`Error::Config`] when a value is out of range.
+    pub fn new(cfg: PipelineConfig) -> Result<Self> {
+        cfg.validate()?;
+        let ring = cfg.flux.latency() + 1;
+        Ok(Pipeline {
+            flux: FluxTensor::new(cfg.flux.clone())?,
+            segmenter: Segmenter::new(cfg.segment)?,
+            tracker: ObjectTracker::new(cfg.track, cfg.segment.edges)?,
+            ring_ir: vec![None; ring],
+            ring_rgb: vec![None; ring],
+            with_rgb: None,
+            frames_in: 0,
+            regions: Array2::zeros((0, 0)),
+            times: StageTimes::default(),
+            cfg,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PipelineConfig {
+        &self.cfg
+    }
+
+    /// Frames between an input and its result.
+    pub fn latency(&self) -> usize {
+        self.flux.latency()
+    }
+
+    /// Frames given since the start (or the last reset).
+    pub fn frames_in(&self) -> u64 {
+        self.frames_in
+    }
+
+    /// Time spent in each stage since the start.
+    pub fn stage_times(&self) -> StageTimes {
+        self.times
+    }
+
+    /// The tracker stage (its correspondence graph, events so far).
+    pub fn tracker(&self) -> &ObjectTracker {
+        &self.tracker
+    }
+
+    /// Starts a new stream (ids start again at 1, any frame size).
+    pub fn reset(&mut self) {
+        self.flux.reset();
+        self.tracker.reset();
+        self.with_rgb = None;
+        self.frames_in = 0;
+        self.times = StageTimes::default();
+    }
+
+    /// Takes the next frame; returns the result of frame `frames_in - 1 - latency` once
+    /// there is one. The colour frame, when given, must be registered with the IR frame
+    /// (same size) and given for every frame of the stream or for none.
+    ///
+    /// # Errors
+    /// [`Error::Modality`] when RGB is given for some frames and not others,
+    /// [`Error::SizeMismatch`] for an RGB frame of another size, the detector's errors for
+    /// a frame of another shape or type than the first, and the input errors of every
+    /// stage. After an error the pipeline is unchanged and can take the next frame.
+    pub fn update(
+        &mut self,
+        ir: FrameView<'_>,
+        rgb: Option<ColorView<'_>>,
+    ) -> Result<Option<FrameOutput<'_>>> {
+        check_inputs(ir, rgb)?;
+        if let Some(with) = self.with_rgb {
+            if with != rgb.is_some() {
+                return Err(Error::Modality {
+                    frame: self.frames_in,
+                    with_rgb: with,
+                });
+            }
+        }
+        let slot = (self.frames_in % self.ring_ir.len() as u64) as usize;
+        let t0 = Instant::now();
+        // The slot being overwritten holds a frame whose result is already out.
+        OwnedFrame::store(&mut self.ring_ir[slot], ir);
+        match rgb {
+            Some(c) => OwnedColor::store(&mut self.ring_rgb[slot], c),
+            None => self.ring_rgb[slot] = None,
+        }
+        let out = self.flux.push(ir)?;
+        self.times.motion += t0.elapsed();
+        self.with_rgb = Some(rgb.is_some());
+        self.frames_in += 1;
+        let Some(r) = out else {
+            return Ok(None);
+        };
+        let back_slot = (r.index % self.ring_ir.len() as u64) as usize;
+        let Some(ir_t) = self.ring_ir[back_slot].as_ref() else {
+            return Err(Error::Config(
+                "internal: frame missing from the ring".into(),
+            ));
+        };
+        let rgb_t = self.ring_rgb[back_slot].as_ref().map(OwnedColor::view);
+        let mut back = Back {
+            segmenter: &mut self.segmenter,
+            tracker: &mut self.tracker,
+            regions: &mut self.regions,
+            times: &mut self.times,
+        };
+        let segment_stats = back.run(r, ir_t.view(), rgb_t)?;
+        Ok(Some(FrameOutput {
+            index: r.index,
+            motion: r.mask,
+            regions: self.regions.view(),
+            ids: self.tracker.id_labels(),
+            objects: self.tracker.objects(),
+            segment_stats,
+        }))
+    }
+
+    /// Ends the stream: the results of the frames still in flight, then the trajectories
+    /// and events (after the segment filter). The pipeline is reset afterwards.
+    ///
+    /// # Errors
+    /// The input errors of the stages (none are expected for frames already accepted).
+    pub fn finish(&mut self) -> Result<(Vec<OwnedFrameOutput>, TrackingSummary)> {
+        let mut outputs = Vec::new();
+        let mut failure = None;
+        let n = self.ring_ir.len() as u64;
+        let (ring_ir, ring_rgb) = (&self.ring_ir, &self.ring_rgb);
+        let mut back = Back {
+            segmenter: &mut self.segmenter,
+            tracker: &mut self.tracker,
+            regions: &mut self.regions,
+            times: &mut self.times,
+        };
+        let t0 = Instant::now();
+        let mut motion_time = Duration::ZERO;
+        let mut last = t0;
+        self.flux.flush_each(|r| {
+            motion_time += last.elapsed();
+            if failure.is_some() {
+                return;
+            }
+            let slot = (r.index % n) as usize;
+            let Some(ir_t) = ring_ir[slot].as_ref() else {
+                failure = Some(Error::Config(
+                    "internal: frame missing from the ring".into(),
+                ));
+                return;
+            };
+            let rgb_t = ring_rgb[slot].as_ref().map(OwnedColor::view);
+            match back.run(r, ir_t.view(), rgb_t) {
+                Ok(segment_stats) => outputs.push(OwnedFrameOutput {
+                    index: r.index,
+                    motion: r.mask.to_owned(),
+                    regions: back.regions.clone(),
+                    ids: back.tracker.id_labels().to_owned(),
+                    objects: back.tracker.objects().to_vec(),
+                    segment_stats,
+                }),
+                Err(e) => failure = Some(e),
+            }
+            last = Instant::now();
+        });
+        self.times.motion += motion_time;
+        if let Some(e) = failure {
+            self.reset();
+            return Err(e);
+        }
+        let summary = self.tracker.finish();
+        let times = self.times;
+        self.reset();
+        self.times = times;
+        Ok((outputs, summary))
+    }
+}

@@ -1,0 +1,114 @@
+//! Cluster segmentation (Alg. 4 lines 4–5, Fig. 4): the members' masks, projected to their
+//! Kalman-predicted positions, are the markers of a marker-controlled watershed that cuts
+//! the merged region into one sub-node per member.
+//!
+//! Pixels that two projections claim are left to the flood, so a member hidden behind
+//! another loses its marker and is reported as occluded instead of being given pixels that
+//! belong to the one in front. The elevation is `1 - g_F` of the frame (Section IV): the cut
+//! follows the IR and colour edges between the members, and is the geodesic Voronoi
+//! partition where there are none.
+
+use super::region::{Region, SupportMap};
+use super::watershed::{watershed, WatershedScratch};
+use crate::edges::{EdgeIndicators, EdgeScratch};
+use crate::frame::{ColorView, FrameView};
+
+/// Buffers of the cluster segmentation, reused from frame to frame.
+#[derive(Debug, Clone, Default)]
+pub struct ClusterScratch {
+    g: Vec<f32>,
+    elevation: Vec<u8>,
+    claims: Vec<u8>,
+    owner: Vec<u32>,
+    edge: EdgeScratch,
+    flood: WatershedScratch,
+}
+
+/// A member of a cluster: its shape and where the prediction puts it.
+#[derive(Debug, Clone, Copy)]
+pub struct Projection<'a> {
+    /// The member's mask when last seen on its own.
+    pub template: &'a SupportMap,
+    /// Shift `(dy, dx)` from the template to the predicted position.
+    pub shift: (i64, i64),
+}
+
+/// Cuts `region` among `members`; `labels` gets `region.bbox.area()` values, row-major over
+/// the box: the 1-based member index of each region pixel, 0 elsewhere (and on pixels no
+/// member reaches). Members whose share is under `min_fraction` of their template's area
+/// are taken out (hidden) and the region is cut among the others. Returns each member's
+/// pixel count (0 for hidden members).
+#[allow(clippy::too_many_arguments)]
+pub fn split_cluster(
+    region: &Region,
+    members: &[Projection<'_>],
+    edges: &EdgeIndicators,
+    ir: FrameView<'_>,
+    rgb: Option<ColorView<'_>>,
+    min_fraction: f32,
+    s: &mut ClusterScratch,
+    labels: &mut Vec<u32>,
+) -> Vec<usize> {
+    let rect = region.bbox;
+    let (w, n) = (rect.width(), rect.area());
+    let mask = &region.support.pixels;
+    s.g.resize(n, 1.0);
+    edges.fused_rect(ir, rgb, rect, &mut s.edge, &mut s.g);
+    s.elevation.clear();
+    s.elevation.extend(
+        s.g.iter()
+            .map(|&g| ((1.0 - g.clamp(0.0, 1.0)) * 255.0).round() as u8),
+    );
+    s.claims.clear();
+    s.claims.resize(n, 0);
+    s.owner.clear();
+    s.owner.resize(n, 0);
+    for (m, p) in members.iter().enumerate() {
+        let (dy, dx) = p.shift;
+        for (i, _) in mask.iter().enumerate().take(n).filter(|(_, m)| **m) {
+            let (y, x) = ((rect.y0 + i / w) as i64, (rect.x0 + i % w) as i64);
+            if p.template.contains(y - dy, x - dx) {
+                s.claims[i] = s.claims[i].saturating_add(1);
+                s.owner[i] = m as u32 + 1;
+            }
+        }
+    }
+    let mut active = vec![true; members.len()];
+    let mut counts = vec![0usize; members.len()];
+    // At most one retry per member: each round hides at least one more.
+    for _ in 0..=members.len() {
+        labels.clear();
+        labels.extend((0..n).map(|i| {
+            let o = s.owner[i];
+            if s.claims[i] == 1 && o > 0 && active[o as usize - 1] {
+                o
+            } else {
+                0
+            }
+        }));
+        watershed(&s.elevation, mask, w, rect.height(), labels, &mut s.flood);
+        counts.iter_mut().for_each(|c| *c = 0);
+        for &l in labels.iter() {
+            if l > 0 {
+                counts[l as usize - 1] += 1;
+            }
+        }
+        let mut hid = false;
+        for (m, p) in members.iter().enumerate() {
+            let small = (counts[m] as f32) < min_fraction * p.template.area as f32;
+            if active[m] && small && active.iter().filter(|a| **a).count() > 1 {
+                active[m] = false;
+                hid = true;
+            }
+        }
+        if !hid {
+            break;
+        }
+    }
+    for (m, c) in counts.iter_mut().enumerate() {
+        if !active[m] {
+            *c = 0;
+        }
+    }
+    counts
+}

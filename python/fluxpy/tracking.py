@@ -1,0 +1,269 @@
+"""The streaming tracker: motion detection, segmentation and tracking in one object.
+
+>>> import fluxpy
+>>> scene = fluxpy.synth.scene("crossing", n_frames=40)
+>>> tracker = fluxpy.Tracker()
+>>> results = [r for t in range(40) if (r := tracker.update(scene.ir[t], scene.rgb[t]))]
+>>> final = tracker.finish()
+>>> [r.index for r in results + final.frames] == list(range(40))
+True
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any, Optional, Union
+
+import numpy as np
+import numpy.typing as npt
+
+from ._fluxpy import _Tracker
+
+__all__ = ["FrameResult", "TrackedObject", "Tracker", "TrackingResult", "TRAJECTORY_COLUMNS"]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+TRAJECTORY_COLUMNS: tuple[str, ...] = (
+    "frame",
+    "x",
+    "y",
+    "bb_left",
+    "bb_top",
+    "bb_width",
+    "bb_height",
+    "area",
+    "in_group",
+)
+"""Columns of :attr:`TrackingResult.observations` arrays (frames 0-based, centroid x, y)."""
+
+
+@dataclass(frozen=True)
+class TrackedObject:
+    """One object in one frame.
+
+    Attributes
+    ----------
+    id : int
+        Persistent id (1-based), kept through groups and occlusions.
+    bbox : (int, int, int, int)
+        Box of its pixels: x (column of the left edge), y (row of the top), width, height.
+    centroid : (float, float)
+        Centroid (x, y) of its pixels.
+    area : int
+        Pixels.
+    in_group : bool
+        Whether it is a member of a merged group in this frame (its pixels then come from
+        the cluster watershed of Alg. 4).
+    """
+
+    id: int
+    bbox: tuple[int, int, int, int]
+    centroid: tuple[float, float]
+    area: int
+    in_group: bool
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """The result for one input frame.
+
+    Attributes
+    ----------
+    index : int
+        0-based index of the input frame it describes (``latency`` frames before the newest
+        input while streaming).
+    motion_mask : ndarray of bool, shape (H, W)
+        FGM, the flux tensor motion mask.
+    labels : ndarray of uint32, shape (H, W)
+        The id of the object at each pixel, 0 for background.
+    regions : ndarray of uint32, shape (H, W)
+        FGR, the refined regions of the segmentation (its own labels, not ids).
+    objects : list of TrackedObject
+        The objects seen in the frame (occluded members of a group are absent).
+    """
+
+    index: int
+    motion_mask: npt.NDArray[np.bool_]
+    labels: npt.NDArray[np.uint32]
+    regions: npt.NDArray[np.uint32]
+    objects: list[TrackedObject]
+
+
+@dataclass(frozen=True)
+class TrackingResult:
+    """What :meth:`Tracker.finish` returns.
+
+    Attributes
+    ----------
+    frames : list of FrameResult
+        The results of the frames still in flight at the end of the stream.
+    observations : dict of int to ndarray of float64, shape (N, 9)
+        Per id, one row per frame it was seen in, columns :data:`TRAJECTORY_COLUMNS`.
+        Only objects that passed the trajectory segment filter are here.
+    events : list of (int, str, tuple of int)
+        ``(frame, kind, ids)`` with kind ``"appearance"``, ``"disappearance"``,
+        ``"merge"`` or ``"split"``, in frame order.
+    pruned : list of int
+        Ids dropped by the segment filter (too short, too small or too static).
+    """
+
+    frames: list[FrameResult]
+    observations: dict[int, npt.NDArray[np.float64]]
+    events: list[tuple[int, str, tuple[int, ...]]]
+    pruned: list[int] = field(default_factory=list)
+
+    @property
+    def trajectories(self) -> dict[int, npt.NDArray[np.float64]]:
+        """Per id, an (N, 3) float64 array of ``frame, x, y`` (centroids, frames 0-based)."""
+        return {k: v[:, :3].copy() for k, v in self.observations.items()}
+
+    def mot_rows(self) -> npt.NDArray[np.float64]:
+        """The trajectories as MOTChallenge rows, float64 (N, 9), sorted by frame then id.
+
+        Columns: frame (1-based), id, bb_left, bb_top, bb_width, bb_height, conf (1), class
+        (-1), visibility (-1); box coordinates are 0-based pixels, as the ground truth of
+        ``fluxpy.synth`` and ``fluxtrack synth``.
+        """
+        parts = []
+        for obj_id, obs in self.observations.items():
+            rows = np.empty((len(obs), 9), np.float64)
+            rows[:, 0] = obs[:, 0] + 1
+            rows[:, 1] = obj_id
+            rows[:, 2:6] = obs[:, 3:7]
+            rows[:, 6] = 1.0
+            rows[:, 7:9] = -1.0
+            parts.append(rows)
+        if not parts:
+            return np.empty((0, 9), np.float64)
+        rows = np.concatenate(parts)
+        return rows[np.lexsort((rows[:, 1], rows[:, 0]))]
+
+    def to_mot(self, path: PathLike) -> None:
+        """Writes :meth:`mot_rows` as a MOTChallenge text file (its folder must exist)."""
+        from .eval.mot import write_mot
+
+        write_mot(path, self.mot_rows())
+
+
+def _frame(raw: tuple[Any, ...]) -> FrameResult:
+    index, motion, ids, regions, objects = raw
+    return FrameResult(
+        index=int(index),
+        motion_mask=motion,
+        labels=ids,
+        regions=regions,
+        objects=[
+            TrackedObject(
+                id=int(o[0]),
+                bbox=(int(o[1]), int(o[2]), int(o[3]), int(o[4])),
+                centroid=(float(o[5]), float(o[6])),
+                area=int(o[7]),
+                in_group=bool(o[8]),
+            )
+            for o in objects
+        ],
+    )
+
+
+class Tracker:
+    """Motion detection (Section II), segmentation (III–V) and tracking (VI) of a stream.
+
+    Parameters
+    ----------
+    **config
+        Up to three sections, each a dict of one stage's options; missing options keep the
+        paper's defaults and unknown ones raise :class:`~fluxpy.ConfigError`:
+
+        - ``flux``: the options of :class:`fluxpy.FluxTensor` (n_ds, n_dt, n_as, n_at,
+          threshold, closing_radius, fill_holes, min_area);
+        - ``segment``: the keywords of :class:`fluxpy.Segmenter` (or the nested
+          ``edges`` / ``contour`` / ``split`` / ``stage`` tables of :attr:`config`);
+        - ``track``: the tracker's options (see :attr:`config` for names and defaults):
+          the D_MOD thresholds ``min_support_overlap``, ``box_margin``, ``gate``; the
+          Kalman noise ``accel_sigma``, ``measurement_sigma``, ``group_measurement_sigma``,
+          ``initial_velocity_sigma``; ``cluster_analysis`` (Alg. 4 on/off),
+          ``min_member_fraction``, ``max_fragment_fraction``, ``max_coast``; the segment
+          filter ``min_duration``, ``min_displacement``, ``min_mean_area``.
+
+    Examples
+    --------
+    >>> t = fluxpy.Tracker(flux={"threshold": 6.0}, track={"max_coast": 5})  # doctest: +SKIP
+    """
+
+    def __init__(self, **config: Any) -> None:
+        self._inner = _Tracker(**config)
+
+    @classmethod
+    def from_toml(cls, path: PathLike) -> Tracker:
+        """A tracker configured by a TOML file with ``[flux]``, ``[segment.edges]``,
+        ``[segment.contour]``, ``[segment.split]``, ``[segment.stage]`` and ``[track]``
+        tables (the form :meth:`config_toml` writes)."""
+        self = cls.__new__(cls)
+        self._inner = _Tracker.from_toml(os.fspath(path))
+        return self
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Every option, nested by stage (``Tracker(**t.config)`` builds the same tracker)."""
+        return self._inner.config  # type: ignore[no-any-return]
+
+    def config_toml(self) -> str:
+        """The configuration as a TOML document (for :meth:`from_toml`)."""
+        return self._inner.config_toml()  # type: ignore[no-any-return]
+
+    @property
+    def latency(self) -> int:
+        """Frames between an input and its result (5 with the paper's n_dt = 5, n_at = 7)."""
+        return int(self._inner.latency)
+
+    @property
+    def frames_in(self) -> int:
+        """Frames given since the start of the stream."""
+        return int(self._inner.frames_in)
+
+    @property
+    def stage_seconds(self) -> dict[str, float]:
+        """Seconds spent so far in each stage: ``motion``, ``segment``, ``track``."""
+        m, s, t = self._inner.stage_seconds
+        return {"motion": m, "segment": s, "track": t}
+
+    def update(self, ir: npt.ArrayLike, rgb: Optional[npt.ArrayLike] = None) -> Optional[FrameResult]:
+        """Takes the next frame; returns the result for frame ``frames_in - 1 - latency``
+        once there is one.
+
+        Parameters
+        ----------
+        ir : ndarray of uint8, uint16 or float32, shape (H, W)
+            The IR frame. Every frame of a stream has the first one's shape and dtype.
+        rgb : ndarray of shape (H, W, 3), optional
+            The registered colour frame (RGB order), the size of the IR frame; give it with
+            every frame or with none.
+
+        Raises
+        ------
+        ShapeError, DtypeError, NonFiniteError, ModalityError
+            For a frame of another shape or dtype than the first, an RGB frame of another
+            size than the IR one, NaN or infinity, or RGB given for some frames and not
+            others. The tracker is unchanged and takes the next frame.
+        """
+        raw = self._inner.update(ir, rgb)
+        return None if raw is None else _frame(raw)
+
+    def finish(self) -> TrackingResult:
+        """Ends the stream: the remaining frames, the trajectories and the events, after the
+        trajectory segment filter. The tracker is then ready for a new stream."""
+        frames, observations, events, pruned = self._inner.finish()
+        return TrackingResult(
+            frames=[_frame(f) for f in frames],
+            observations={int(k): v for k, v in observations.items()},
+            events=[(int(f), str(k), tuple(int(i) for i in ids)) for f, k, ids in events],
+            pruned=[int(i) for i in pruned],
+        )
+
+    def reset(self) -> None:
+        """Starts a new stream (ids start again at 1)."""
+        self._inner.reset()
+
+    def __repr__(self) -> str:
+        return f"Tracker(latency={self.latency}, frames_in={self.frames_in})"
