@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use fluxcore::FluxConfig;
+use fluxcore::{FluxConfig, PipelineConfig};
 
 use crate::error::{CliError, Result};
 
@@ -100,9 +100,32 @@ pub fn load_config(path: &Path) -> Result<FluxConfig> {
     })
 }
 
+/// Reads a [`PipelineConfig`] (tables `[flux]`, `[segment.*]`, `[track]`) from a TOML
+/// file and validates it; the error names the file, the line and the key.
+pub fn load_pipeline_config(path: &Path) -> Result<PipelineConfig> {
+    let text = std::fs::read_to_string(path).map_err(|e| CliError::ConfigFile {
+        path: path.to_path_buf(),
+        message: format!("cannot read it: {e}"),
+    })?;
+    let cfg: PipelineConfig = parse_toml(&text).map_err(|message| CliError::ConfigFile {
+        path: path.to_path_buf(),
+        message,
+    })?;
+    cfg.validate().map_err(|e| CliError::ConfigFile {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok(cfg)
+}
+
 /// Parses TOML text into a [`FluxConfig`]; the error says where and what.
 fn parse_config(text: &str) -> std::result::Result<FluxConfig, String> {
-    toml::from_str::<FluxConfig>(text).map_err(|e| {
+    parse_toml(text)
+}
+
+/// Parses TOML text into a config struct; the error says where and what.
+fn parse_toml<T: serde::de::DeserializeOwned>(text: &str) -> std::result::Result<T, String> {
+    toml::from_str::<T>(text).map_err(|e| {
         let message = e.message().trim_end().to_string();
         match e.span() {
             Some(span) => {

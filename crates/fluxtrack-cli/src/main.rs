@@ -11,6 +11,7 @@ mod error;
 mod io;
 mod motion;
 mod synth;
+mod track;
 
 use std::process::ExitCode;
 
@@ -24,6 +25,7 @@ use crate::error::{CliError, Result};
 #[derive(Parser, Debug)]
 #[command(name = "fluxtrack", version)]
 #[command(after_help = "Examples:\n  \
+    fluxtrack track --ir ir/ --rgb rgb/ --out results/ --overlays\n  \
     fluxtrack motion --input frames/ --out results/\n  \
     fluxtrack motion --input frames/ --out results/ --config flux.toml --threshold 6\n  \
     fluxtrack demo --out fluxtrack_demo --frames 120 --size 320x240\n  \
@@ -35,6 +37,17 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Tracks moving objects in folders of registered IR (+ RGB) frames.
+    ///
+    /// Runs the whole system (flux tensor motion detection, fused-edge active contours,
+    /// shape split, correspondence-graph tracking with Kalman + watershed group resolution)
+    /// and writes OUT/masks/<ir stem>.png (object masks FGR, 0/255), OUT/motion/<ir
+    /// stem>.png (motion masks FGM, 0/255), OUT/tracks.txt (MOTChallenge: frame (1-based),
+    /// id, bb_left, bb_top, bb_width, bb_height, 1, -1, -1), OUT/events.json (appearance,
+    /// disappearance, merge, split with frame and ids) and, with --overlays,
+    /// OUT/overlays/<ir stem>.png. IR and RGB files are paired by sorted order. Prints
+    /// frames, fps per stage, objects and events.
+    Track(track::TrackArgs),
     /// Motion masks for a folder of frames: OUT/motion/<input stem>.png, 0/255 8-bit grey.
     ///
     /// Reads every image of the folder in natural order, checks that all have one size and
@@ -79,6 +92,11 @@ fn set_threads(threads: usize) -> Result<()> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Track(args) => {
+            set_threads(args.threads)?;
+            let summary = track::run(&args)?;
+            println!("fluxtrack track: {summary}");
+        }
         Command::Motion(args) => {
             set_threads(args.threads)?;
             let summary = motion::run(&args)?;

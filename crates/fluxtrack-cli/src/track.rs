@@ -1,0 +1,538 @@
+//! `fluxtrack track`: the whole pipeline over folders of registered IR (+ RGB) frames.
+//!
+//! Every check that can fail on the inputs (folders, counts, sizes, depths) runs before the
+//! first frame is processed. Output folders are staged and appear only when complete;
+//! `tracks.txt` and `events.json` are written last, each atomically, so an error leaves no
+//! half-written result.
+
+use std::collections::{HashMap, VecDeque};
+use std::ffi::OsString;
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use fluxcore::{
+    ColorView, FrameOutput, OwnedFrameOutput, Pipeline, PipelineConfig, TrackingSummary,
+};
+use indicatif::{ProgressBar, ProgressStyle};
+use ndarray::{Array3, ArrayView2};
+use rayon::prelude::*;
+
+use crate::config::load_pipeline_config;
+use crate::error::{CliError, Result};
+use crate::io::{self, Frame, Staging};
+
+/// Frames decoded at a time (in parallel).
+const CHUNK: usize = 8;
+/// Centroids kept per object for the trails of the overlays.
+const TRAIL: usize = 40;
+
+/// Options of `fluxtrack track`.
+#[derive(Args, Debug, Clone)]
+pub struct TrackArgs {
+    /// Folder of IR frames (any image format `motion` reads; 8- or 16-bit, colour is
+    /// converted to grey), in natural order of their names
+    #[arg(long, value_name = "DIR")]
+    pub ir: PathBuf,
+    /// Folder of the registered colour frames, paired with the IR frames by sorted order
+    /// (same count and size as the IR frames; read as 8-bit RGB)
+    #[arg(long, value_name = "DIR")]
+    pub rgb: Option<PathBuf>,
+    /// Output folder: masks/ (FGR, 0/255), motion/ (FGM, 0/255), tracks.txt
+    /// (MOTChallenge), events.json, and overlays/ with --overlays
+    #[arg(long, short, value_name = "OUT")]
+    pub out: PathBuf,
+    /// TOML file with [flux], [segment.edges], [segment.contour], [segment.split],
+    /// [segment.stage] and [track] tables; missing keys keep the paper's defaults
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Worker threads (0 = one per core)
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
+    /// Also write overlays/<ir stem>.png: contours, ids and trails over the colour frame
+    /// (over the IR frame without --rgb), like the paper's Fig. 11
+    #[arg(long)]
+    pub overlays: bool,
+}
+
+/// What a run did, for the summary.
+#[derive(Debug, Clone)]
+pub struct TrackSummary {
+    /// Frames processed.
+    pub frames: usize,
+    /// Wall time, reading and writing included.
+    pub wall: Duration,
+    /// Time per stage: motion, segmentation, tracking.
+    pub stages: [Duration; 3],
+    /// Objects kept after the segment filter.
+    pub objects: usize,
+    /// Ids dropped by the segment filter.
+    pub pruned: usize,
+    /// Events by kind: appearance, disappearance, merge, split.
+    pub events: [usize; 4],
+    /// The output folder.
+    pub out: PathBuf,
+}
+
+impl std::fmt::Display for TrackSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let fps = |d: Duration| {
+            let s = d.as_secs_f64();
+            if s > 0.0 {
+                self.frames as f64 / s
+            } else {
+                f64::INFINITY
+            }
+        };
+        let pipeline: Duration = self.stages.iter().sum();
+        writeln!(
+            f,
+            "{} frames in {:.2} s: {:.1} fps overall, {:.1} fps pipeline (motion {:.0}, \
+             segmentation {:.0}, tracking {:.0} fps)",
+            self.frames,
+            self.wall.as_secs_f64(),
+            fps(self.wall),
+            fps(pipeline),
+            fps(self.stages[0]),
+            fps(self.stages[1]),
+            fps(self.stages[2]),
+        )?;
+        let [a, d, m, s] = self.events;
+        write!(
+            f,
+            "{} objects ({} short tracks dropped); events: {a} appearances, {d} \
+             disappearances, {m} merges, {s} splits; results in {}",
+            self.objects,
+            self.pruned,
+            self.out.display()
+        )
+    }
+}
+
+fn stems(inputs: &[PathBuf]) -> Result<Vec<OsString>> {
+    let mut seen: HashMap<OsString, &PathBuf> = HashMap::new();
+    let mut out = Vec::with_capacity(inputs.len());
+    for path in inputs {
+        let stem = path.file_stem().unwrap_or_default().to_os_string();
+        if let Some(first) = seen.insert(stem.clone(), path) {
+            let mut name = stem.clone();
+            name.push(".png");
+            return Err(CliError::StemClash {
+                first: first.clone(),
+                second: path.clone(),
+                output: format!("masks/{}", name.to_string_lossy()),
+            });
+        }
+        out.push(stem);
+    }
+    Ok(out)
+}
+
+fn progress_bar(len: u64) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{spinner} track [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
+/// Output folders being written.
+struct Outputs {
+    masks: Staging,
+    motion: Staging,
+    overlays: Option<Staging>,
+    names: Vec<OsString>,
+    width: usize,
+    height: usize,
+    trails: HashMap<u64, VecDeque<(f64, f64)>>,
+}
+
+impl Outputs {
+    fn png(&self, stage: &Staging, index: u64) -> Result<PathBuf> {
+        let mut name = self
+            .names
+            .get(index as usize)
+            .ok_or_else(|| CliError::Internal(format!("result for unknown frame {index}")))?
+            .clone();
+        name.push(".png");
+        Ok(stage.path().join(name))
+    }
+
+    fn write(&mut self, f: &FrameOutput<'_>, background: &Array3<u8>) -> Result<()> {
+        let (w, h) = (self.width, self.height);
+        let bytes = |it: &mut dyn Iterator<Item = bool>| -> Vec<u8> {
+            it.map(|v| if v { 255 } else { 0 }).collect()
+        };
+        let masks = bytes(&mut f.regions.iter().map(|&l| l != 0));
+        let motion = bytes(&mut f.motion.iter().copied());
+        let (pm, pf) = (
+            self.png(&self.masks, f.index)?,
+            self.png(&self.motion, f.index)?,
+        );
+        let overlay = match &self.overlays {
+            Some(stage) => {
+                for o in f.objects {
+                    let trail = self.trails.entry(o.id).or_default();
+                    trail.push_back(o.centroid);
+                    if trail.len() > TRAIL {
+                        trail.pop_front();
+                    }
+                }
+                let path = self.png(stage, f.index)?;
+                Some((
+                    path,
+                    draw_overlay(background, f.ids, f.objects, &self.trails),
+                ))
+            }
+            None => None,
+        };
+        // The three encodings in parallel.
+        let (a, (b, c)) = rayon::join(
+            || io::write_gray8(&pm, w, h, &masks),
+            || {
+                rayon::join(
+                    || io::write_gray8(&pf, w, h, &motion),
+                    || match &overlay {
+                        Some((p, px)) => io::write_rgb8(p, w, h, px),
+                        None => Ok(()),
+                    },
+                )
+            },
+        );
+        a.and(b).and(c)
+    }
+}
+
+/// A colour for an id (distinct hues, bright enough over dark IR).
+fn id_color(id: u64) -> [u8; 3] {
+    let hue = (id as f64 * 0.618_033_988_75).fract() * 6.0;
+    let x = 1.0 - (hue % 2.0 - 1.0).abs();
+    let (r, g, b) = match hue as u32 {
+        0 => (1.0, x, 0.0),
+        1 => (x, 1.0, 0.0),
+        2 => (0.0, 1.0, x),
+        3 => (0.0, x, 1.0),
+        4 => (x, 0.0, 1.0),
+        _ => (1.0, 0.0, x),
+    };
+    [r, g, b].map(|v: f64| (55.0 + 200.0 * v) as u8)
+}
+
+/// 3x5 digits, one row of 3 bits per entry (top row first).
+const DIGITS: [[u8; 5]; 10] = [
+    [7, 5, 5, 5, 7],
+    [2, 6, 2, 2, 7],
+    [7, 1, 7, 4, 7],
+    [7, 1, 7, 1, 7],
+    [5, 5, 7, 1, 1],
+    [7, 4, 7, 1, 7],
+    [7, 4, 7, 5, 7],
+    [7, 1, 1, 1, 1],
+    [7, 5, 7, 5, 7],
+    [7, 5, 7, 1, 7],
+];
+
+fn put(px: &mut [u8], w: usize, h: usize, x: i64, y: i64, c: [u8; 3]) {
+    if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
+        let i = 3 * (y as usize * w + x as usize);
+        px[i..i + 3].copy_from_slice(&c);
+    }
+}
+
+/// Contours (pixels whose 4-neighbour has another id), the id above each box, and the trail
+/// of past centroids, over the background frame.
+fn draw_overlay(
+    background: &Array3<u8>,
+    ids: ArrayView2<'_, u32>,
+    objects: &[fluxcore::TrackedObject],
+    trails: &HashMap<u64, VecDeque<(f64, f64)>>,
+) -> Vec<u8> {
+    let (h, w) = ids.dim();
+    let mut px: Vec<u8> = background.iter().copied().collect();
+    for y in 0..h {
+        for x in 0..w {
+            let l = ids[(y, x)];
+            if l == 0 {
+                continue;
+            }
+            let edge = (x == 0 || ids[(y, x - 1)] != l)
+                || (x + 1 == w || ids[(y, x + 1)] != l)
+                || (y == 0 || ids[(y - 1, x)] != l)
+                || (y + 1 == h || ids[(y + 1, x)] != l);
+            if edge {
+                put(&mut px, w, h, x as i64, y as i64, id_color(u64::from(l)));
+            }
+        }
+    }
+    for o in objects {
+        let c = id_color(o.id);
+        if let Some(trail) = trails.get(&o.id) {
+            for &(x, y) in trail {
+                put(&mut px, w, h, x.round() as i64, y.round() as i64, c);
+            }
+        }
+        // The id, 1 px above the box (inside it when the box touches the top).
+        let text = o.id.to_string();
+        let y0 = if o.bbox.y0 >= 7 {
+            o.bbox.y0 as i64 - 7
+        } else {
+            o.bbox.y1 as i64 + 1
+        };
+        for (k, ch) in text.bytes().enumerate() {
+            let d = DIGITS[(ch - b'0') as usize];
+            for (row, bits) in d.iter().enumerate() {
+                for col in 0..3 {
+                    if bits >> (2 - col) & 1 == 1 {
+                        let x = o.bbox.x0 as i64 + 4 * k as i64 + col;
+                        put(&mut px, w, h, x, y0 + row as i64, c);
+                    }
+                }
+            }
+        }
+    }
+    px
+}
+
+fn grey_to_rgb(f: &Frame) -> Array3<u8> {
+    match f {
+        Frame::U8(a) => {
+            let (h, w) = a.dim();
+            Array3::from_shape_fn((h, w, 3), |(y, x, _)| a[(y, x)])
+        }
+        Frame::U16(a) => {
+            let (h, w) = a.dim();
+            Array3::from_shape_fn((h, w, 3), |(y, x, _)| (a[(y, x)] >> 8) as u8)
+        }
+    }
+}
+
+fn json_string(s: &str) -> String {
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(out, "\\u{:04x}", c as u32);
+            }
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
+}
+
+fn events_json(s: &TrackingSummary, names: &[OsString]) -> String {
+    let mut out = String::from("[\n");
+    for (k, e) in s.events.iter().enumerate() {
+        let image = names
+            .get(e.frame as usize)
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let ids: Vec<String> = e.ids.iter().map(u64::to_string).collect();
+        let _ = write!(
+            out,
+            "  {{\"frame\": {}, \"image\": {}, \"kind\": \"{}\", \"ids\": [{}]}}{}\n",
+            e.frame,
+            json_string(&image),
+            e.kind.as_str(),
+            ids.join(", "),
+            if k + 1 < s.events.len() { "," } else { "" }
+        );
+    }
+    out.push_str("]\n");
+    out
+}
+
+fn mot_text(s: &TrackingSummary) -> String {
+    let mut rows: Vec<(u64, u64, [usize; 4])> = Vec::new();
+    for t in &s.trajectories {
+        for o in &t.observations {
+            let b = o.object.bbox;
+            rows.push((o.frame, t.id, [b.x0, b.y0, b.width(), b.height()]));
+        }
+    }
+    rows.sort_unstable();
+    let mut out = String::new();
+    for (frame, id, [x, y, w, h]) in rows {
+        let _ = writeln!(out, "{},{id},{x},{y},{w},{h},1,-1,-1", frame + 1);
+    }
+    out
+}
+
+/// Runs `fluxtrack track`.
+pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
+    let start = Instant::now();
+    let config = match &args.config {
+        Some(p) => load_pipeline_config(p)?,
+        None => PipelineConfig::default(),
+    };
+    let ir_paths = io::list_images(&args.ir)?;
+    let header = io::check_headers(&ir_paths)?;
+    let rgb_paths = match &args.rgb {
+        Some(dir) => {
+            let paths = io::list_images(dir)?;
+            if paths.len() != ir_paths.len() {
+                return Err(CliError::Usage(format!(
+                    "{} holds {} frames but {} holds {}; IR and RGB frames are paired by \
+                     sorted order, so the counts must agree",
+                    args.ir.display(),
+                    ir_paths.len(),
+                    dir.display(),
+                    paths.len()
+                )));
+            }
+            let h = io::check_headers(&paths)?;
+            if (h.width, h.height) != (header.width, header.height) {
+                return Err(CliError::Usage(format!(
+                    "the RGB frames ({}, ...) are {}x{} but the IR frames ({}, ...) are \
+                     {}x{}; the two must be registered to the same size",
+                    paths[0].display(),
+                    h.width,
+                    h.height,
+                    ir_paths[0].display(),
+                    header.width,
+                    header.height
+                )));
+            }
+            Some(paths)
+        }
+        None => None,
+    };
+    let names = stems(&ir_paths)?;
+    let n = ir_paths.len();
+    let (width, height) = (header.width as usize, header.height as usize);
+    let mut pipeline = Pipeline::new(config)?;
+    let mut out = Outputs {
+        masks: Staging::create(&args.out, "masks")?,
+        motion: Staging::create(&args.out, "motion")?,
+        overlays: if args.overlays {
+            Some(Staging::create(&args.out, "overlays")?)
+        } else {
+            None
+        },
+        names,
+        width,
+        height,
+        trails: HashMap::new(),
+    };
+    let progress = progress_bar(n as u64);
+    // Backgrounds of the overlays for the frames still in flight.
+    let mut backgrounds: VecDeque<Array3<u8>> = VecDeque::new();
+    let result = (|| -> Result<TrackingSummary> {
+        for (c, chunk) in ir_paths.chunks(CHUNK).enumerate() {
+            let base = c * CHUNK;
+            let frames: Vec<Result<(Frame, Option<Array3<u8>>)>> = chunk
+                .par_iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    let ir = io::decode(p, header)?;
+                    let rgb = match &rgb_paths {
+                        Some(r) => Some(io::decode_rgb(&r[base + k], header.width, header.height)?),
+                        None => None,
+                    };
+                    Ok((ir, rgb))
+                })
+                .collect();
+            for frame in frames {
+                let (ir, rgb) = frame?;
+                if args.overlays {
+                    backgrounds.push_back(match &rgb {
+                        Some(c) => c.clone(),
+                        None => grey_to_rgb(&ir),
+                    });
+                }
+                let rgb_view = rgb.as_ref().map(|a| ColorView::U8(a.view()));
+                if let Some(f) = pipeline.update(ir.view(), rgb_view)? {
+                    let bg = if args.overlays {
+                        backgrounds
+                            .pop_front()
+                            .unwrap_or_else(|| Array3::zeros((1, 1, 3)))
+                    } else {
+                        Array3::zeros((0, 0, 3))
+                    };
+                    out.write(&f, &bg)?;
+                    progress.inc(1);
+                }
+            }
+        }
+        let (tail, summary): (Vec<OwnedFrameOutput>, TrackingSummary) = pipeline.finish()?;
+        for f in &tail {
+            let bg = if args.overlays {
+                backgrounds
+                    .pop_front()
+                    .unwrap_or_else(|| Array3::zeros((1, 1, 3)))
+            } else {
+                Array3::zeros((0, 0, 3))
+            };
+            let view = FrameOutput {
+                index: f.index,
+                motion: f.motion.view(),
+                regions: f.regions.view(),
+                ids: f.ids.view(),
+                objects: &f.objects,
+                segment_stats: f.segment_stats,
+            };
+            out.write(&view, &bg)?;
+            progress.inc(1);
+        }
+        Ok(summary)
+    })();
+    progress.finish_and_clear();
+    let summary = result?;
+    let t = pipeline.stage_times();
+    let mut events = [0usize; 4];
+    for e in &summary.events {
+        events[e.kind as usize] += 1;
+    }
+    let Outputs {
+        masks,
+        motion,
+        overlays,
+        names,
+        ..
+    } = out;
+    masks.commit()?;
+    motion.commit()?;
+    if let Some(o) = overlays {
+        o.commit()?;
+    }
+    io::write_text_atomic(&args.out.join("tracks.txt"), &mot_text(&summary))?;
+    io::write_text_atomic(
+        &args.out.join("events.json"),
+        &events_json(&summary, &names),
+    )?;
+    Ok(TrackSummary {
+        frames: n,
+        wall: start.elapsed(),
+        stages: [t.motion, t.segment, t.track],
+        objects: summary.trajectories.len(),
+        pruned: summary.pruned.len(),
+        events,
+        out: args.out.clone(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_strings_are_escaped() {
+        assert_eq!(json_string("a\"b\\c\n"), "\"a\\\"b\\\\c\\u000a\"");
+    }
+
+    #[test]
+    fn id_colours_differ_for_neighbouring_ids() {
+        assert_ne!(id_color(1), id_color(2));
+        assert_ne!(id_color(2), id_color(3));
+    }
+}
