@@ -435,6 +435,26 @@ impl Drop for Staging {
     }
 }
 
+/// Decodes one colour image to 8-bit RGB (grey is replicated, 16-bit scaled to 8 bits),
+/// checking that it has `width x height` pixels.
+pub fn decode_rgb(path: &Path, width: u32, height: u32) -> Result<ndarray::Array3<u8>> {
+    let img = open(path)?.decode().map_err(|source| CliError::Decode {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if (img.width(), img.height()) != (width, height) {
+        return Err(CliError::Internal(format!(
+            "{} decoded as {}x{}, unlike its header",
+            path.display(),
+            img.width(),
+            img.height()
+        )));
+    }
+    let shape = (height as usize, width as usize, 3);
+    ndarray::Array3::from_shape_vec(shape, img.to_rgb8().into_raw())
+        .map_err(|e| CliError::Internal(format!("{}: {e}", path.display())))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -490,24 +510,4 @@ mod tests {
         let leftovers: Vec<_> = fs::read_dir(&out).unwrap().collect();
         assert_eq!(leftovers.len(), 1);
     }
-}
-
-/// Decodes one colour image to 8-bit RGB (grey is replicated, 16-bit scaled to 8 bits),
-/// checking that it has `width x height` pixels.
-pub fn decode_rgb(path: &Path, width: u32, height: u32) -> Result<ndarray::Array3<u8>> {
-    let img = open(path)?.decode().map_err(|source| CliError::Decode {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    if (img.width(), img.height()) != (width, height) {
-        return Err(CliError::Internal(format!(
-            "{} decoded as {}x{}, unlike its header",
-            path.display(),
-            img.width(),
-            img.height()
-        )));
-    }
-    let shape = (height as usize, width as usize, 3);
-    ndarray::Array3::from_shape_vec(shape, img.to_rgb8().into_raw())
-        .map_err(|e| CliError::Internal(format!("{}: {e}", path.display())))
 }

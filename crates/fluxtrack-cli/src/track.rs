@@ -338,9 +338,9 @@ fn events_json(s: &TrackingSummary, names: &[OsString]) -> String {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         let ids: Vec<String> = e.ids.iter().map(u64::to_string).collect();
-        let _ = write!(
+        let _ = writeln!(
             out,
-            "  {{\"frame\": {}, \"image\": {}, \"kind\": \"{}\", \"ids\": [{}]}}{}\n",
+            "  {{\"frame\": {}, \"image\": {}, \"kind\": \"{}\", \"ids\": [{}]}}{}",
             e.frame,
             json_string(&image),
             e.kind.as_str(),
