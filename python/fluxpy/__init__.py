@@ -36,7 +36,7 @@ from ._fluxpy import (
     shape_split,
     signed_distance,
 )
-from .tracking import FrameResult, TrackedObject, Tracker, TrackingResult
+from .tracking import FrameResult, TrackedObject, Tracker, TrackingResult, track_video
 
 __all__ = [
     "ConfigError",
@@ -62,4 +62,5 @@ __all__ = [
     "shape_split",
     "signed_distance",
     "synth",
+    "track_video",
 ]

@@ -20,7 +20,15 @@ import numpy.typing as npt
 
 from ._fluxpy import _Tracker
 
-__all__ = ["FrameResult", "TrackedObject", "Tracker", "TrackingResult", "TRAJECTORY_COLUMNS"]
+__all__ = [
+    "TRAJECTORY_COLUMNS",
+    "FrameResult",
+    "TrackedObject",
+    "Tracker",
+    "TrackingResult",
+    "frames_to_mot",
+    "track_video",
+]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -267,3 +275,59 @@ class Tracker:
 
     def __repr__(self) -> str:
         return f"Tracker(latency={self.latency}, frames_in={self.frames_in})"
+
+
+def frames_to_mot(frames: list[FrameResult]) -> npt.NDArray[np.float64]:
+    """The objects of per-frame results as MOTChallenge rows (as :meth:`TrackingResult.mot_rows`).
+
+    These are the ids as reported online, before :meth:`Tracker.finish` revised groups and
+    dropped short tracks.
+    """
+    rows = [
+        (f.index + 1, o.id, *o.bbox, 1.0, -1.0, -1.0) for f in frames for o in f.objects
+    ]
+    if not rows:
+        return np.empty((0, 9), np.float64)
+    arr = np.asarray(rows, np.float64)
+    return arr[np.lexsort((arr[:, 1], arr[:, 0]))]
+
+
+def track_video(
+    ir: npt.ArrayLike, rgb: Optional[npt.ArrayLike] = None, **config: Any
+) -> tuple[list[FrameResult], TrackingResult]:
+    """Runs a :class:`Tracker` over a whole video.
+
+    Parameters
+    ----------
+    ir : ndarray, shape (T, H, W)
+        IR frames.
+    rgb : ndarray, shape (T, H, W, 3), optional
+        Registered colour frames.
+    **config
+        The :class:`Tracker` sections.
+
+    Returns
+    -------
+    (list of FrameResult, TrackingResult)
+        One result per frame in order (those returned while streaming and the tail), and
+        what :meth:`Tracker.finish` returned.
+    """
+    from ._errors import ShapeError
+
+    ir_arr = np.asarray(ir)
+    if ir_arr.ndim != 3:
+        raise ShapeError(f"ir must be a (T, H, W) video, got shape {ir_arr.shape}")
+    rgb_arr = None if rgb is None else np.asarray(rgb)
+    if rgb_arr is not None and (rgb_arr.ndim != 4 or len(rgb_arr) != len(ir_arr)):
+        raise ShapeError(
+            f"rgb must be a (T, H, W, 3) video with the {len(ir_arr)} frames of ir, "
+            f"got shape {rgb_arr.shape}"
+        )
+    tracker = Tracker(**config)
+    frames: list[FrameResult] = []
+    for t in range(len(ir_arr)):
+        r = tracker.update(ir_arr[t], None if rgb_arr is None else rgb_arr[t])
+        if r is not None:
+            frames.append(r)
+    result = tracker.finish()
+    return frames + result.frames, result

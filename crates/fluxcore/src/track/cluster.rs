@@ -50,15 +50,30 @@ pub fn split_cluster(
     labels: &mut Vec<u32>,
 ) -> Vec<usize> {
     let rect = region.bbox;
-    let (w, n) = (rect.width(), rect.area());
-    let mask = &region.support.pixels;
+    let n = rect.area();
     s.g.resize(n, 1.0);
     edges.fused_rect(ir, rgb, rect, &mut s.edge, &mut s.g);
-    s.elevation.clear();
-    s.elevation.extend(
-        s.g.iter()
-            .map(|&g| ((1.0 - g.clamp(0.0, 1.0)) * 255.0).round() as u8),
-    );
+    let mut elevation = std::mem::take(&mut s.elevation);
+    elevation.clear();
+    elevation.extend(s.g.iter().map(|&g| ((1.0 - g.clamp(0.0, 1.0)) * 255.0).round() as u8));
+    let counts = cut_cluster(region, members, &elevation, min_fraction, s, labels);
+    s.elevation = elevation;
+    counts
+}
+
+/// [`split_cluster`] with a given elevation (`region.bbox.area()` values over the box; all
+/// zero floods the geodesic Voronoi partition of the projected markers).
+pub fn cut_cluster(
+    region: &Region,
+    members: &[Projection<'_>],
+    elevation: &[u8],
+    min_fraction: f32,
+    s: &mut ClusterScratch,
+    labels: &mut Vec<u32>,
+) -> Vec<usize> {
+    let rect = region.bbox;
+    let (w, n) = (rect.width(), rect.area());
+    let mask = &region.support.pixels;
     s.claims.clear();
     s.claims.resize(n, 0);
     s.owner.clear();
@@ -86,7 +101,7 @@ pub fn split_cluster(
                 0
             }
         }));
-        watershed(&s.elevation, mask, w, rect.height(), labels, &mut s.flood);
+        watershed(elevation, mask, w, rect.height(), labels, &mut s.flood);
         counts.iter_mut().for_each(|c| *c = 0);
         for &l in labels.iter() {
             if l > 0 {

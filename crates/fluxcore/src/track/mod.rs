@@ -33,6 +33,8 @@ pub mod kalman;
 pub mod region;
 pub mod watershed;
 
+use std::collections::{HashMap, VecDeque};
+
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
@@ -44,7 +46,7 @@ pub use region::{Region, RegionExtractor, SupportMap};
 use crate::edges::{check_inputs, EdgeConfig, EdgeIndicators};
 use crate::error::{Error, Result};
 use crate::frame::{ColorView, FrameView, Rect};
-use cluster::{split_cluster, ClusterScratch, Projection};
+use cluster::{cut_cluster, split_cluster, ClusterScratch, Projection};
 
 /// Parameters of the tracker; the defaults suit people and vehicles at 320x240 and 30 fps.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -79,6 +81,12 @@ pub struct TrackConfig {
     pub max_fragment_fraction: f32,
     /// Frames a track may go unseen (coasting on its prediction) before it ends.
     pub max_coast: usize,
+    /// Frames of masks each track keeps so that `finish` can revise a group that appeared
+    /// as one region (see [`ObjectTracker::finish`]); 0 turns the revision off.
+    pub revise_window: usize,
+    /// `finish` revises a track's frames before a split into it and a new track only when
+    /// its area there was at least this many times the larger of the two after the split.
+    pub group_area_ratio: f32,
     /// Segment filter: tracks seen in fewer frames are dropped by `finish`.
     pub min_duration: usize,
     /// Segment filter: tracks whose centroid never moves this far (pixels) from where it
@@ -102,6 +110,8 @@ impl Default for TrackConfig {
             min_member_fraction: 0.15,
             max_fragment_fraction: 0.35,
             max_coast: 15,
+            revise_window: 300,
+            group_area_ratio: 1.4,
             min_duration: 8,
             min_displacement: 3.0,
             min_mean_area: 30.0,
@@ -131,6 +141,7 @@ impl TrackConfig {
             ("initial_velocity_sigma", self.initial_velocity_sigma),
             ("min_displacement", f64::from(self.min_displacement)),
             ("min_mean_area", f64::from(self.min_mean_area)),
+            ("group_area_ratio", f64::from(self.group_area_ratio)),
         ];
         for (name, v) in nonneg {
             if !v.is_finite() || v < 0.0 {
@@ -148,6 +159,12 @@ impl TrackConfig {
                     "{name} must be finite and > 0, got {v}"
                 )));
             }
+        }
+        if self.revise_window > 100_000 {
+            return Err(Error::Config(format!(
+                "revise_window must be at most 100000 frames, got {}",
+                self.revise_window
+            )));
         }
         if self.box_margin > 1000 || self.max_coast > 100_000 || self.min_duration > 100_000 {
             return Err(Error::Config(format!(
@@ -265,6 +282,10 @@ struct Track {
     prev_region: usize,
     prev_group: bool,
     observations: Vec<Observation>,
+    /// Masks of the recent frames it was seen alone in (for `finish`'s revision).
+    masks: VecDeque<(u64, SupportMap)>,
+    /// The track whose region split to give birth to this one.
+    born_from: Option<u64>,
     ended: bool,
 }
 
@@ -414,11 +435,12 @@ impl ObjectTracker {
         self.extractor.extract(labels, ir, rgb, &mut self.regions);
         let nodes = self.link_graph(frame);
         let assigned = self.associate();
-        self.measure(frame, &assigned, ir, rgb, w);
+        // Before `measure`, which removes ended tracks and so moves track indices.
         for (j, tracks) in assigned.iter().enumerate() {
             let ids: Vec<u64> = tracks.iter().map(|&k| self.tracks[k].id).collect();
             self.graph.node_mut(nodes[j]).tracks = ids;
         }
+        self.measure(frame, &assigned, ir, rgb, w);
         self.prev_nodes = nodes;
         Ok(&self.objects)
     }
@@ -559,9 +581,17 @@ impl ObjectTracker {
         for (k, j) in fragments {
             assigned[j].push(k);
         }
-        // New tracks.
+        // New tracks; one whose region was part of an assigned track's prediction was born
+        // by a split of that track's region.
         for (j, a) in assigned.iter_mut().enumerate() {
             if a.is_empty() {
+                let born_from = pairs
+                    .iter()
+                    .filter(|(k, jj, m)| {
+                        *jj == j && m.stage == MatchStage::Support && track_done[*k]
+                    })
+                    .max_by_key(|(_, _, m)| m.overlap)
+                    .map(|(k, _, _)| self.tracks[*k].id);
                 let r = &self.regions[j];
                 let id = self.next_id;
                 self.next_id += 1;
@@ -583,6 +613,8 @@ impl ObjectTracker {
                     prev_region: usize::MAX,
                     prev_group: false,
                     observations: Vec::new(),
+                    masks: VecDeque::new(),
+                    born_from,
                     ended: false,
                 });
                 a.push(self.tracks.len() - 1);
@@ -731,6 +763,16 @@ impl ObjectTracker {
                 in_group,
             };
             t.observations.push(Observation { frame, object });
+            if !in_group && c.revise_window > 0 {
+                let old = t.masks.front().is_some_and(|(f, _)| f + c.revise_window as u64 <= frame);
+                let mut slot = if old {
+                    t.masks.pop_front().map(|m| m.1).unwrap_or_default()
+                } else {
+                    SupportMap::default()
+                };
+                slot.clone_from(&t.support);
+                t.masks.push_back((frame, slot));
+            }
             self.objects.push(object);
             let r = t.support.rect;
             let rw = r.width();
@@ -819,13 +861,26 @@ impl ObjectTracker {
         }
     }
 
-    /// Ends the stream: applies the segment filter and returns the trajectories (sorted by
-    /// id) and events of the objects kept. The tracker is reset afterwards.
+    /// Ends the stream and returns the trajectories (sorted by id) and events of the
+    /// objects kept. The tracker is reset afterwards.
+    ///
+    /// Two revisions need the whole graph. First, objects that entered as one region and
+    /// later split (people walking side by side): when a track `B` was born by a split of
+    /// track `A`'s region, both then live at least `min_duration` frames, and `A`'s region
+    /// before the split was at least `group_area_ratio` times the larger of the two, `A`'s
+    /// earlier frames are re-read as a group of both: going backwards from the split, the
+    /// two Kalman filters run in reverse and a watershed seeded with their masks at the
+    /// split cuts `A`'s stored masks (the last `revise_window` frames), giving `B` the
+    /// frames from the start of the group. Second, the trajectory segment filter drops
+    /// tracks seen in fewer than `min_duration` frames, moving less than
+    /// `min_displacement` or smaller than `min_mean_area` on average, with their events.
+    /// Ids already reported online keep their meaning; only the pruned ones vanish.
     pub fn finish(&mut self) -> TrackingSummary {
         let c = self.cfg;
         let mut all: Vec<Track> = std::mem::take(&mut self.finished);
         all.append(&mut self.tracks);
         all.sort_by_key(|t| t.id);
+        self.revise_group_births(&mut all);
         let mut trajectories = Vec::new();
         let mut pruned = Vec::new();
         for t in all {
@@ -851,9 +906,11 @@ impl ObjectTracker {
                 pruned.push(t.id);
                 continue;
             }
+            let mut observations = t.observations;
+            observations.sort_by_key(|o| o.frame);
             trajectories.push(Trajectory {
                 id: t.id,
-                observations: t.observations,
+                observations,
             });
         }
         let mut events = Vec::new();
@@ -873,6 +930,179 @@ impl ObjectTracker {
             trajectories,
             events,
             pruned,
+        }
+    }
+
+    /// The first revision of [`ObjectTracker::finish`]: groups that appeared as one region.
+    fn revise_group_births(&mut self, all: &mut [Track]) {
+        let c = self.cfg;
+        if c.revise_window == 0 {
+            return;
+        }
+        let index: HashMap<u64, usize> = all.iter().enumerate().map(|(i, t)| (t.id, i)).collect();
+        let median = |mut v: Vec<f64>| -> f64 {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(0.0)
+        };
+        let probe = c.min_duration.clamp(2, 10);
+        for b in 0..all.len() {
+            let Some(&a) = all[b].born_from.and_then(|id| index.get(&id)) else {
+                continue;
+            };
+            let Some(s) = all[b].observations.first().map(|o| o.frame) else {
+                continue;
+            };
+            let after_a: Vec<Observation> =
+                all[a].observations.iter().filter(|o| o.frame >= s).take(probe).copied().collect();
+            let after_b: Vec<Observation> = all[b].observations.iter().take(probe).copied().collect();
+            let lives = |t: &Track| t.observations.iter().filter(|o| o.frame >= s).count();
+            if a == b
+                || after_a.len() < 2
+                || after_b.len() < 2
+                || lives(&all[a]) < c.min_duration
+                || lives(&all[b]) < c.min_duration
+            {
+                continue;
+            }
+            let before: Vec<f64> = all[a]
+                .observations
+                .iter()
+                .rev()
+                .filter(|o| o.frame < s)
+                .take(probe)
+                .map(|o| o.object.area as f64)
+                .collect();
+            let larger = median(after_a.iter().map(|o| o.object.area as f64).collect())
+                .max(median(after_b.iter().map(|o| o.object.area as f64).collect()));
+            if before.is_empty() || median(before) < f64::from(c.group_area_ratio) * larger {
+                continue;
+            }
+            let template = |t: &Track, from: u64| {
+                t.masks
+                    .iter()
+                    .find(|(f, _)| *f >= from)
+                    .map(|(_, m)| m.clone())
+            };
+            let (Some(ta), Some(tb)) = (template(&all[a], s), template(&all[b], s)) else {
+                continue;
+            };
+            let (Some(ca), Some(cb)) = (ta.centroid(), tb.centroid()) else {
+                continue;
+            };
+            // Reverse-time filters: start at the split with the velocity after it, negated.
+            let backward = |obs: &[Observation], at: (f64, f64)| {
+                let (first, last) = (obs[0], obs[obs.len() - 1]);
+                let dt = (last.frame - first.frame).max(1) as f64;
+                let v = (
+                    (last.object.centroid.0 - first.object.centroid.0) / dt,
+                    (last.object.centroid.1 - first.object.centroid.1) / dt,
+                );
+                Kalman::new(at, (-v.0, -v.1), c.measurement_sigma, 0.5, c.accel_sigma)
+            };
+            let mut ka = backward(&after_a, after_a[0].object.centroid);
+            let mut kb = backward(&after_b, after_b[0].object.centroid);
+            let mut expected = s;
+            let mut added: Vec<Observation> = Vec::new();
+            let mut revised: Vec<(u64, TrackedObject)> = Vec::new();
+            let masks: Vec<(u64, SupportMap)> =
+                all[a].masks.iter().rev().filter(|(f, _)| *f < s).cloned().collect();
+            let in_group: HashMap<u64, bool> = all[a]
+                .observations
+                .iter()
+                .map(|o| (o.frame, o.object.in_group))
+                .collect();
+            let mut region = Region::default();
+            let mut elevation: Vec<u8> = Vec::new();
+            for (f, mask) in masks {
+                if f + 1 != expected || in_group.get(&f).copied().unwrap_or(true) {
+                    break;
+                }
+                expected = f;
+                // Missed frames on the way back are predicted over.
+                ka.predict();
+                kb.predict();
+                let shift = |k: &Kalman, c0: (f64, f64)| {
+                    let (x, y) = k.position();
+                    ((y - c0.1).round() as i64, (x - c0.0).round() as i64)
+                };
+                let members = [
+                    Projection {
+                        template: &ta,
+                        shift: shift(&ka, ca),
+                    },
+                    Projection {
+                        template: &tb,
+                        shift: shift(&kb, cb),
+                    },
+                ];
+                region.bbox = mask.rect;
+                region.area = mask.area;
+                region.support = mask;
+                elevation.clear();
+                elevation.resize(region.bbox.area(), 0);
+                let counts = cut_cluster(
+                    &region,
+                    &members,
+                    &elevation,
+                    c.min_member_fraction,
+                    &mut self.cluster,
+                    &mut self.cut,
+                );
+                if counts.iter().any(|&n| n == 0) {
+                    break;
+                }
+                let rect = region.bbox;
+                let mut parts = [SupportMap::default(), SupportMap::default()];
+                for (m, part) in parts.iter_mut().enumerate() {
+                    let cut = &self.cut;
+                    part.fill_from(rect, rect.x1, |i| {
+                        let (y, x) = (i / rect.x1, i % rect.x1);
+                        cut[(y - rect.y0) * rect.width() + (x - rect.x0)] == m as u32 + 1
+                    });
+                    part.tighten();
+                }
+                let (Some(ma), Some(mb)) = (parts[0].centroid(), parts[1].centroid()) else {
+                    break;
+                };
+                ka.update(ma, c.group_measurement_sigma);
+                kb.update(mb, c.group_measurement_sigma);
+                let object = |id: u64, p: &SupportMap, centroid: (f64, f64)| TrackedObject {
+                    id,
+                    bbox: p.rect,
+                    centroid,
+                    area: p.area,
+                    in_group: true,
+                };
+                revised.push((f, object(all[a].id, &parts[0], ma)));
+                added.push(Observation {
+                    frame: f,
+                    object: object(all[b].id, &parts[1], mb),
+                });
+            }
+            let Some(start) = added.last().map(|o| o.frame) else {
+                continue;
+            };
+            let revised: HashMap<u64, TrackedObject> = revised.into_iter().collect();
+            for o in &mut all[a].observations {
+                if let Some(r) = revised.get(&o.frame) {
+                    o.object = *r;
+                }
+            }
+            let (id_a, id_b) = (all[a].id, all[b].id);
+            added.reverse();
+            added.append(&mut all[b].observations);
+            all[b].observations = added;
+            all[b].born_from = None;
+            for e in &mut self.events {
+                if e.kind == EventKind::Appearance && e.ids == [id_b] {
+                    e.frame = start;
+                }
+            }
+            self.events.push(Event {
+                frame: s,
+                kind: EventKind::Split,
+                ids: vec![id_a.min(id_b), id_a.max(id_b)],
+            });
         }
     }
 }

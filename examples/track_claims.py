@@ -1,0 +1,67 @@
+"""The tracking claims of Section VI on the generated scenes, with ground truth.
+
+Runs, per scene and in the same process: fluxpy's Tracker (the final trajectories of
+``finish()``, and the ids as reported online), the ablation without cluster analysis
+(Alg. 4 off), and the baseline of MOG2 + connected components + a SORT-like IoU tracker
+with constant-velocity prediction; prints MOTA, IDF1, id switches, FP, FN and the events.
+
+    python examples/track_claims.py [--scenes crossing,side_by_side,...] [--frames 120]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import fluxpy
+from fluxpy import synth
+from fluxpy.eval import baselines, mot
+from fluxpy.tracking import frames_to_mot
+
+SCENES = ["crossing", "side_by_side", "shadows", "camouflage", "traffic"]
+
+
+def row(name: str, s: dict, fps: float | None = None) -> str:
+    f = "" if fps is None else f"{fps:8.0f}"
+    return (
+        f"  {name:34s} {s['mota']:6.3f} {s['idf1']:6.3f} {s['num_switches']:4d} "
+        f"{s['num_false_positives']:5d} {s['num_misses']:5d} {f}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    fluxpy.set_num_threads(0)
+    for name in args.scenes.split(","):
+        sc = synth.scene(name, n_frames=args.frames, seed=args.seed)
+        gt = sc.to_mot()
+        print(f"{name} ({sc.n_frames} frames, {len(set(sc.boxes['id']))} objects)")
+        print(f"  {'method':34s} {'MOTA':>6s} {'IDF1':>6s} {'IDsw':>4s} {'FP':>5s} {'FN':>5s} {'fps':>8s}")
+        t0 = time.perf_counter()
+        frames, result = fluxpy.track_video(sc.ir, sc.rgb)
+        fps = sc.n_frames / (time.perf_counter() - t0)
+        print(row("fluxpy Tracker (finish)", mot.score_mot(result.mot_rows(), gt), fps))
+        print(row("fluxpy Tracker (online ids)", mot.score_mot(frames_to_mot(frames), gt)))
+        _, plain = fluxpy.track_video(
+            sc.ir, sc.rgb, track={"cluster_analysis": False, "revise_window": 0}
+        )
+        print(row("  without Alg. 4 and revision", mot.score_mot(plain.mot_rows(), gt)))
+        _, ir_only = fluxpy.track_video(sc.ir)
+        print(row("  IR only", mot.score_mot(ir_only.mot_rows(), gt)))
+        t0 = time.perf_counter()
+        masks = baselines.mog2_masks(sc.rgb)
+        rows = baselines.iou_tracker(baselines.connected_components_boxes(masks))
+        fps = sc.n_frames / (time.perf_counter() - t0)
+        print(row("MOG2 (RGB) + CC + IoU tracker", mot.score_mot(rows, gt), fps))
+        masks = baselines.mog2_masks(sc.ir)
+        rows = baselines.iou_tracker(baselines.connected_components_boxes(masks))
+        print(row("MOG2 (IR) + CC + IoU tracker", mot.score_mot(rows, gt)))
+        print("  events:", ", ".join(f"{k} {list(ids)}@{f}" for f, k, ids in result.events))
+
+
+if __name__ == "__main__":
+    main()
