@@ -79,6 +79,10 @@ pub struct TrackConfig {
     /// than this fraction of the track's area and mostly inside its prediction (an object
     /// that fell apart into pieces).
     pub max_fragment_fraction: f32,
+    /// A track seen in fewer frames that meets an older (or larger) track in one region, and
+    /// is less than `2 * max_fragment_fraction` of its size, is taken as a piece of it (an
+    /// object that entered in parts) and absorbed instead of grouped.
+    pub fragment_age: usize,
     /// Frames a track may go unseen (coasting on its prediction) before it ends.
     pub max_coast: usize,
     /// Frames of masks each track keeps so that `finish` can revise a group that appeared
@@ -109,6 +113,7 @@ impl Default for TrackConfig {
             cluster_analysis: true,
             min_member_fraction: 0.15,
             max_fragment_fraction: 0.35,
+            fragment_age: 5,
             max_coast: 15,
             revise_window: 300,
             group_area_ratio: 1.4,
@@ -166,12 +171,15 @@ impl TrackConfig {
                 self.revise_window
             )));
         }
-        if self.box_margin > 1000 || self.max_coast > 100_000 || self.min_duration > 100_000 {
-            return Err(Error::Config(format!(
-                "box_margin (<= 1000), max_coast and min_duration (<= 100000) out of range: \
-                 {}, {}, {}",
-                self.box_margin, self.max_coast, self.min_duration
-            )));
+        for (name, v, max) in [
+            ("box_margin", self.box_margin, 1000),
+            ("max_coast", self.max_coast, 100_000),
+            ("min_duration", self.min_duration, 100_000),
+            ("fragment_age", self.fragment_age, 100_000),
+        ] {
+            if v > max {
+                return Err(Error::Config(format!("{name} must be at most {max}, got {v}")));
+            }
         }
         Ok(())
     }
@@ -286,6 +294,8 @@ struct Track {
     masks: VecDeque<(u64, SupportMap)>,
     /// The track whose region split to give birth to this one.
     born_from: Option<u64>,
+    /// Taken into an older track as one of its pieces; ends without an event.
+    absorbed: bool,
     ended: bool,
 }
 
@@ -563,17 +573,43 @@ impl ObjectTracker {
                 track_done[k] = true;
             }
         }
-        // Unclaimed small pieces inside a track's prediction join it (fragments).
+        // Tracks younger than `fragment_age` that meet older ones in one region were pieces
+        // of them (an object entering in parts): they are absorbed, not grouped.
+        for a in assigned.iter_mut().filter(|a| a.len() > 1) {
+            let keep = a
+                .iter()
+                .copied()
+                .max_by_key(|&k| {
+                    let t = &self.tracks[k];
+                    (t.observations.len().min(self.cfg.fragment_age), t.template.area)
+                })
+                .unwrap_or(a[0]);
+            let keep_area = self.tracks[keep].template.area as f32;
+            a.retain(|&k| {
+                // Young and clearly smaller: two people entering side by side are not pieces
+                // of each other.
+                let t = &self.tracks[k];
+                let young = t.observations.len() < self.cfg.fragment_age
+                    && (t.template.area as f32) < 2.0 * self.cfg.max_fragment_fraction * keep_area;
+                if k != keep && young {
+                    self.tracks[k].absorbed = true;
+                }
+                k == keep || !young
+            });
+        }
+        // Unclaimed small pieces inside or touching a track's prediction join it
+        // (fragments).
+        let touching = 1.0 + 2.0 / (self.cfg.box_margin + 1) as f32 + 1e-4;
         let mut fragments: Vec<(usize, usize)> = Vec::new();
         for &(k, j, m) in &pairs {
             let r = &self.regions[j];
             let t = &self.tracks[k];
             if assigned[j].is_empty()
                 && !fragments.iter().any(|f| f.1 == j)
-                && m.stage == MatchStage::Support
+                && m.distance <= touching
                 && (r.area as f32) < self.cfg.max_fragment_fraction * t.template.area as f32
-                && 2 * m.overlap >= r.area
                 && track_done[k]
+                && !t.absorbed
             {
                 fragments.push((k, j));
             }
@@ -615,6 +651,7 @@ impl ObjectTracker {
                     observations: Vec::new(),
                     masks: VecDeque::new(),
                     born_from,
+                    absorbed: false,
                     ended: false,
                 });
                 a.push(self.tracks.len() - 1);
@@ -844,10 +881,10 @@ impl ObjectTracker {
         let max_coast = self.cfg.max_coast;
         let mut k = 0;
         while k < self.tracks.len() {
-            if self.tracks[k].missed > max_coast {
+            if self.tracks[k].missed > max_coast || self.tracks[k].absorbed {
                 let mut t = self.tracks.swap_remove(k);
                 t.ended = true;
-                if let Some(last) = t.observations.last() {
+                if let Some(last) = t.observations.last().filter(|_| !t.absorbed) {
                     self.events.push(Event {
                         frame: last.frame,
                         kind: EventKind::Disappearance,
