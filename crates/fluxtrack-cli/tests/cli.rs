@@ -693,3 +693,177 @@ fn synth_help_lists_the_options_and_scenes() {
         assert!(help.contains(word), "{word} missing from help");
     }
 }
+
+/// Writes the generated crossing scene (IR, RGB, ground truth) into `dir`.
+fn synth_scene(dir: &Path, frames: u32) {
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        dir.to_str().unwrap(),
+        "--frames",
+        &frames.to_string(),
+    ]);
+    assert_ok(&o);
+}
+
+fn track(ir: &Path, rgb: Option<&Path>, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "track".to_string(),
+        "--ir".into(),
+        ir.to_str().unwrap().into(),
+        "--out".into(),
+        out.to_str().unwrap().into(),
+    ];
+    if let Some(r) = rgb {
+        args.push("--rgb".into());
+        args.push(r.to_str().unwrap().into());
+    }
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    fluxtrack(&refs)
+}
+
+/// Parses MOTChallenge rows: (frame, id, x, y, w, h).
+fn mot_rows(path: &Path) -> Vec<(u32, u32, f64, f64, f64, f64)> {
+    fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            (v[0] as u32, v[1] as u32, v[2], v[3], v[4], v[5])
+        })
+        .collect()
+}
+
+#[test]
+fn track_writes_masks_motion_tracks_events_and_overlays() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 90);
+    let out = tmp.path().join("out");
+    let o = track(
+        &scene.join("ir"),
+        Some(&scene.join("rgb")),
+        &out,
+        &["--overlays", "--threads", "2"],
+    );
+    assert_ok(&o);
+    let summary = stdout(&o);
+    for needle in [
+        "90 frames",
+        "segmentation",
+        "tracking",
+        "3 objects",
+        "merges",
+    ] {
+        assert!(summary.contains(needle), "{needle:?} not in {summary}");
+    }
+    for sub in ["masks", "motion", "overlays"] {
+        let files = names(&out.join(sub));
+        assert_eq!(files.len(), 90, "{sub}");
+        assert_eq!(files[0], "000001.png");
+    }
+    let overlay = image::open(out.join("overlays/000030.png")).unwrap();
+    assert_eq!(overlay.color(), image::ColorType::Rgb8);
+    // Every ground-truth person of a frame is matched by a track box with IoU >= 0.5, and
+    // each ground-truth id is followed by a single track id throughout.
+    let gt = mot_rows(&scene.join("gt/gt.txt"));
+    let pred = mot_rows(&out.join("tracks.txt"));
+    let iou = |a: &(u32, u32, f64, f64, f64, f64), b: &(u32, u32, f64, f64, f64, f64)| {
+        let ix = (a.2 + a.4).min(b.2 + b.4) - a.2.max(b.2);
+        let iy = (a.3 + a.5).min(b.3 + b.5) - a.3.max(b.3);
+        let inter = ix.max(0.0) * iy.max(0.0);
+        inter / (a.4 * a.5 + b.4 * b.5 - inter)
+    };
+    let mut matched = 0;
+    let mut ids: std::collections::HashMap<u32, std::collections::HashMap<u32, usize>> =
+        Default::default();
+    for g in &gt {
+        let best = pred
+            .iter()
+            .filter(|p| p.0 == g.0)
+            .max_by(|a, b| iou(g, a).total_cmp(&iou(g, b)))
+            .filter(|p| iou(g, p) >= 0.5);
+        if let Some(p) = best {
+            matched += 1;
+            *ids.entry(g.1).or_default().entry(p.1).or_default() += 1;
+        }
+    }
+    assert!(
+        matched as f64 >= 0.95 * gt.len() as f64,
+        "{matched} of {}",
+        gt.len()
+    );
+    // Each person is followed by one track id (the best-overlap box may belong to the
+    // other member for a frame or two of the occlusion), a different one for each person.
+    let mut majors = Vec::new();
+    for counts in ids.values() {
+        let total: usize = counts.values().sum();
+        let (&major, &n) = counts.iter().max_by_key(|(_, &n)| n).unwrap();
+        assert!(n as f64 >= 0.95 * total as f64, "{ids:?}");
+        majors.push(major);
+    }
+    majors.sort_unstable();
+    majors.dedup();
+    assert_eq!(majors.len(), ids.len(), "{ids:?}");
+    let events = fs::read_to_string(out.join("events.json")).unwrap();
+    assert!(events.contains("\"kind\": \"merge\""), "{events}");
+    assert!(events.contains("\"kind\": \"split\""), "{events}");
+    assert!(events.contains("\"image\": \"000001\""), "{events}");
+}
+
+#[test]
+fn track_without_rgb_works() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 30);
+    let out = tmp.path().join("out");
+    assert_ok(&track(&scene.join("ir"), None, &out, &[]));
+    assert_eq!(names(&out.join("masks")).len(), 30);
+    assert!(!out.join("overlays").exists());
+}
+
+#[test]
+fn track_rejects_bad_pairs_and_configs_leaving_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 12);
+    // One RGB frame fewer than IR.
+    let rgb = tmp.path().join("rgb_short");
+    fs::create_dir_all(&rgb).unwrap();
+    for name in names(&scene.join("rgb")).iter().take(11) {
+        fs::copy(scene.join("rgb").join(name), rgb.join(name)).unwrap();
+    }
+    let out = tmp.path().join("out");
+    let o = track(&scene.join("ir"), Some(&rgb), &out, &[]);
+    assert_fails(&o, &out, &["12 frames", "11", "counts"]);
+    assert!(!out.join("masks").exists());
+    // RGB frames of another size.
+    let small = tmp.path().join("rgb_small");
+    write_frames(&small, 12, |i| format!("{i:06}.png"));
+    let o = track(&scene.join("ir"), Some(&small), &out, &[]);
+    assert_fails(&o, &out, &["96x64", "320x240", "registered"]);
+    assert!(!out.join("masks").exists() && !out.join("tracks.txt").exists());
+    // A config with an unknown key.
+    let cfg = tmp.path().join("bad.toml");
+    fs::write(&cfg, "[track]\nmax_coats = 3\n").unwrap();
+    let o = track(
+        &scene.join("ir"),
+        None,
+        &out,
+        &["--config", cfg.to_str().unwrap()],
+    );
+    assert_fails(&o, &out, &["bad.toml", "max_coats"]);
+    // A good config is used.
+    fs::write(&cfg, "[track]\nmin_duration = 1000\n").unwrap();
+    let o = track(
+        &scene.join("ir"),
+        None,
+        &out,
+        &["--config", cfg.to_str().unwrap()],
+    );
+    assert_ok(&o);
+    assert!(stdout(&o).contains("0 objects"), "{}", stdout(&o));
+    assert_eq!(fs::read_to_string(out.join("tracks.txt")).unwrap(), "");
+}

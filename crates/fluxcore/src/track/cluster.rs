@@ -55,7 +55,10 @@ pub fn split_cluster(
     edges.fused_rect(ir, rgb, rect, &mut s.edge, &mut s.g);
     let mut elevation = std::mem::take(&mut s.elevation);
     elevation.clear();
-    elevation.extend(s.g.iter().map(|&g| ((1.0 - g.clamp(0.0, 1.0)) * 255.0).round() as u8));
+    elevation.extend(
+        s.g.iter()
+            .map(|&g| ((1.0 - g.clamp(0.0, 1.0)) * 255.0).round() as u8),
+    );
     let counts = cut_cluster(region, members, &elevation, min_fraction, s, labels);
     s.elevation = elevation;
     counts
@@ -126,4 +129,93 @@ pub fn cut_cluster(
         }
     }
     counts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::Rect;
+
+    fn block(y0: usize, x0: usize, h: usize, w: usize) -> SupportMap {
+        SupportMap {
+            rect: Rect {
+                y0,
+                x0,
+                y1: y0 + h,
+                x1: x0 + w,
+            },
+            pixels: vec![true; h * w],
+            area: h * w,
+        }
+    }
+
+    fn region_of(s: SupportMap) -> Region {
+        Region {
+            area: s.area,
+            bbox: s.rect,
+            support: s,
+            ..Region::default()
+        }
+    }
+
+    #[test]
+    fn projected_masks_cut_a_merged_region_into_its_members() {
+        // Members 10 wide at columns 0..10 and 10..20 last frame; both moved 2 px apart
+        // (prediction), the merged region is columns 0..22.
+        let region = region_of(block(0, 0, 12, 22));
+        let (a, b) = (block(0, 0, 12, 10), block(0, 12, 12, 10));
+        let members = [
+            Projection {
+                template: &a,
+                shift: (0, 0),
+            },
+            Projection {
+                template: &b,
+                shift: (0, 0),
+            },
+        ];
+        let mut labels = Vec::new();
+        let elev = vec![0u8; region.bbox.area()];
+        let counts = cut_cluster(
+            &region,
+            &members,
+            &elev,
+            0.15,
+            &mut ClusterScratch::default(),
+            &mut labels,
+        );
+        assert_eq!(counts.iter().sum::<usize>(), 12 * 22);
+        assert_eq!(counts, vec![12 * 11, 12 * 11]);
+        assert_eq!(labels[0], 1);
+        assert_eq!(labels[21], 2);
+    }
+
+    #[test]
+    fn a_member_covered_by_another_is_hidden() {
+        // Member b's projection lies entirely inside a's: every pixel it claims is
+        // contested, so it gets no marker and is reported hidden.
+        let region = region_of(block(0, 0, 12, 12));
+        let (a, b) = (block(0, 0, 12, 12), block(2, 2, 8, 8));
+        let members = [
+            Projection {
+                template: &a,
+                shift: (0, 0),
+            },
+            Projection {
+                template: &b,
+                shift: (0, 0),
+            },
+        ];
+        let mut labels = Vec::new();
+        let elev = vec![0u8; region.bbox.area()];
+        let counts = cut_cluster(
+            &region,
+            &members,
+            &elev,
+            0.15,
+            &mut ClusterScratch::default(),
+            &mut labels,
+        );
+        assert_eq!(counts, vec![144, 0]);
+    }
 }

@@ -178,7 +178,9 @@ impl TrackConfig {
             ("fragment_age", self.fragment_age, 100_000),
         ] {
             if v > max {
-                return Err(Error::Config(format!("{name} must be at most {max}, got {v}")));
+                return Err(Error::Config(format!(
+                    "{name} must be at most {max}, got {v}"
+                )));
             }
         }
         Ok(())
@@ -581,7 +583,10 @@ impl ObjectTracker {
                 .copied()
                 .max_by_key(|&k| {
                     let t = &self.tracks[k];
-                    (t.observations.len().min(self.cfg.fragment_age), t.template.area)
+                    (
+                        t.observations.len().min(self.cfg.fragment_age),
+                        t.template.area,
+                    )
                 })
                 .unwrap_or(a[0]);
             let keep_area = self.tracks[keep].template.area as f32;
@@ -801,7 +806,10 @@ impl ObjectTracker {
             };
             t.observations.push(Observation { frame, object });
             if !in_group && c.revise_window > 0 {
-                let old = t.masks.front().is_some_and(|(f, _)| f + c.revise_window as u64 <= frame);
+                let old = t
+                    .masks
+                    .front()
+                    .is_some_and(|(f, _)| f + c.revise_window as u64 <= frame);
                 let mut slot = if old {
                     t.masks.pop_front().map(|m| m.1).unwrap_or_default()
                 } else {
@@ -989,9 +997,15 @@ impl ObjectTracker {
             let Some(s) = all[b].observations.first().map(|o| o.frame) else {
                 continue;
             };
-            let after_a: Vec<Observation> =
-                all[a].observations.iter().filter(|o| o.frame >= s).take(probe).copied().collect();
-            let after_b: Vec<Observation> = all[b].observations.iter().take(probe).copied().collect();
+            let after_a: Vec<Observation> = all[a]
+                .observations
+                .iter()
+                .filter(|o| o.frame >= s)
+                .take(probe)
+                .copied()
+                .collect();
+            let after_b: Vec<Observation> =
+                all[b].observations.iter().take(probe).copied().collect();
             let lives = |t: &Track| t.observations.iter().filter(|o| o.frame >= s).count();
             if a == b
                 || after_a.len() < 2
@@ -1009,8 +1023,9 @@ impl ObjectTracker {
                 .take(probe)
                 .map(|o| o.object.area as f64)
                 .collect();
-            let larger = median(after_a.iter().map(|o| o.object.area as f64).collect())
-                .max(median(after_b.iter().map(|o| o.object.area as f64).collect()));
+            let larger = median(after_a.iter().map(|o| o.object.area as f64).collect()).max(
+                median(after_b.iter().map(|o| o.object.area as f64).collect()),
+            );
             if before.is_empty() || median(before) < f64::from(c.group_area_ratio) * larger {
                 continue;
             }
@@ -1041,8 +1056,13 @@ impl ObjectTracker {
             let mut expected = s;
             let mut added: Vec<Observation> = Vec::new();
             let mut revised: Vec<(u64, TrackedObject)> = Vec::new();
-            let masks: Vec<(u64, SupportMap)> =
-                all[a].masks.iter().rev().filter(|(f, _)| *f < s).cloned().collect();
+            let masks: Vec<(u64, SupportMap)> = all[a]
+                .masks
+                .iter()
+                .rev()
+                .filter(|(f, _)| *f < s)
+                .cloned()
+                .collect();
             let in_group: HashMap<u64, bool> = all[a]
                 .observations
                 .iter()
