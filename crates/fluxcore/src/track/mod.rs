@@ -1105,7 +1105,7 @@ impl ObjectTracker {
                     &mut self.cluster,
                     &mut self.cut,
                 );
-                if counts.iter().any(|&n| n == 0) {
+                if counts.contains(&0) {
                     break;
                 }
                 let rect = region.bbox;
