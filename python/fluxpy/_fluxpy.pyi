@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -154,3 +156,38 @@ def shape_split(
     max_column_overlap: float = 0.5,
 ) -> npt.NDArray[np.uint32]:
     """Shape-based split (Algorithm 2) of one region: uint32 part labels, 0 on separators."""
+
+_ObjectRow = tuple[int, int, int, int, int, float, float, int, bool]
+_FrameTuple = tuple[
+    int,
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.uint32],
+    npt.NDArray[np.uint32],
+    list[_ObjectRow],
+]
+
+class _Tracker:
+    """The compiled pipeline that :class:`fluxpy.Tracker` wraps."""
+
+    def __init__(self, **config: Any) -> None: ...
+    @staticmethod
+    def from_toml(path: str) -> _Tracker: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+    def config_toml(self) -> str: ...
+    @property
+    def latency(self) -> int: ...
+    @property
+    def frames_in(self) -> int: ...
+    @property
+    def stage_seconds(self) -> tuple[float, float, float]: ...
+    def update(self, ir: npt.ArrayLike, rgb: npt.ArrayLike | None = None) -> _FrameTuple | None: ...
+    def finish(
+        self,
+    ) -> tuple[
+        list[_FrameTuple],
+        dict[int, npt.NDArray[np.float64]],
+        list[tuple[int, str, list[int]]],
+        list[int],
+    ]: ...
+    def reset(self) -> None: ...

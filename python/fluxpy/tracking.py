@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any, Optional, Union
+from typing import Any, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -236,7 +236,7 @@ class Tracker:
         m, s, t = self._inner.stage_seconds
         return {"motion": m, "segment": s, "track": t}
 
-    def update(self, ir: npt.ArrayLike, rgb: Optional[npt.ArrayLike] = None) -> Optional[FrameResult]:
+    def update(self, ir: npt.ArrayLike, rgb: npt.ArrayLike | None = None) -> FrameResult | None:
         """Takes the next frame; returns the result for frame ``frames_in - 1 - latency``
         once there is one.
 
@@ -283,9 +283,7 @@ def frames_to_mot(frames: list[FrameResult]) -> npt.NDArray[np.float64]:
     These are the ids as reported online, before :meth:`Tracker.finish` revised groups and
     dropped short tracks.
     """
-    rows = [
-        (f.index + 1, o.id, *o.bbox, 1.0, -1.0, -1.0) for f in frames for o in f.objects
-    ]
+    rows = [(f.index + 1, o.id, *o.bbox, 1.0, -1.0, -1.0) for f in frames for o in f.objects]
     if not rows:
         return np.empty((0, 9), np.float64)
     arr = np.asarray(rows, np.float64)
@@ -293,7 +291,7 @@ def frames_to_mot(frames: list[FrameResult]) -> npt.NDArray[np.float64]:
 
 
 def track_video(
-    ir: npt.ArrayLike, rgb: Optional[npt.ArrayLike] = None, **config: Any
+    ir: npt.ArrayLike, rgb: npt.ArrayLike | None = None, **config: Any
 ) -> tuple[list[FrameResult], TrackingResult]:
     """Runs a :class:`Tracker` over a whole video.
 

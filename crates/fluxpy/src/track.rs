@@ -100,9 +100,22 @@ fn section<T: serde::de::DeserializeOwned>(
             format!("option {name:?} must be a dict of {name} options"),
         ));
     }
-    value
-        .try_into()
-        .map_err(|e: toml::de::Error| raise(py, "ConfigError", format!("{name}: {}", e.message())))
+    let table = value.as_table().cloned().unwrap_or_default();
+    value.try_into().map_err(|e: toml::de::Error| {
+        // serde names unknown keys but not the key of a value of the wrong type: find it.
+        let culprit = table.iter().find(|(k, v)| {
+            let mut one = toml::Table::new();
+            one.insert((*k).clone(), (*v).clone());
+            toml::Value::Table(one).try_into::<T>().is_err()
+        });
+        let msg = match culprit {
+            Some((k, v)) if !e.message().contains(k.as_str()) => {
+                format!("{name}.{k} = {v}: {}", e.message())
+            }
+            _ => format!("{name}: {}", e.message()),
+        };
+        raise(py, "ConfigError", msg)
+    })
 }
 
 /// The segment section: flat keywords as `Segmenter` takes them, or the nested

@@ -1,0 +1,277 @@
+"""The streaming Tracker (Section VI): stream contract, tracking scores on the generated
+scenes and on OTCBVS, events, configuration, bad input, threads."""
+
+from __future__ import annotations
+
+import csv
+import threading
+from collections import Counter
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import fluxpy
+from fluxpy import synth
+from fluxpy.eval import baselines, mot
+from fluxpy.tracking import frames_to_mot
+
+
+@cache
+def scene(name: str, n_frames: int = 120, seed: int = 0) -> synth.SynthScene:
+    return synth.scene(name, n_frames=n_frames, seed=seed)
+
+
+@cache
+def tracked(name: str, seed: int = 0) -> tuple[list[fluxpy.FrameResult], fluxpy.TrackingResult]:
+    sc = scene(name, seed=seed)
+    return fluxpy.track_video(sc.ir, sc.rgb)
+
+
+# --- stream contract -------------------------------------------------------------------
+
+
+def test_one_result_per_frame_in_order_with_the_stated_latency() -> None:
+    sc = scene("crossing", 30)
+    tracker = fluxpy.Tracker()
+    assert tracker.latency == 5
+    streamed = []
+    for t in range(30):
+        r = tracker.update(sc.ir[t], sc.rgb[t])
+        if t < tracker.latency:
+            assert r is None
+        else:
+            assert r is not None and r.index == t - tracker.latency
+            streamed.append(r)
+        assert tracker.frames_in == t + 1
+    result = tracker.finish()
+    frames = streamed + result.frames
+    assert [f.index for f in frames] == list(range(30))
+    assert len(result.frames) == tracker.latency or tracker.frames_in == 0
+    f = frames[10]
+    assert f.motion_mask.dtype == np.bool_ and f.motion_mask.shape == (240, 320)
+    assert f.labels.dtype == np.uint32 and f.regions.dtype == np.uint32
+    # Every reported object is the set of pixels carrying its id.
+    for o in f.objects:
+        ys, xs = np.nonzero(f.labels == o.id)
+        assert len(ys) == o.area
+        assert o.bbox == (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1)
+        assert o.centroid == pytest.approx((xs.mean(), ys.mean()))
+        assert f.motion_mask[ys, xs].all(), "objects lie inside the motion mask"
+    # After finish the tracker takes a new stream, ids from 1 again.
+    assert tracker.frames_in == 0
+    again = fluxpy.track_video(sc.ir[:20], sc.rgb[:20])[0]
+    assert min(o.id for f in again for o in f.objects) == 1
+
+
+def test_stream_equals_track_video_and_ir_only_works() -> None:
+    sc = scene("crossing", 40)
+    frames, result = fluxpy.track_video(sc.ir, sc.rgb)
+    frames2, result2 = fluxpy.track_video(sc.ir, sc.rgb)
+    assert all(np.array_equal(a.labels, b.labels) for a, b in zip(frames, frames2))
+    assert result.events == result2.events
+    ir_frames, ir_result = fluxpy.track_video(sc.ir)
+    assert len(ir_frames) == 40 and ir_result.observations
+
+
+# --- scores on the generated scenes ----------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["crossing", "side_by_side"])
+def test_mota_and_idf1_at_least_090_and_at_most_one_switch(name: str) -> None:
+    _, result = tracked(name)
+    s = mot.score_mot(result.mot_rows(), scene(name).to_mot())
+    assert s["mota"] >= 0.90, s
+    assert s["idf1"] >= 0.90, s
+    assert s["num_switches"] <= 1, s
+
+
+@pytest.mark.parametrize("name", ["crossing", "side_by_side"])
+def test_beats_the_mog2_connected_components_iou_tracker_baseline(name: str) -> None:
+    sc = scene(name)
+    _, result = tracked(name)
+    ours = mot.score_mot(result.mot_rows(), sc.to_mot())
+    rows = baselines.iou_tracker(baselines.connected_components_boxes(baselines.mog2_masks(sc.rgb)))
+    theirs = mot.score_mot(rows, sc.to_mot())
+    assert ours["mota"] > theirs["mota"] + 0.2, (ours, theirs)
+    assert ours["idf1"] > theirs["idf1"] + 0.2, (ours, theirs)
+
+
+def test_crossing_is_resolved_by_the_cluster_analysis() -> None:
+    frames, result = tracked("crossing")
+    kinds = [(k, ids) for _, k, ids in result.events]
+    merges = [ids for k, ids in kinds if k == "merge"]
+    splits = [ids for k, ids in kinds if k == "split"]
+    assert len(merges) == 1 and splits == merges, result.events
+    pair = merges[0]
+    in_group = [f.index for f in frames if any(o.in_group for o in f.objects)]
+    assert in_group, "the two are a merged group for a while"
+    # Without Alg. 4 (members share the group's pixels) the boxes are wrong in the merge.
+    sc = scene("crossing")
+    _, plain = fluxpy.track_video(sc.ir, sc.rgb, track={"cluster_analysis": False})
+    with_alg4 = mot.score_mot(result.mot_rows(), sc.to_mot())
+    without = mot.score_mot(plain.mot_rows(), sc.to_mot())
+    assert with_alg4["mota"] > without["mota"] + 0.05, (with_alg4, without)
+    # The members keep their ids after the split: each id's centroid keeps moving the
+    # way it moved before the merge.
+    for i in pair:
+        traj = result.trajectories[i]
+        before = traj[traj[:, 0] < in_group[0]]
+        after = traj[traj[:, 0] > in_group[-1]]
+        v0 = np.sign(before[-1, 1] - before[0, 1])
+        v1 = np.sign(after[-1, 1] - after[0, 1])
+        assert v0 == v1 != 0
+
+
+def test_side_by_side_pair_is_two_ids_from_the_first_frame_after_finish() -> None:
+    frames, result = tracked("side_by_side")
+    assert sorted(result.observations) == [1, 2]
+    for obs in result.observations.values():
+        assert obs[0, 0] == 0
+    # Online the pair was one object until it split; finish() revised that.
+    assert len(frames[10].objects) == 1
+    online = mot.score_mot(frames_to_mot(frames), scene("side_by_side").to_mot())
+    final = mot.score_mot(result.mot_rows(), scene("side_by_side").to_mot())
+    assert final["mota"] > online["mota"]
+
+
+def test_to_mot_writes_what_mot_rows_holds(tmp_path: Path) -> None:
+    _, result = tracked("crossing")
+    path = tmp_path / "tracks.txt"
+    result.to_mot(path)
+    back = mot.read_mot(path)
+    assert np.array_equal(back, result.mot_rows())
+    assert set(back[:, 1].astype(int)) == set(result.observations)
+    for i, traj in result.trajectories.items():
+        assert traj.shape[1] == 3 and np.all(np.diff(traj[:, 0]) > 0), i
+
+
+# --- real data -------------------------------------------------------------------------
+
+
+def test_otcbvs_person_is_covered_and_keeps_one_id(shared_data: Path) -> None:
+    folder = shared_data / "otcbvs03_person1"
+    with open(folder / "gt_boxes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    tracker = fluxpy.Tracker()
+    for r in rows:
+        with Image.open(folder / r["ir_file"]) as im:
+            ir = np.asarray(im.convert("L"))
+        with Image.open(folder / r["rgb_file"]) as im:
+            rgb = np.asarray(im.convert("RGB"))
+        tracker.update(ir, rgb)
+    result = tracker.finish()
+    pred = result.mot_rows()
+    best_ids = []
+    for t, r in enumerate(rows):
+        gt = np.array([[float(r[k]) for k in ("x", "y", "w", "h")]])
+        here = pred[pred[:, 0] == t + 1]
+        if len(here) == 0:
+            best_ids.append(None)
+            continue
+        iou = mot.box_iou(gt, here[:, 2:6])[0]
+        best_ids.append(int(here[np.argmax(iou), 1]) if iou.max() >= 0.5 else None)
+    covered = [i for i in best_ids if i is not None]
+    assert len(covered) >= 0.95 * len(rows)
+    _, n_main = Counter(covered).most_common(1)[0]
+    assert n_main >= 0.90 * len(rows)
+
+
+# --- configuration ---------------------------------------------------------------------
+
+
+def test_config_round_trips_and_toml_loads(tmp_path: Path) -> None:
+    t = fluxpy.Tracker(flux={"threshold": 6.0}, segment={"c": 2.0}, track={"max_coast": 4})
+    cfg = t.config
+    assert cfg["flux"]["threshold"] == 6.0
+    assert cfg["segment"]["contour"]["c"] == 2.0
+    assert cfg["track"]["max_coast"] == 4
+    assert fluxpy.Tracker(**cfg).config == cfg
+    path = tmp_path / "tracker.toml"
+    path.write_text(t.config_toml())
+    assert fluxpy.Tracker.from_toml(path).config == cfg
+    assert fluxpy.Tracker().config["track"]["min_support_overlap"] == 0.1
+
+
+@pytest.mark.parametrize(
+    "config, needle",
+    [
+        ({"trak": {}}, "trak"),
+        ({"track": {"max_coats": 3}}, "max_coats"),
+        ({"track": {"gate": -1.0}}, "gate"),
+        ({"track": {"max_coast": "many"}}, "max_coast"),
+        ({"flux": {"n_ds": 4}}, "n_ds"),
+        ({"segment": {"colour_edge": "x"}}, "colour_edge"),
+        ({"track": 3}, "track"),
+    ],
+)
+def test_bad_config_is_a_config_error_naming_the_option(config: dict, needle: str) -> None:
+    with pytest.raises(fluxpy.ConfigError, match=needle):
+        fluxpy.Tracker(**config)
+
+
+def test_from_toml_errors(tmp_path: Path) -> None:
+    with pytest.raises(fluxpy.FormatError, match="cannot read"):
+        fluxpy.Tracker.from_toml(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[track]\nmax_coats = 3\n")
+    with pytest.raises(fluxpy.ConfigError, match="bad.toml.*max_coats|max_coats"):
+        fluxpy.Tracker.from_toml(bad)
+
+
+# --- bad input -------------------------------------------------------------------------
+
+
+def test_bad_frames_raise_specific_errors_and_the_tracker_stays_usable() -> None:
+    sc = scene("crossing", 12)
+    t = fluxpy.Tracker()
+    t.update(sc.ir[0], sc.rgb[0])
+    with pytest.raises(fluxpy.ModalityError, match="no RGB frame"):
+        t.update(sc.ir[1])
+    with pytest.raises(fluxpy.ShapeError, match="registered"):
+        t.update(sc.ir[1], sc.rgb[1][:, :-1])
+    with pytest.raises(fluxpy.ShapeError, match=r"\(H, W, 3\)"):
+        t.update(sc.ir[1], sc.rgb[1][..., :2])
+    with pytest.raises(fluxpy.ShapeError):
+        t.update(sc.ir[1][:-2], sc.rgb[1][:-2])
+    with pytest.raises(fluxpy.DtypeError):
+        t.update(sc.ir[1].astype(np.uint16), sc.rgb[1])
+    nan = sc.ir[1].astype(np.float32)
+    nan[3, 4] = np.nan
+    with pytest.raises(fluxpy.NonFiniteError):
+        t.update(nan, sc.rgb[1])
+    with pytest.raises(fluxpy.ShapeError):
+        t.update(np.zeros((0, 0), np.uint8))
+    assert t.frames_in == 1
+    for k in range(1, 12):
+        t.update(sc.ir[k], sc.rgb[k])
+    assert len(t.finish().frames) == 5
+    t2 = fluxpy.Tracker()
+    t2.update(sc.ir[0])
+    with pytest.raises(fluxpy.ModalityError, match="has an RGB frame"):
+        t2.update(sc.ir[1], sc.rgb[1])
+    assert issubclass(fluxpy.ModalityError, ValueError)
+    with pytest.raises(fluxpy.ShapeError):
+        fluxpy.track_video(sc.ir[0])
+
+
+# --- threads ---------------------------------------------------------------------------
+
+
+def test_two_trackers_on_two_threads_match_sequential_runs() -> None:
+    a, b = scene("crossing", 40), scene("side_by_side", 40)
+    want = [fluxpy.track_video(s.ir, s.rgb)[1].mot_rows() for s in (a, b)]
+    got: list[np.ndarray | None] = [None, None]
+
+    def work(k: int, s: synth.SynthScene) -> None:
+        got[k] = fluxpy.track_video(s.ir, s.rgb)[1].mot_rows()
+
+    threads = [threading.Thread(target=work, args=(k, s)) for k, s in enumerate((a, b))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for w, g in zip(want, got):
+        assert g is not None and np.array_equal(w, g)
