@@ -18,11 +18,16 @@ def test_demo_writes_the_report(tmp_path: Path, capsys) -> None:
     printed = capsys.readouterr().out
     assert f"report: {(out / 'report.html').resolve()}" in printed
     page = (out / "report.html").read_text()
-    for method in ("flux tensor on IR", "MOG2 on RGB", "MOG2 on IR"):
+    for method in ("flux tensor on IR", "FGR (whole pipeline)", "MOG2 on RGB", "MOG2 on IR"):
         assert method in page
+    for needle in ("Tracking", "MOTA", "IDF1", "tracks.txt", "fluxpy Tracker", "IoU tracker"):
+        assert needle in page
+    assert "tracking: MOTA" in printed
     assert (out / "contact_sheet.png").stat().st_size > 0
-    for sub in ("ir", "rgb", "motion", "gt_masks"):
+    for sub in ("ir", "rgb", "motion", "gt_masks", "masks", "overlays"):
         assert len(list((out / sub).glob("*.png"))) == 30
+    rows = np.loadtxt(out / "tracks.txt", delimiter=",", ndmin=2)
+    assert rows.shape[1] == 9 and set(rows[:, 0]) <= set(range(1, 31))
 
 
 def test_demo_cli_errors_are_clear(tmp_path: Path) -> None:

@@ -171,3 +171,26 @@ def test_segmentation_figure_on_a_generated_scene() -> None:
     # without RGB the overlays use IR and the figure keeps its layout
     img2 = viz.segmentation_figure(s.ir[10], None, fgm[10], fgr, g_ir, None, g_f, scale=1)
     assert img2.size[0] == 3 * (w + 4)
+
+
+def test_track_overlay_draws_outlines_in_the_id_colours() -> None:
+    from fluxpy.tracking import TrackedObject
+
+    frame = np.full((40, 50, 3), 30, np.uint8)
+    labels = np.zeros((40, 50), np.uint32)
+    labels[10:30, 5:15] = 3
+    labels[12:32, 30:40] = 7
+    objects = [
+        TrackedObject(3, (5, 10, 10, 20), (9.5, 19.5), 200, False),
+        TrackedObject(7, (30, 12, 10, 20), (34.5, 21.5), 200, True),
+    ]
+    img = viz.track_overlay(frame, labels, objects, {3: [(9.5, 19.5), (12.0, 19.5)]}, scale=2)
+    assert img.shape == (80, 100, 3) and img.dtype == np.uint8
+    colours = viz.label_colors(np.array([[3, 7]]))[0]
+    # The outline pixel at (row 20, col 5) of id 3, upscaled by 2.
+    assert tuple(img[40, 10]) == tuple(colours[0])
+    assert tuple(img[44, 60]) == tuple(colours[1])
+    # The inside of a region keeps the frame.
+    assert tuple(img[28, 16]) == (30, 30, 30)
+    with pytest.raises(fluxpy.ShapeError):
+        viz.track_overlay(frame, labels[:-1], objects)

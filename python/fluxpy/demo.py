@@ -1,10 +1,13 @@
 """The main job on a built-in synthetic scene: ``python -m fluxpy demo``.
 
-Generates a registered IR + RGB scene with ground truth (:mod:`fluxpy.synth`), runs the
-pipeline as far as it exists (the flux tensor motion detector on IR, paper defaults), scores
-the motion masks against the ground truth the way CDnet does, runs the MOG2 baselines on RGB
-and on IR in the same harness when OpenCV is installed, and writes a report: a PNG contact
-sheet and a short HTML page. Prints where the report is.
+Generates a registered IR + RGB scene with ground truth (:mod:`fluxpy.synth`), runs the whole
+pipeline (:class:`fluxpy.Tracker`: flux tensor motion detection on IR, fused-edge active
+contours and shape split, correspondence-graph tracking with Kalman + watershed group
+resolution; paper defaults), scores the motion masks FGM and the object masks FGR against the
+ground truth the way CDnet does and the tracks the MOTChallenge way, runs the MOG2 baselines
+(MOG2 on RGB and IR; MOG2 + connected components + an IoU tracker) in the same harness when
+OpenCV is installed, and writes a report: a contact sheet, track overlays (Fig. 11), the
+tracks as MOTChallenge text and a short HTML page. Prints where the report is.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import numpy as np
 from . import flux_video, synth
 from ._errors import FluxError
 from .eval import cdnet
+from .tracking import FrameResult, TrackingResult, track_video
 
 
 @dataclass(frozen=True)
@@ -41,12 +45,54 @@ def score_masks(masks: np.ndarray, gt: np.ndarray) -> cdnet.MaskScores:
     return total
 
 
-def run_methods(scene: synth.SynthScene) -> list[MethodResult]:
-    """Flux tensor on IR, and MOG2 on RGB and IR when OpenCV is available."""
+@dataclass(frozen=True)
+class TrackingRun:
+    """The Tracker's output on the scene and the tracking scores, with the baseline's."""
+
+    frames: list[FrameResult]
+    result: TrackingResult
+    fps: float
+    scores: dict
+    baseline: dict | None
+    baseline_fps: float | None
+
+
+def run_tracker(scene: synth.SynthScene) -> TrackingRun:
+    """The whole pipeline on IR + RGB, and MOG2 + CC + IoU tracker when OpenCV is there."""
+    from .eval import mot
+
+    start = time.perf_counter()
+    frames, result = track_video(scene.ir, scene.rgb)
+    fps = len(scene.ir) / (time.perf_counter() - start)
+    gt = scene.to_mot()
+    scores = baseline = baseline_fps = None
+    try:
+        scores = mot.score_mot(result.mot_rows(), gt)
+        from .eval import baselines
+
+        start = time.perf_counter()
+        rows = baselines.iou_tracker(
+            baselines.connected_components_boxes(baselines.mog2_masks(scene.rgb))
+        )
+        baseline_fps = len(scene.ir) / (time.perf_counter() - start)
+        baseline = mot.score_mot(rows, gt)
+    except ImportError as e:  # motmetrics, OpenCV, SciPy: anchors, not dependencies
+        print(f"note: tracking scores or baseline skipped ({e})", file=sys.stderr)
+    return TrackingRun(frames, result, fps, scores or {}, baseline, baseline_fps)
+
+
+def run_methods(scene: synth.SynthScene, tracking: TrackingRun | None = None) -> list[MethodResult]:
+    """Flux tensor on IR, the refined masks FGR (when `tracking` is given), and MOG2 on RGB
+    and IR when OpenCV is available."""
     start = time.perf_counter()
     _, fgm = flux_video(scene.ir)
     fps = len(scene.ir) / (time.perf_counter() - start)
     results = [MethodResult("flux tensor on IR", fgm, score_masks(fgm, scene.cdnet), fps)]
+    if tracking is not None:
+        fgr = np.stack([f.regions > 0 for f in tracking.frames])
+        results.append(
+            MethodResult("FGR (whole pipeline)", fgr, score_masks(fgr, scene.cdnet), tracking.fps)
+        )
     try:
         from .eval import baselines
 
@@ -89,15 +135,82 @@ def contact_sheet(
     return np.concatenate(rows, axis=0)
 
 
+def _overlays(out: Path, scene: synth.SynthScene, tracking: TrackingRun) -> list[str]:
+    """Writes overlays/NNNNNN.png for every frame; returns the names of a few for the page."""
+    from PIL import Image
+
+    from .viz import track_overlay
+
+    (out / "overlays").mkdir(parents=True, exist_ok=True)
+    trails: dict[int, list[tuple[float, float]]] = {}
+    for f in tracking.frames:
+        for o in f.objects:
+            trails.setdefault(o.id, []).append(o.centroid)
+            del trails[o.id][:-40]
+        img = track_overlay(scene.rgb[f.index], f.labels, f.objects, trails)
+        Image.fromarray(img).save(out / "overlays" / f"{f.index + 1:06d}.png")
+    t = len(tracking.frames)
+    picks = np.linspace(min(8, t - 1), t - 1, num=min(4, t)).astype(int)
+    return [f"overlays/{i + 1:06d}.png" for i in picks]
+
+
+def _tracking_html(tracking: TrackingRun) -> str:
+    def cells(s: dict) -> str:
+        keys = ("mota", "idf1", "num_switches", "num_false_positives", "num_misses")
+        return "".join(
+            f"<td>{s[k]:.3f}</td>" if isinstance(s[k], float) else f"<td>{s[k]}</td>" for k in keys
+        )
+
+    rows = []
+    if tracking.scores:
+        rows.append(
+            f"<tr><td>fluxpy Tracker (IR + RGB)</td>{cells(tracking.scores)}"
+            f"<td>{tracking.fps:.0f}</td></tr>"
+        )
+    if tracking.baseline is not None:
+        rows.append(
+            f"<tr><td>MOG2 (RGB) + connected components + IoU tracker</td>"
+            f"{cells(tracking.baseline)}<td>{tracking.baseline_fps:.0f}</td></tr>"
+        )
+    events = ", ".join(
+        f"{k} of {'+'.join(map(str, ids))} at frame {f + 1}" for f, k, ids in tracking.result.events
+    )
+    return f"""<h2>Tracking</h2>
+<p>{len(tracking.result.observations)} objects kept, {len(tracking.result.pruned)} short
+tracks dropped by the segment filter. Events: {html.escape(events) or "none"}.
+Tracks: <a href="tracks.txt">tracks.txt</a> (MOTChallenge), scored against the ground truth
+(a match needs IoU &ge; 0.5).</p>
+<table><tr><th>method</th><th>MOTA</th><th>IDF1</th><th>ID switches</th><th>FP</th>
+<th>FN</th><th>fps</th></tr>
+{"".join(rows)}
+</table>
+"""
+
+
 def write_report(
     out: Path,
     scene_name: str,
     scene: synth.SynthScene,
     trace: np.ndarray,
     results: list[MethodResult],
+    tracking: TrackingRun | None = None,
 ) -> Path:
-    """Writes ir/, rgb/, motion/, contact_sheet.png and report.html into `out`."""
+    """Writes ir/, rgb/, motion/, gt_masks/, contact_sheet.png, report.html and, with
+    `tracking`, masks/ (FGR), overlays/ and tracks.txt into `out`."""
     from PIL import Image
+
+    track_part = ""
+    if tracking is not None:
+        (out / "masks").mkdir(parents=True, exist_ok=True)
+        for f in tracking.frames:
+            Image.fromarray((f.regions > 0).astype(np.uint8) * 255).save(
+                out / "masks" / f"{f.index + 1:06d}.png"
+            )
+        tracking.result.to_mot(out / "tracks.txt")
+        shots = _overlays(out, scene, tracking)
+        track_part = _tracking_html(tracking) + "".join(
+            f'<img src="{name}" style="width:49%">' for name in shots
+        )
 
     for sub, frames in (
         ("ir", scene.ir),
@@ -131,9 +244,11 @@ ignored, cast shadows 50 counted as background), over all frames.</p>
 {rows}
 </table>
 <p>Flux tensor: paper defaults (n_ds=5, n_dt=5, W=9, n_at=7, T=4), FGM after closing, hole
-filling and removal of regions under 20 pixels. MOG2: OpenCV with the paper's MoG settings
-as far as MOG2 allows, followed by the same post-processing. The motion mask FGM is the
-coarse stage: the segmentation stage will tighten it.</p>
+filling and removal of regions under 20 pixels. FGR: the motion blobs refined by geodesic
+active contours on the fused IR + RGB edge map and split by shape (Sections III-V). MOG2:
+OpenCV with the paper's MoG settings as far as MOG2 allows, followed by the same
+post-processing.</p>
+{track_part}
 <p>Columns of the contact sheet: {html.escape(", ".join(cols))}.</p>
 <img src="contact_sheet.png" style="max-width:100%">
 </body></html>
@@ -164,8 +279,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scene = synth.scene(args.scene, n_frames=args.frames, size=(h, w), seed=args.seed)
         trace, _ = flux_video(scene.ir)
-        results = run_methods(scene)
-        report = write_report(args.out, args.scene, scene, trace, results)
+        tracking = run_tracker(scene)
+        results = run_methods(scene, tracking)
+        report = write_report(args.out, args.scene, scene, trace, results, tracking)
     except (FluxError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
@@ -173,6 +289,12 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{r.name:>20}: F-measure {r.scores.f_measure:.3f} (recall {r.scores.recall:.3f}, "
             f"precision {r.scores.precision:.3f})"
+        )
+    if tracking.scores:
+        s = tracking.scores
+        print(
+            f"{'tracking':>20}: MOTA {s['mota']:.3f}, IDF1 {s['idf1']:.3f}, "
+            f"{s['num_switches']} id switches, {len(tracking.result.observations)} objects"
         )
     print(f"report: {report.resolve()}")
     return 0

@@ -26,6 +26,7 @@ array([[1, 1, 1, 1],
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -43,6 +44,7 @@ __all__ = [
     "label_colors",
     "segmentation_figure",
     "tile_sheet",
+    "track_overlay",
 ]
 
 #: Outline colour of the motion blobs FGM (the paper's green).
@@ -601,3 +603,52 @@ def _count_blobs(mask: np.ndarray) -> int:
             cur.append((s, e, rid))
         prev = cur
     return sum(1 for i in range(len(parent)) if find(i) == i)
+
+
+def track_overlay(
+    frame: npt.ArrayLike,
+    labels: npt.ArrayLike,
+    objects: Sequence[Any],
+    trails: dict[int, Sequence[tuple[float, float]]] | None = None,
+    scale: int = 2,
+) -> npt.NDArray[np.uint8]:
+    """The paper's Fig. 11 picture: outlines, ids and trails of the tracked objects.
+
+    Parameters
+    ----------
+    frame : array_like, shape (M, N, 3) or (M, N)
+        The colour frame (or the IR frame) to draw on.
+    labels : array_like of int, shape (M, N)
+        Object ids per pixel (:attr:`fluxpy.FrameResult.labels`).
+    objects : sequence of TrackedObject
+        The frame's objects (:attr:`fluxpy.FrameResult.objects`): each gets its id written
+        above its box, in its colour; members of a merged group get a ``*`` after the id.
+    trails : dict of int to sequence of (x, y), optional
+        Past centroids per id, drawn as a line in the id's colour.
+    scale : int
+        Nearest-neighbour upscaling before drawing (text needs a few pixels).
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (M * scale, N * scale, 3)
+    """
+    img = _colour_u8("frame", frame)
+    lab = _labels("labels", labels)
+    _same_shape("labels", lab, img.shape[:2], "frame")
+    scale = _check_scale(scale)
+    edge = contours(lab)
+    colours = label_colors(lab)
+    img = img.copy()
+    img[edge] = colours[edge]
+    out = Image.fromarray(_upscale(img, scale))
+    draw = ImageDraw.Draw(out)
+    font = _font(max(8, 5 * scale))
+    for o in objects:
+        colour = tuple(int(c) for c in label_colors(np.array([[o.id]]))[0, 0])
+        if trails and o.id in trails and len(trails[o.id]) > 1:
+            pts = [((x + 0.5) * scale, (y + 0.5) * scale) for x, y in trails[o.id]]
+            draw.line(pts, fill=colour, width=max(1, scale // 2))
+        x, y, _, _ = o.bbox
+        text = f"{o.id}{'*' if o.in_group else ''}"
+        draw.text((x * scale, max(0, y * scale - 6 * scale)), text, fill=colour, font=font)
+    return np.asarray(out)
