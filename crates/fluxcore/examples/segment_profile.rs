@@ -14,7 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (_, masks) = ft.process_video(VideoView::U8(s.ir.view()))?;
     let mut seg = Segmenter::new(SegmentConfig::default())?;
     let start = std::time::Instant::now();
-    let (mut regions, mut iters) = (0usize, 0usize);
+    let (mut regions, mut iters, mut blobs, mut conv) = (0usize, 0usize, 0usize, 0usize);
     for _ in 0..repeats {
         for t in 0..s.ir.dim().0 {
             let (_, st) = seg.segment(
@@ -24,15 +24,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             )?;
             regions += st.regions;
             iters += st.iterations;
+            blobs += st.blobs;
+            conv += st.converged;
         }
     }
     let n = repeats * s.ir.dim().0;
     let dt = start.elapsed().as_secs_f64();
     println!(
-        "{name}: {:.3} ms/frame, {:.2} regions/frame, {:.0} iterations/frame",
+        "{name}: {:.3} ms/frame, {:.2} regions/frame, {:.0} iterations/frame, {:.2} blobs/frame, {:.0}% converged",
         dt * 1e3 / n as f64,
         regions as f64 / n as f64,
-        iters as f64 / n as f64
+        iters as f64 / n as f64,
+        blobs as f64 / n as f64,
+        100.0 * conv as f64 / blobs.max(1) as f64
     );
     Ok(())
 }
