@@ -323,3 +323,109 @@ fn pipeline_config_reads_toml_and_names_unknown_keys() {
     let err = PipelineConfig::from_toml_str("[track]\ngate = -1.0\n").unwrap_err();
     assert!(err.to_string().contains("gate"), "{err}");
 }
+
+/// A small deterministic generator (xorshift) for the fuzz tests.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: u64) -> i64 {
+        (self.next() % n) as i64
+    }
+}
+
+#[test]
+fn random_scripts_never_panic_and_keep_ids_consistent() {
+    for seed in 1..=12u64 {
+        let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        // Up to 6 movers with random speeds, sizes, births and deaths; some touch, some
+        // cross, some flicker.
+        let movers: Vec<[i64; 8]> = (0..6)
+            .map(|_| {
+                [
+                    rng.below(W as u64),
+                    rng.below(H as u64),
+                    rng.below(7) - 3,
+                    rng.below(5) - 2,
+                    3 + rng.below(12),
+                    3 + rng.below(20),
+                    rng.below(60),
+                    rng.below(100),
+                ]
+            })
+            .collect();
+        let flicker = seed % 3 == 0;
+        let script = |t: usize| {
+            let t = t as i64;
+            movers
+                .iter()
+                .filter(|m| t >= m[6] && t < m[6] + m[7] && !(flicker && t % 7 == 3))
+                .map(|m| {
+                    (
+                        m[0] + m[2] * (t - m[6]),
+                        m[1] + m[3] * (t - m[6]),
+                        m[4],
+                        m[5],
+                    )
+                })
+                .collect()
+        };
+        let (frames, summary) = run(120, TrackConfig::default(), script);
+        for row in &frames {
+            let mut ids: Vec<u64> = row.iter().map(|o| o.0).collect();
+            ids.sort_unstable();
+            let n = ids.len();
+            ids.dedup();
+            assert_eq!(ids.len(), n, "seed {seed}: an id twice in one frame");
+        }
+        for t in &summary.trajectories {
+            assert!(
+                t.observations.windows(2).all(|w| w[0].frame < w[1].frame),
+                "seed {seed}"
+            );
+            assert!(t.observations.iter().all(|o| o.object.area > 0));
+        }
+        let mut ids: Vec<u64> = summary.trajectories.iter().map(|t| t.id).collect();
+        ids.extend(&summary.pruned);
+        let n = ids.len();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), n, "seed {seed}: kept and pruned ids overlap");
+    }
+}
+
+#[test]
+fn the_pipeline_survives_noise_and_blank_frames() {
+    let mut rng = Rng(7);
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    for t in 0..40 {
+        let blank = t % 10 < 3;
+        let ir = Array2::from_shape_fn((H, W), |_| if blank { 0 } else { rng.below(256) as u8 });
+        let rgb = Array3::from_shape_fn((H, W, 3), |_| rng.below(256) as u8);
+        p.update(FrameView::U8(ir.view()), Some(ColorView::U8(rgb.view())))
+            .unwrap();
+    }
+    let (tail, _) = p.finish().unwrap();
+    assert_eq!(tail.len(), 5);
+    // float and 16-bit IR streams, IR only.
+    for kind in 0..2 {
+        let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+        for t in 0..12 {
+            let (ir, _) = moving_square(t);
+            match kind {
+                0 => p
+                    .update(FrameView::F32(ir.mapv(f32::from).view()), None)
+                    .unwrap(),
+                _ => p
+                    .update(FrameView::U16(ir.mapv(|v| u16::from(v) * 257).view()), None)
+                    .unwrap(),
+            };
+        }
+        assert_eq!(p.finish().unwrap().0.len(), 5);
+    }
+}
