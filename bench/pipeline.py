@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import threading
 import time
 
 # numpy's OpenBLAS threads spin after use and would steal the 2 cores from the pipeline.
@@ -112,6 +113,31 @@ def main() -> None:
         "Tracker: whole pipeline per frame (update + finish, numpy in and out); motion/segment/"
         "track: each stage alone; baseline: MOG2 + CC + IoU tracker; vs 300: the issue's target."
     )
+    # The GIL is released inside update(): two trackers on two Python threads, each with one
+    # worker thread (set_num_threads gives each Python thread its own pool), against the same
+    # two runs one after the other.
+    fluxpy.set_num_threads(1)
+    pair = [
+        synth.scene("crossing", n_frames=args.frames),
+        synth.scene("shadows", n_frames=args.frames),
+    ]
+    t0 = time.perf_counter()
+    for sc in pair:
+        run_tracker(sc)
+    sequential = time.perf_counter() - t0
+    threads = [threading.Thread(target=run_tracker, args=(sc,)) for sc in pair]
+    t0 = time.perf_counter()
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    parallel = time.perf_counter() - t0
+    fluxpy.set_num_threads(args.threads)
+    print(
+        f"two trackers, 1 worker each: one after the other {sequential:.2f} s, on two Python "
+        f"threads {parallel:.2f} s ({sequential / parallel:.2f}x)"
+    )
+    out.append(dict(two_trackers_sequential_s=sequential, two_trackers_threads_s=parallel))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=2)

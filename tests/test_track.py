@@ -260,7 +260,10 @@ def test_bad_frames_raise_specific_errors_and_the_tracker_stays_usable() -> None
 # --- threads ---------------------------------------------------------------------------
 
 
-def test_two_trackers_on_two_threads_match_sequential_runs() -> None:
+@pytest.mark.parametrize("workers", [0, 1])
+def test_two_trackers_on_two_threads_match_sequential_runs(workers: int) -> None:
+    # workers=1: each Python thread gets its own one-worker pool (no queueing on one pool).
+    fluxpy.set_num_threads(workers)
     a, b = scene("crossing", 40), scene("side_by_side", 40)
     want = [fluxpy.track_video(s.ir, s.rgb)[1].mot_rows() for s in (a, b)]
     got: list[np.ndarray | None] = [None, None]
@@ -273,5 +276,6 @@ def test_two_trackers_on_two_threads_match_sequential_runs() -> None:
         th.start()
     for th in threads:
         th.join()
+    fluxpy.set_num_threads(0)
     for w, g in zip(want, got):
         assert g is not None and np.array_equal(w, g)
