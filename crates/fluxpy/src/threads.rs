@@ -24,7 +24,12 @@ fn local_pool(n: usize) -> Option<Arc<rayon::ThreadPool>> {
                 return Some(pool.clone());
             }
         }
-        let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(n).build().ok()?);
+        let pool = Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .ok()?,
+        );
         *slot = Some((n, pool.clone()));
         Some(pool)
     })

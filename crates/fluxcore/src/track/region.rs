@@ -142,6 +142,9 @@ pub struct Region {
 pub struct RegionExtractor {
     index: HashMap<u32, usize>,
     sums: Vec<[f64; 7]>,
+    boxes: Vec<Rect>,
+    ids: Vec<u32>,
+    order: Vec<usize>,
 }
 
 impl RegionExtractor {
@@ -155,12 +158,13 @@ impl RegionExtractor {
         rgb: Option<ColorView<'_>>,
         out: &mut Vec<Region>,
     ) {
-        let (h, w) = labels.dim();
+        let w = labels.dim().1;
         self.index.clear();
         self.sums.clear();
+        self.boxes.clear();
+        self.ids.clear();
         let mut n = 0;
-        let mut boxes: Vec<Rect> = Vec::new();
-        let mut ids: Vec<u32> = Vec::new();
+        let (boxes, ids) = (&mut self.boxes, &mut self.ids);
         let (mut last_label, mut last_slot) = (0u32, 0usize);
         for ((y, x), &l) in labels.indexed_iter() {
             if l == 0 {
@@ -205,11 +209,13 @@ impl RegionExtractor {
             }
         }
         // Regions in increasing label order.
-        let mut order: Vec<usize> = (0..n).collect();
+        let order = &mut self.order;
+        order.clear();
+        order.extend(0..n);
         order.sort_unstable_by_key(|&k| ids[k]);
         out.resize_with(n, Region::default);
         let labels_flat = labels.as_slice();
-        for (region, &k) in out.iter_mut().zip(&order) {
+        for (region, &k) in out.iter_mut().zip(order.iter()) {
             let s = self.sums[k];
             let count = s[0];
             region.label = ids[k];
@@ -226,7 +232,6 @@ impl RegionExtractor {
                     .fill_from(boxes[k], w, |i| labels[(i / w, i % w)] == label),
             }
         }
-        let _ = h;
     }
 }
 
