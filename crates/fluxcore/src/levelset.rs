@@ -346,7 +346,10 @@ impl Padded {
     fn reshape(&mut self, width: usize, height: usize) {
         self.width = width;
         self.height = height;
-        self.data.resize((width + 2) * (height + 2), 0.0);
+        // Slack past the last row: the band's rows are computed in whole vector chunks
+        // (`CHUNK`), which may read up to a chunk beyond the last pixel.
+        self.data
+            .resize((width + 2) * (height + 2) + CHUNK + 2, 0.0);
     }
 
     /// Index of grid pixel `(y, x)`.
@@ -545,6 +548,11 @@ pub struct ContourStats {
     pub reinitialisations: usize,
 }
 
+/// Rates are computed in runs of whole multiples of this many pixels (the extra ones are
+/// discarded): rows of the band are short, and a loop whose trip count is below the
+/// vector width times the unroll factor would run in its scalar remainder.
+const CHUNK: usize = 32;
+
 /// One explicit step of eq. 15 on the band's spans (rates first, then the update, so the
 /// step is the same Jacobi update as [`levelset_step`]); returns the largest |change|.
 /// Compiled for AVX2 too and chosen at run time: this loop is most of the solver's work.
@@ -558,9 +566,10 @@ fn step_band(
     c: f32,
     dt: f32,
 ) -> f32 {
+    let padded = |len: usize| len.div_ceil(CHUNK) * CHUNK;
     let mut off = 0;
     for sp in spans {
-        let (start, len) = (sp.start as usize, sp.len as usize);
+        let (start, len) = (sp.start as usize, padded(sp.len as usize));
         // The solver's c is validated > 0: the front moves inwards.
         rates_row::<true>(
             phi,
@@ -586,7 +595,7 @@ fn step_band(
             *p += d;
             step_max = step_max.max(d.abs());
         }
-        off += len;
+        off += padded(len);
     }
     step_max
 }
@@ -703,7 +712,8 @@ impl ContourSolver {
     /// One explicit step on the band; returns the largest |change| of phi.
     fn iterate(&mut self, c: f32, dt: f32) -> f32 {
         replicate_border(&mut self.phi);
-        self.delta.resize(self.band_pixels, 0.0);
+        self.delta
+            .resize(self.band_pixels + self.spans.len() * CHUNK, 0.0);
         let st = self.phi.stride();
         step_band(
             &mut self.phi.data,
