@@ -455,6 +455,41 @@ pub fn decode_rgb(path: &Path, width: u32, height: u32) -> Result<ndarray::Array
         .map_err(|e| CliError::Internal(format!("{}: {e}", path.display())))
 }
 
+/// Output file names `<stem>.png`, one per input; two inputs with one stem are an error
+/// naming both and the output (`folder/<stem>.png`) they would both write.
+pub fn output_names(inputs: &[PathBuf], folder: &str) -> Result<Vec<OsString>> {
+    let mut seen: std::collections::HashMap<OsString, &PathBuf> = Default::default();
+    let mut names = Vec::with_capacity(inputs.len());
+    for path in inputs {
+        let mut name = path.file_stem().unwrap_or_default().to_os_string();
+        name.push(".png");
+        if let Some(first) = seen.insert(name.clone(), path) {
+            return Err(CliError::StemClash {
+                first: first.clone(),
+                second: path.clone(),
+                output: format!("{folder}/{}", name.to_string_lossy()),
+            });
+        }
+        names.push(name);
+    }
+    Ok(names)
+}
+
+/// A progress bar on stderr labelled `what` (hidden when stderr is not a terminal).
+pub fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    let template =
+        format!("{{spinner}} {what} [{{bar:40}}] {{pos}}/{{len}} frames {{per_sec}} eta {{eta}}");
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

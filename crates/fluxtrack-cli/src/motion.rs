@@ -6,9 +6,7 @@
 //! parallel on the same pool. Everything is written into a staging folder that becomes
 //! `OUT/motion` only once every mask is on disk.
 
-use std::collections::HashMap;
 use std::ffi::OsString;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread;
@@ -16,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 use fluxcore::{FluxConfig, FluxTensor};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use rayon::prelude::*;
 
 use crate::config::FluxArgs;
@@ -87,11 +85,11 @@ pub fn run(args: &MotionArgs) -> Result<MotionSummary> {
     let config = args.flux.resolve()?;
     let inputs = io::list_images(&args.input)?;
     let header = io::check_headers(&inputs)?;
-    let names = output_names(&inputs)?;
+    let names = io::output_names(&inputs, "motion")?;
     let n = inputs.len();
 
     let staging = Staging::create(&args.out, "motion")?;
-    let progress = progress_bar(inputs.len() as u64);
+    let progress = io::progress_bar(inputs.len() as u64, "motion");
     let detector = pipeline(
         inputs,
         header,
@@ -109,38 +107,6 @@ pub fn run(args: &MotionArgs) -> Result<MotionSummary> {
         detector,
         masks,
     })
-}
-
-/// Output file names, one per input (`<stem>.png`); two inputs with one stem are an error.
-fn output_names(inputs: &[PathBuf]) -> Result<Vec<OsString>> {
-    let mut seen: HashMap<OsString, &PathBuf> = HashMap::new();
-    let mut names = Vec::with_capacity(inputs.len());
-    for path in inputs {
-        let mut name = path.file_stem().unwrap_or_default().to_os_string();
-        name.push(".png");
-        if let Some(first) = seen.insert(name.clone(), path) {
-            return Err(CliError::StemClash {
-                first: first.clone(),
-                second: path.clone(),
-                output: format!("motion/{}", name.to_string_lossy()),
-            });
-        }
-        names.push(name);
-    }
-    Ok(names)
-}
-
-fn progress_bar(len: u64) -> ProgressBar {
-    if !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(len);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{spinner} motion [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
 }
 
 /// Reads, detects and writes every frame; returns the time spent in the detector.

@@ -8,7 +8,6 @@
 use std::collections::{HashMap, VecDeque};
 use std::ffi::OsString;
 use std::fmt::Write as _;
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -16,7 +15,6 @@ use clap::Args;
 use fluxcore::{
     ColorView, FrameOutput, OwnedFrameOutput, Pipeline, PipelineConfig, TrackingSummary,
 };
-use indicatif::{ProgressBar, ProgressStyle};
 use ndarray::{Array3, ArrayView2};
 use rayon::prelude::*;
 
@@ -111,38 +109,6 @@ impl std::fmt::Display for TrackSummary {
     }
 }
 
-fn stems(inputs: &[PathBuf]) -> Result<Vec<OsString>> {
-    let mut seen: HashMap<OsString, &PathBuf> = HashMap::new();
-    let mut out = Vec::with_capacity(inputs.len());
-    for path in inputs {
-        let stem = path.file_stem().unwrap_or_default().to_os_string();
-        if let Some(first) = seen.insert(stem.clone(), path) {
-            let mut name = stem.clone();
-            name.push(".png");
-            return Err(CliError::StemClash {
-                first: first.clone(),
-                second: path.clone(),
-                output: format!("masks/{}", name.to_string_lossy()),
-            });
-        }
-        out.push(stem);
-    }
-    Ok(out)
-}
-
-fn progress_bar(len: u64) -> ProgressBar {
-    if !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(len);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{spinner} track [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
-}
-
 /// Output folders being written.
 struct Outputs {
     masks: Staging,
@@ -156,12 +122,10 @@ struct Outputs {
 
 impl Outputs {
     fn png(&self, stage: &Staging, index: u64) -> Result<PathBuf> {
-        let mut name = self
+        let name = self
             .names
             .get(index as usize)
-            .ok_or_else(|| CliError::Internal(format!("result for unknown frame {index}")))?
-            .clone();
-        name.push(".png");
+            .ok_or_else(|| CliError::Internal(format!("result for unknown frame {index}")))?;
         Ok(stage.path().join(name))
     }
 
@@ -335,7 +299,10 @@ fn events_json(s: &TrackingSummary, names: &[OsString]) -> String {
     for (k, e) in s.events.iter().enumerate() {
         let image = names
             .get(e.frame as usize)
-            .map(|n| n.to_string_lossy().into_owned())
+            .map(|n| {
+                let n = n.to_string_lossy();
+                n.strip_suffix(".png").unwrap_or(&n).to_string()
+            })
             .unwrap_or_default();
         let ids: Vec<String> = e.ids.iter().map(u64::to_string).collect();
         let _ = writeln!(
@@ -407,7 +374,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         }
         None => None,
     };
-    let names = stems(&ir_paths)?;
+    let names = io::output_names(&ir_paths, "masks")?;
     let n = ir_paths.len();
     let (width, height) = (header.width as usize, header.height as usize);
     let mut pipeline = Pipeline::new(config)?;
@@ -424,7 +391,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         height,
         trails: HashMap::new(),
     };
-    let progress = progress_bar(n as u64);
+    let progress = io::progress_bar(n as u64, "track");
     // Backgrounds of the overlays for the frames still in flight.
     let mut backgrounds: VecDeque<Array3<u8>> = VecDeque::new();
     let result = (|| -> Result<TrackingSummary> {
