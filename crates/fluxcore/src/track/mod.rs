@@ -298,7 +298,6 @@ struct Track {
     born_from: Option<u64>,
     /// Taken into an older track as one of its pieces; ends without an event.
     absorbed: bool,
-    ended: bool,
 }
 
 impl Track {
@@ -657,7 +656,6 @@ impl ObjectTracker {
                     masks: VecDeque::new(),
                     born_from,
                     absorbed: false,
-                    ended: false,
                 });
                 a.push(self.tracks.len() - 1);
             }
@@ -890,8 +888,7 @@ impl ObjectTracker {
         let mut k = 0;
         while k < self.tracks.len() {
             if self.tracks[k].missed > max_coast || self.tracks[k].absorbed {
-                let mut t = self.tracks.swap_remove(k);
-                t.ended = true;
+                let t = self.tracks.swap_remove(k);
                 if let Some(last) = t.observations.last().filter(|_| !t.absorbed) {
                     self.events.push(Event {
                         frame: last.frame,
