@@ -455,6 +455,16 @@ pub fn decode_rgb(path: &Path, width: u32, height: u32) -> Result<ndarray::Array
         .map_err(|e| CliError::Internal(format!("{}: {e}", path.display())))
 }
 
+/// Frames per second of `frames` frames done in `d` (infinite for a zero duration).
+pub fn fps(frames: usize, d: std::time::Duration) -> f64 {
+    let s = d.as_secs_f64();
+    if s > 0.0 {
+        frames as f64 / s
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// Output file names `<stem>.png`, one per input; two inputs with one stem are an error
 /// naming both and the output (`folder/<stem>.png`) they would both write.
 pub fn output_names(inputs: &[PathBuf], folder: &str) -> Result<Vec<OsString>> {

@@ -59,14 +59,7 @@ pub struct MotionSummary {
 
 impl std::fmt::Display for MotionSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let fps = |d: Duration| {
-            let s = d.as_secs_f64();
-            if s > 0.0 {
-                self.frames as f64 / s
-            } else {
-                f64::INFINITY
-            }
-        };
+        let fps = |d: Duration| io::fps(self.frames, d);
         write!(
             f,
             "{} frames in {:.2} s: {:.1} fps overall, {:.1} fps detector alone; masks in {}",

@@ -76,14 +76,7 @@ pub struct TrackSummary {
 
 impl std::fmt::Display for TrackSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let fps = |d: Duration| {
-            let s = d.as_secs_f64();
-            if s > 0.0 {
-                self.frames as f64 / s
-            } else {
-                f64::INFINITY
-            }
-        };
+        let fps = |d: Duration| io::fps(self.frames, d);
         let pipeline: Duration = self.stages.iter().sum();
         writeln!(
             f,

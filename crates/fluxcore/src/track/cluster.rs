@@ -158,19 +158,16 @@ mod tests {
         }
     }
 
-    #[test]
-    fn projected_masks_cut_a_merged_region_into_its_members() {
-        // Members 10 wide at columns 0..10 and 10..20 last frame; both moved 2 px apart
-        // (prediction), the merged region is columns 0..22.
-        let region = region_of(block(0, 0, 12, 22));
-        let (a, b) = (block(0, 0, 12, 10), block(0, 12, 12, 10));
+    /// Cuts `region` between members `a` and `b` (unmoved) on flat ground.
+    fn cut(region: SupportMap, a: &SupportMap, b: &SupportMap) -> (Vec<usize>, Vec<u32>) {
+        let region = region_of(region);
         let members = [
             Projection {
-                template: &a,
+                template: a,
                 shift: (0, 0),
             },
             Projection {
-                template: &b,
+                template: b,
                 shift: (0, 0),
             },
         ];
@@ -184,6 +181,17 @@ mod tests {
             &mut ClusterScratch::default(),
             &mut labels,
         );
+        (counts, labels)
+    }
+
+    #[test]
+    fn projected_masks_cut_a_merged_region_into_its_members() {
+        // Members 10 wide at columns 0..10 and 12..22, the merged region is columns 0..22.
+        let (counts, labels) = cut(
+            block(0, 0, 12, 22),
+            &block(0, 0, 12, 10),
+            &block(0, 12, 12, 10),
+        );
         assert_eq!(counts.iter().sum::<usize>(), 12 * 22);
         assert_eq!(counts, vec![12 * 11, 12 * 11]);
         assert_eq!(labels[0], 1);
@@ -194,27 +202,10 @@ mod tests {
     fn a_member_covered_by_another_is_hidden() {
         // Member b's projection lies entirely inside a's: every pixel it claims is
         // contested, so it gets no marker and is reported hidden.
-        let region = region_of(block(0, 0, 12, 12));
-        let (a, b) = (block(0, 0, 12, 12), block(2, 2, 8, 8));
-        let members = [
-            Projection {
-                template: &a,
-                shift: (0, 0),
-            },
-            Projection {
-                template: &b,
-                shift: (0, 0),
-            },
-        ];
-        let mut labels = Vec::new();
-        let elev = vec![0u8; region.bbox.area()];
-        let counts = cut_cluster(
-            &region,
-            &members,
-            &elev,
-            0.15,
-            &mut ClusterScratch::default(),
-            &mut labels,
+        let (counts, _) = cut(
+            block(0, 0, 12, 12),
+            &block(0, 0, 12, 12),
+            &block(2, 2, 8, 8),
         );
         assert_eq!(counts, vec![144, 0]);
     }

@@ -521,7 +521,9 @@ impl ObjectTracker {
             t.region = usize::MAX;
         }
         // D_MOD between each predicted track and each region.
-        let mut pairs: Vec<(usize, usize, Match)> = Vec::new();
+        // Best first; support matches by their overlap relative to the larger map, so a
+        // small piece inside a prediction does not take the track from the whole object.
+        let mut keyed: Vec<(f32, usize, usize, Match)> = Vec::new();
         for (k, t) in self.tracks.iter().enumerate() {
             let shift = t.shift();
             for (j, r) in self.regions.iter().enumerate() {
@@ -533,28 +535,16 @@ impl ObjectTracker {
                     r.centroid,
                     &p,
                 ) {
-                    pairs.push((k, j, m));
+                    let key = if m.stage == MatchStage::Support {
+                        let larger = t.template.area.max(r.area).max(1);
+                        1.0 - m.overlap as f32 / larger as f32
+                    } else {
+                        m.distance
+                    };
+                    keyed.push((key, k, j, m));
                 }
             }
         }
-        // Best first; support matches by their overlap relative to the larger map, so a
-        // small piece inside a prediction does not take the track from the whole object.
-        let key = |k: usize, j: usize, m: &Match| -> f32 {
-            if m.stage == MatchStage::Support {
-                let larger = self.tracks[k]
-                    .template
-                    .area
-                    .max(self.regions[j].area)
-                    .max(1);
-                1.0 - m.overlap as f32 / larger as f32
-            } else {
-                m.distance
-            }
-        };
-        let mut keyed: Vec<(f32, usize, usize, Match)> = pairs
-            .into_iter()
-            .map(|(k, j, m)| (key(k, j, &m), k, j, m))
-            .collect();
         keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
         let pairs: Vec<(usize, usize, Match)> =
             keyed.into_iter().map(|(_, k, j, m)| (k, j, m)).collect();
