@@ -214,13 +214,24 @@ pub fn signed_distance(
     s.d_out = d_out;
 }
 
-/// Scratch of [`signed_distance_near`].
+/// Scratch of [`signed_distance_near`]: squared, capped column distances and their row
+/// minima on a grid padded by `reach` columns on both sides of every row.
 #[derive(Debug, Default, Clone)]
 struct NearScratch {
     col_in: Vec<f32>,
     col_out: Vec<f32>,
     best_in: Vec<f32>,
     best_out: Vec<f32>,
+    run_in: Vec<f32>,
+    run_out: Vec<f32>,
+    inside: Vec<f32>,
+}
+
+/// Where [`signed_distance_near`] writes: pixel `(y, x)` goes to `start + y * stride + x`.
+#[derive(Debug, Clone, Copy)]
+struct OutLayout {
+    start: usize,
+    stride: usize,
 }
 
 /// The signed distance of [`signed_distance`], exact where `|phi| <= reach - 0.5` and
@@ -234,48 +245,75 @@ fn signed_distance_near(
     height: usize,
     reach: usize,
     phi: &mut [f32],
+    layout: OutLayout,
     s: &mut NearScratch,
 ) {
-    let n = width * height;
-    let cap = (reach + 1) as f32;
-    s.col_in.resize(n, 0.0);
-    s.col_out.resize(n, 0.0);
-    // Vertical distance to the nearest inside (col_in) and outside (col_out) pixel of the
-    // same column, capped: one pass down, one up.
-    for x in 0..width {
-        let (mut din, mut dout) = (cap, cap);
-        for y in 0..height {
-            let i = y * width + x;
-            if mask[i] {
-                din = 0.0;
-                dout = (dout + 1.0).min(cap);
-            } else {
-                dout = 0.0;
-                din = (din + 1.0).min(cap);
-            }
-            s.col_in[i] = din;
-            s.col_out[i] = dout;
-        }
-        let (mut din, mut dout) = (cap, cap);
-        for y in (0..height).rev() {
-            let i = y * width + x;
-            if mask[i] {
-                din = 0.0;
-                dout = (dout + 1.0).min(cap);
-            } else {
-                dout = 0.0;
-                din = (din + 1.0).min(cap);
-            }
-            s.col_in[i] = s.col_in[i].min(din);
-            s.col_out[i] = s.col_out[i].min(dout);
-        }
+    if width == 0 || height == 0 {
+        return;
     }
-    near_rows(mask, width, height, reach, cap, s, phi);
+    let cap = (reach + 1) as f32;
+    let stride = width + 2 * reach;
+    let len = stride * height;
+    // The ghost columns hold the cap: never below a real candidate, so never chosen.
+    for v in [&mut s.col_in, &mut s.col_out] {
+        v.clear();
+        v.resize(len, cap);
+    }
+    near_columns(mask, width, height, reach, cap, s);
+    near_rows(mask, width, height, reach, cap, s, phi, layout);
 }
 
-/// The row pass of [`signed_distance_near`]: two branch-free minima per pixel (to the
-/// nearest inside and outside pixel), so the loops vectorise.
+/// The column passes of [`signed_distance_near`]: the vertical distance to the nearest
+/// inside (`col_in`) and outside (`col_out`) pixel of the same column, capped; one pass
+/// down the rows and one up, each over whole rows at once and branch-free, so they
+/// vectorise.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
+fn near_columns(
+    mask: &[bool],
+    width: usize,
+    height: usize,
+    reach: usize,
+    cap: f32,
+    s: &mut NearScratch,
+) {
+    let stride = width + 2 * reach;
+    // 1 inside, 0 outside, per pixel: x * 1 = x and x * 0 = 0 exactly, so the selects
+    // below are products.
+    s.inside.clear();
+    s.inside
+        .extend(mask.iter().map(|&m| f32::from(u8::from(m))));
+    for down in [true, false] {
+        s.run_in.clear();
+        s.run_in.resize(width, cap);
+        s.run_out.clear();
+        s.run_out.resize(width, cap);
+        for k in 0..height {
+            let y = if down { k } else { height - 1 - k };
+            let m = &s.inside[y * width..(y + 1) * width];
+            let row = y * stride + reach..y * stride + reach + width;
+            let (cin, cout) = (&mut s.col_in[row.clone()], &mut s.col_out[row]);
+            let (rin, rout) = (&mut s.run_in[..width], &mut s.run_out[..width]);
+            for x in 0..width {
+                let inside = m[x];
+                rin[x] = (rin[x] + 1.0).min(cap) * (1.0 - inside);
+                rout[x] = (rout[x] + 1.0).min(cap) * inside;
+                if down {
+                    cin[x] = rin[x];
+                    cout[x] = rout[x];
+                } else {
+                    cin[x] = cin[x].min(rin[x]);
+                    cout[x] = cout[x].min(rout[x]);
+                }
+            }
+        }
+    }
+}
+
+/// The row pass of [`signed_distance_near`]: per column offset `d`, one branch-free pass
+/// over the whole padded grid (`min(dx^2 + dy^2)` to the nearest inside and outside pixel;
+/// the ghost columns keep the rows apart), so the loops are long and vectorise.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
+#[allow(clippy::too_many_arguments)]
 fn near_rows(
     mask: &[bool],
     width: usize,
@@ -284,41 +322,34 @@ fn near_rows(
     cap: f32,
     s: &mut NearScratch,
     phi: &mut [f32],
+    layout: OutLayout,
 ) {
-    // Squared column distances, then a (2 reach + 1)-tap minimum of dx^2 + dy^2 per row.
-    for v in s.col_in.iter_mut() {
-        *v *= *v;
-    }
-    for v in s.col_out.iter_mut() {
+    let stride = width + 2 * reach;
+    let len = stride * height;
+    for v in s.col_in.iter_mut().chain(s.col_out.iter_mut()) {
         *v *= *v;
     }
     let cap2 = cap * cap;
-    s.best_in.resize(width, 0.0);
-    s.best_out.resize(width, 0.0);
-    for y in 0..height {
-        let row = y * width..(y + 1) * width;
-        let (cin, cout) = (&s.col_in[row.clone()], &s.col_out[row.clone()]);
-        let (m, out) = (&mask[row.clone()], &mut phi[row]);
-        let (bin, bout) = (&mut s.best_in[..width], &mut s.best_out[..width]);
-        bin.copy_from_slice(cin);
-        bout.copy_from_slice(cout);
-        // One pass over the row per column offset: long, vectorisable loops.
-        for d in 1..=reach.min(width - 1) {
-            let dd = (d * d) as f32;
-            let n = width - d;
-            for (b, &c) in bin[..n].iter_mut().zip(&cin[d..]) {
-                *b = b.min(dd + c);
-            }
-            for (b, &c) in bin[d..].iter_mut().zip(&cin[..n]) {
-                *b = b.min(dd + c);
-            }
-            for (b, &c) in bout[..n].iter_mut().zip(&cout[d..]) {
-                *b = b.min(dd + c);
-            }
-            for (b, &c) in bout[d..].iter_mut().zip(&cout[..n]) {
-                *b = b.min(dd + c);
+    s.best_in.clear();
+    s.best_in.extend_from_slice(&s.col_in);
+    s.best_out.clear();
+    s.best_out.extend_from_slice(&s.col_out);
+    for d in 1..=reach.min(len / 2) {
+        let dd = (d * d) as f32;
+        let n = len - 2 * d;
+        for (col, best) in [(&s.col_in, &mut s.best_in), (&s.col_out, &mut s.best_out)] {
+            let (lo, hi, b) = (&col[..n], &col[2 * d..2 * d + n], &mut best[d..d + n]);
+            for ((b, &l), &h) in b.iter_mut().zip(lo).zip(hi) {
+                *b = b.min(dd + l.min(h));
             }
         }
+    }
+    for y in 0..height {
+        let src = y * stride + reach..y * stride + reach + width;
+        let (bin, bout) = (&s.best_in[src.clone()], &s.best_out[src]);
+        let m = &mask[y * width..(y + 1) * width];
+        let o = layout.start + y * layout.stride;
+        let out = &mut phi[o..o + width];
         for x in 0..width {
             let din = bin[x].min(cap2).sqrt();
             let dout = bout[x].min(cap2).sqrt();
@@ -553,23 +584,28 @@ pub struct ContourStats {
 /// vector width times the unroll factor would run in its scalar remainder.
 const CHUNK: usize = 32;
 
-/// One explicit step of eq. 15 on the band's spans (rates first, then the update, so the
-/// step is the same Jacobi update as [`levelset_step`]); returns the largest |change|.
-/// Compiled for AVX2 too and chosen at run time: this loop is most of the solver's work.
+/// One explicit step of eq. 15 on the band (rates first, then the update, so the step is
+/// the same Jacobi update as [`levelset_step`]); returns the largest |change|. The rates
+/// are computed over `runs` (which cover the spans, see [`ContourSolver::rebuild_band`])
+/// into `delta`, indexed like `phi`; only the spans' pixels are updated. Compiled for
+/// AVX2 too and chosen at run time: this loop is most of the solver's work.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
+#[allow(clippy::too_many_arguments)]
 fn step_band(
     phi: &mut [f32],
     speed: &Speed,
     stride: usize,
-    spans: &[Span],
+    runs: &[Span],
+    weight: &[f32],
     delta: &mut [f32],
     c: f32,
     dt: f32,
 ) -> f32 {
-    let padded = |len: usize| len.div_ceil(CHUNK) * CHUNK;
-    let mut off = 0;
-    for sp in spans {
-        let (start, len) = (sp.start as usize, padded(sp.len as usize));
+    for run in runs {
+        let (start, len) = (
+            run.start as usize,
+            run.len.div_ceil(CHUNK as u32) as usize * CHUNK,
+        );
         // The solver's c is validated > 0: the front moves inwards.
         rates_row::<true>(
             phi,
@@ -580,32 +616,53 @@ fn step_band(
             start,
             c,
             dt,
-            &mut delta[off..off + len],
+            &mut delta[start..start + len],
         );
-        off += len;
     }
-    let mut step_max = 0.0f32;
-    let mut off = 0;
-    for sp in spans {
-        let (start, len) = (sp.start as usize, sp.len as usize);
-        for (p, d) in phi[start..start + len]
-            .iter_mut()
-            .zip(&delta[off..off + len])
-        {
-            *p += d;
-            step_max = step_max.max(d.abs());
+    // The update, over the runs with the band's 0/1 weights (whole vectors, no short
+    // loops); the largest |change| is kept per lane, so that reduction vectorises too.
+    const LANES: usize = 16;
+    let mut lane_max = [0.0f32; LANES];
+    for run in runs {
+        let (start, len) = (run.start as usize, run.len as usize);
+        let p = &mut phi[start..start + len];
+        let d = &delta[start..start + len];
+        let w = &weight[start..start + len];
+        let mut pc = p.chunks_exact_mut(LANES);
+        let mut dc = d.chunks_exact(LANES);
+        let mut wc = w.chunks_exact(LANES);
+        for ((p, d), w) in (&mut pc).zip(&mut dc).zip(&mut wc) {
+            for k in 0..LANES {
+                let step = d[k] * w[k];
+                p[k] += step;
+                lane_max[k] = lane_max[k].max(step.abs());
+            }
         }
-        off += padded(len);
+        for ((p, d), w) in pc
+            .into_remainder()
+            .iter_mut()
+            .zip(dc.remainder())
+            .zip(wc.remainder())
+        {
+            let step = d * w;
+            *p += step;
+            lane_max[0] = lane_max[0].max(step.abs());
+        }
     }
-    step_max
+    lane_max.iter().fold(0.0f32, |a, &b| a.max(b))
 }
 
-/// A run of consecutive narrow-band pixels on one row: padded start index and length.
+/// A run of consecutive pixels of the padded grid: start index and length.
 #[derive(Debug, Clone, Copy)]
 struct Span {
     start: u32,
     len: u32,
 }
+
+/// Spans closer than this many pixels (of the padded grid, ghosts included) share one run
+/// of the rate computation: computing the rates of the pixels between is cheaper than
+/// starting another vector loop and rounding it up to whole chunks.
+const RUN_GAP: u32 = 2 * CHUNK as u32;
 
 /// Narrow-band solver of eq. 15 on one small grid (a blob's bounding box plus margin); all
 /// buffers are reused from call to call.
@@ -616,7 +673,8 @@ pub struct ContourSolver {
     flat: Vec<f32>,
     delta: Vec<f32>,
     spans: Vec<Span>,
-    band_pixels: usize,
+    runs: Vec<Span>,
+    band_weight: Vec<f32>,
     inside: Vec<bool>,
     front: Vec<(u32, f32)>,
     edt: EdtScratch,
@@ -712,14 +770,14 @@ impl ContourSolver {
     /// One explicit step on the band; returns the largest |change| of phi.
     fn iterate(&mut self, c: f32, dt: f32) -> f32 {
         replicate_border(&mut self.phi);
-        self.delta
-            .resize(self.band_pixels + self.spans.len() * CHUNK, 0.0);
+        self.delta.resize(self.phi.data.len(), 0.0);
         let st = self.phi.stride();
         step_band(
             &mut self.phi.data,
             &self.speed,
             st,
-            &self.spans,
+            &self.runs,
+            &self.band_weight,
             &mut self.delta,
             c,
             dt,
@@ -735,27 +793,25 @@ impl ContourSolver {
         let st = self.phi.stride();
         let phi = &self.phi.data;
         let mut changed = 0;
-        for y in 0..height {
-            for x in 0..width {
-                let now = phi[(y + 1) * st + x + 1] < 0.0;
-                let i = y * width + x;
-                if now != self.inside[i] {
-                    changed += 1;
-                    self.inside[i] = now;
-                }
-            }
-        }
-        // Front pixels and their first-order distance to the interface. The ghosts
-        // replicate the edges, so no sign change is seen across the grid's border.
+        // Pixels that changed side, and the front: pixels with a 4-neighbour on the other
+        // side, with their first-order distance to the interface. The ghosts replicate the
+        // edges, so no sign change is seen across the grid's border.
         self.front.clear();
         let mut contour = 0;
-        for y in 0..height {
-            for x in 0..width {
-                let i = (y + 1) * st + x + 1;
+        // Only band pixels move, so only they can change side or border a sign change.
+        for sp in &self.spans {
+            let (start, len) = (sp.start as usize, sp.len as usize);
+            let (y, x0) = (start / st - 1, start % st - 1);
+            let inside = &mut self.inside[y * width + x0..y * width + x0 + len];
+            for (k, was) in inside.iter_mut().enumerate() {
+                let i = start + k;
                 let p = phi[i];
                 let s = p < 0.0;
+                changed += usize::from(s != *was);
+                *was = s;
                 let (pl, pr, pu, pd) = (phi[i - 1], phi[i + 1], phi[i - st], phi[i + st]);
-                if (pl < 0.0) != s || (pr < 0.0) != s || (pu < 0.0) != s || (pd < 0.0) != s {
+                // `|`, not `||`: no branch per neighbour.
+                if ((pl < 0.0) != s) | ((pr < 0.0) != s) | ((pu < 0.0) != s) | ((pd < 0.0) != s) {
                     contour += usize::from(s);
                     let gx = 0.5 * (pr - pl);
                     let gy = 0.5 * (pd - pu);
@@ -770,13 +826,13 @@ impl ContourSolver {
             width,
             height,
             reach,
-            &mut self.flat,
+            &mut self.phi.data,
+            OutLayout {
+                start: st + 1,
+                stride: st,
+            },
             &mut self.near,
         );
-        for y in 0..height {
-            self.phi.data[(y + 1) * st + 1..(y + 1) * st + 1 + width]
-                .copy_from_slice(&self.flat[y * width..(y + 1) * width]);
-        }
         for &(i, d) in &self.front {
             let i = i as usize;
             // Keep the sign consistent with the mask: a value exactly 0 stays outside.
@@ -795,7 +851,9 @@ impl ContourSolver {
         // inside or outside, where phi is flat at the reinitialisation's cap) do not move,
         // and long spans vectorise far better than many short ones.
         self.spans.clear();
-        self.band_pixels = 0;
+        self.runs.clear();
+        self.band_weight.clear();
+        self.band_weight.resize(self.phi.data.len(), 0.0);
         let (w, h, st) = (self.phi.width, self.phi.height, self.phi.stride());
         for y in 0..h {
             let row = (y + 1) * st + 1;
@@ -803,11 +861,18 @@ impl ContourSolver {
             let first = vals.iter().position(|p| p.abs() <= band);
             let last = vals.iter().rposition(|p| p.abs() <= band);
             if let (Some(a), Some(b)) = (first, last) {
-                self.spans.push(Span {
+                let span = Span {
                     start: (row + a) as u32,
                     len: (b + 1 - a) as u32,
-                });
-                self.band_pixels += b + 1 - a;
+                };
+                self.spans.push(span);
+                self.band_weight[row + a..row + b + 1].fill(1.0);
+                match self.runs.last_mut() {
+                    Some(run) if span.start <= run.start + run.len + RUN_GAP => {
+                        run.len = span.start + span.len - run.start;
+                    }
+                    _ => self.runs.push(span),
+                }
             }
         }
     }
@@ -902,7 +967,18 @@ mod tests {
         signed_distance(&mask, w, h, &mut exact, &mut EdtScratch::default());
         let mut near = vec![0.0; w * h];
         let reach = 4;
-        signed_distance_near(&mask, w, h, reach, &mut near, &mut NearScratch::default());
+        signed_distance_near(
+            &mask,
+            w,
+            h,
+            reach,
+            &mut near,
+            OutLayout {
+                start: 0,
+                stride: w,
+            },
+            &mut NearScratch::default(),
+        );
         for (a, b) in near.iter().zip(&exact) {
             assert_eq!(a.signum(), b.signum());
             if b.abs() <= reach as f32 - 0.5 {
