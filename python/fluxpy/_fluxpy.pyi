@@ -99,7 +99,7 @@ class Segmenter:
 
     Keyword options (defaults): sigma=1.0, ir_contrast=3.0, rgb_contrast=20.0,
     color_edge="beltrami" ("cumani", "harris", "shi_tomasi"), harris_k=0.5, fusion="min"
-    ("ir", "rgb", "tensor"), ir_weight=3.0, c=1.0, max_iterations=150, band=3.0, cfl=0.5,
+    ("ir", "rgb", "tensor"), ir_weight=3.0, c=1.0, max_iterations=110, band=3.0, cfl=0.5,
     margin=3, convergence=0.05, split=True, se1_radius=3, se2_radius=2, min_part_area=60,
     min_part_fraction=0.15, max_separator_fraction=0.25, max_column_overlap=0.5,
     fill_holes=True,

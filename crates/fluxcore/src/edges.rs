@@ -448,26 +448,32 @@ impl EdgeIndicators {
         resize(&mut s.patch, ph * pw);
         resize(&mut s.hpass, ph * sw);
         resize(&mut s.smooth, sh * sw);
-        // Edge-replicated input patch.
+        // Edge-replicated input patch: the columns inside the image are copied, those
+        // left and right of it repeat the edge pixel.
         let clamp = |v: isize, n: usize| v.clamp(0, n as isize - 1) as usize;
+        let j0 = r.saturating_sub(xa).min(pw);
+        let j1 = (w + r).saturating_sub(xa).clamp(j0, pw);
+        let c0 = (xa + j0).saturating_sub(r);
         for i in 0..ph {
             let y = clamp(ya as isize + i as isize - r as isize, h);
             let row = img.row(y);
             let out = &mut s.patch[i * pw..(i + 1) * pw];
-            for (j, o) in out.iter_mut().enumerate() {
-                *o = row[clamp(xa as isize + j as isize - r as isize, w)].to_f32();
+            out[..j0].fill(row[0].to_f32());
+            for (o, v) in out[j0..j1].iter_mut().zip(row.iter().skip(c0)) {
+                *o = v.to_f32();
             }
+            out[j1..].fill(row[w - 1].to_f32());
         }
-        // Horizontal pass: ph x sw.
+        // Horizontal pass: ph x sw, one tap at a time over whole rows (the same sums in
+        // the same order as tap by tap per pixel, but long vector loops).
         for i in 0..ph {
             let src = &s.patch[i * pw..(i + 1) * pw];
             let dst = &mut s.hpass[i * sw..(i + 1) * sw];
-            for (j, d) in dst.iter_mut().enumerate() {
-                let mut acc = 0.0f32;
-                for (t, &kw) in k.iter().enumerate() {
-                    acc += kw * src[j + t];
+            dst.fill(0.0);
+            for (t, &kw) in k.iter().enumerate() {
+                for (d, &v) in dst.iter_mut().zip(&src[t..t + sw]) {
+                    *d += kw * v;
                 }
-                *d = acc;
             }
         }
         // Vertical pass: sh x sw.

@@ -26,7 +26,7 @@ pub struct ContourConfig {
     /// are updated; the band is rebuilt at every reinitialisation.
     pub band: f32,
     /// Courant number of the time step (0, 1]: `dt = cfl / max(g c + |grad g|_1)`, also
-    /// bounded by the curvature term's stability limit `0.25 / max g`.
+    /// bounded by the curvature term's stability limit `(1/3) / max g`.
     pub cfl: f32,
     /// Pixels added around a blob's bounding box to form the grid it evolves on.
     pub margin: usize,
@@ -39,7 +39,10 @@ impl Default for ContourConfig {
     fn default() -> Self {
         ContourConfig {
             c: 1.0,
-            max_iterations: 150,
+            // About 37 units of evolution time at the usual time step (1/3 where g
+            // reaches 1 and |grad g| is 1/2): enough to cross a motion blob's margin and
+            // settle, short of eating through the weak edges of large uniform vehicles.
+            max_iterations: 110,
             band: 3.0,
             cfl: 0.5,
             margin: 3,
@@ -93,6 +96,14 @@ impl ContourConfig {
         Ok(())
     }
 }
+
+/// Largest `dt * max g` of the curvature term. It is mean-curvature motion, a diffusion
+/// along the contour only: linearised at `|grad phi| = 1`, the symbol of its stencils
+/// (second differences, 4-point cross derivative) is at most 4, so explicit steps are
+/// stable to `0.5 / g`, where the isotropic Laplacian's bound `0.25 / g` would halve the
+/// step. Together with the upwind propagation term a circle on `g = 1` follows its
+/// analytic radius up to about `0.35 / g` (the unit test below), hence 1/3.
+const CURVATURE_STABILITY: f32 = 1.0 / 3.0;
 
 /// Squared-distance value standing for "no pixel of the set" (finite, so no inf - inf).
 const FAR: f32 = 1.0e20;
@@ -714,7 +725,7 @@ impl ContourSolver {
         }
         let mut dt = cfg.cfl / speed_max.max(1e-6);
         if g_max > 0.0 {
-            dt = dt.min(0.25 / g_max);
+            dt = dt.min(CURVATURE_STABILITY / g_max);
         }
         self.inside.clear();
         self.inside.extend_from_slice(init);
@@ -995,19 +1006,20 @@ mod tests {
 
     #[test]
     fn circle_shrinks_at_speed_c_plus_curvature() {
-        // g = 1: dr/dt = -(c + 1/r) (eq. 15 with the curvature of a circle).
+        // g = 1: dr/dt = -(c + 1/r) (eq. 15 with the curvature of a circle), at the largest
+        // time step the solver takes (0.5: the propagation and curvature bounds meet).
         let (w, h, r0) = (101, 101, 40.0f32);
         let mask = disk_mask(w, h, 50.0, 50.0, r0);
         let g = vec![1.0f32; w * h];
         let cfg = ContourConfig {
-            max_iterations: 80,
+            max_iterations: 40,
             convergence: 0.0,
             ..ContourConfig::default()
         };
         let mut solver = ContourSolver::default();
         let mut out = vec![false; w * h];
         let stats = solver.evolve(&g, w, h, &mask, &cfg, &mut out);
-        assert_eq!(stats.iterations, 80);
+        assert_eq!(stats.iterations, 40);
         let t = stats.dt * stats.iterations as f32;
         // Integrate dr/dt = -(c + 1/r) numerically.
         let (mut r, steps) = (area_radius(&mask), 10_000);
