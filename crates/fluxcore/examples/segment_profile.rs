@@ -1,5 +1,5 @@
 //! Segments a generated scene for profiling and tuning:
-//! `segment_profile [scene] [repeats] [config.toml]`.
+//! `segment_profile [scene] [repeats] [config.toml|-] [scale]` (scale 2: 640x480).
 //!
 //! Prints the time per frame, the contour work, a checksum of the labels (to check that a
 //! speed change left the results bit-identical) and the F-measure of FGM and FGR against
@@ -35,11 +35,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let name: SceneName = args.first().map_or("crossing", |s| s.as_str()).parse()?;
     let repeats: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(3);
-    let cfg = match args.get(2) {
+    let scale: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let cfg = match args.get(2).filter(|p| p.as_str() != "-") {
         Some(path) => PipelineConfig::from_toml_str(&std::fs::read_to_string(path)?)?,
         None => PipelineConfig::default(),
     };
-    let s = scene(name, 120, 240, 320, 1)?;
+    let s = scene(name, 120, 240 * scale, 320 * scale, 1)?;
     let mut ft = FluxTensor::new(cfg.flux)?;
     let (_, masks) = ft.process_video(VideoView::U8(s.ir.view()))?;
     let mut seg = Segmenter::new(cfg.segment)?;

@@ -76,35 +76,33 @@ enum Command {
     Synth(synth::SynthArgs),
 }
 
-/// Builds rayon's global pool with `threads` workers (0 = rayon's default).
-fn set_threads(threads: usize) -> Result<()> {
-    if threads == 0 {
-        return Ok(());
-    }
+/// Runs `f` inside a pool of `threads` workers (0 = rayon's default: one per core, or
+/// RAYON_NUM_THREADS). Inside, not beside: the serial steps between the parallel ones
+/// (post-processing, tracking, writing) then run on a worker, instead of on a main thread
+/// that competes for the cores with workers still spinning after the last parallel step.
+fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> Result<R> + Send) -> Result<R> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
-        .build_global()
+        .build()
         .map_err(|e| CliError::Threads {
             threads,
             message: e.to_string(),
-        })
+        })?
+        .install(f)
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Track(args) => {
-            set_threads(args.threads)?;
-            let summary = track::run(&args)?;
+            let summary = in_pool(args.threads, || track::run(&args))?;
             println!("fluxtrack track: {summary}");
         }
         Command::Motion(args) => {
-            set_threads(args.threads)?;
-            let summary = motion::run(&args)?;
+            let summary = in_pool(args.threads, || motion::run(&args))?;
             println!("fluxtrack motion: {summary}");
         }
         Command::Demo(args) => {
-            set_threads(args.threads)?;
-            let s = demo::run(&args)?;
+            let s = in_pool(args.threads, || demo::run(&args))?;
             let f = s
                 .scores
                 .f_measure()
@@ -119,8 +117,7 @@ fn run(cli: Cli) -> Result<()> {
             println!("report: {}", s.report.display());
         }
         Command::Synth(args) => {
-            set_threads(args.threads)?;
-            let s = synth::run(&args)?;
+            let s = in_pool(args.threads, || synth::run(&args))?;
             println!("fluxtrack synth: {s}");
         }
     }
