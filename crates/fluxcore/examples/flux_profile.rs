@@ -1,14 +1,16 @@
-//! Pushes generated frames through the detector for profiling: `flux_profile W H N`.
+//! Pushes generated frames through the detector for profiling:
+//! `flux_profile W H N [nopost]` (`nopost`: no closing, hole filling or area filter).
+//!
+//! Runs inside a rayon pool, as fluxpy and the CLI do, so that the serial steps run on a
+//! worker.
 
 use fluxcore::{FluxConfig, FluxTensor, FrameView};
 use ndarray::Array3;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    let (w, h, n) = match args[..] {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let nums: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let (w, h, n) = match nums[..] {
         [w, h, n] => (w, h, n),
         _ => (320, 240, 2000),
     };
@@ -17,11 +19,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let moving = (x + 400 - 3 * t) % 97 < 12 && (h / 3..h / 2).contains(&y);
         (bg + if moving { 60 } else { 0 }).min(255) as u8
     });
-    let mut ft = FluxTensor::new(FluxConfig::default())?;
+    let mut cfg = FluxConfig::default();
+    if args.iter().any(|a| a == "nopost") {
+        cfg.closing_radius = 0;
+        cfg.fill_holes = false;
+        cfg.min_area = 0;
+    }
+    let mut ft = FluxTensor::new(cfg)?;
+    let pool = rayon::ThreadPoolBuilder::new().build()?;
     let start = std::time::Instant::now();
     let mut on = 0usize;
     for i in 0..n {
-        if let Some(r) = ft.push(FrameView::U8(video.index_axis(ndarray::Axis(0), i % 16)))? {
+        let frame = FrameView::U8(video.index_axis(ndarray::Axis(0), i % 16));
+        if let Some(r) = pool.install(|| ft.push(frame))? {
             on += r.mask.iter().filter(|&&m| m).count();
         }
     }
