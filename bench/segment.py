@@ -5,6 +5,8 @@ Runs, in one process, on the same frames of a generated scene and from the same 
 
 * fluxpy.Segmenter() with its defaults (fused IR + RGB edges, geodesic active contour on a
   narrow band, shape-based splitting);
+* the same on the IR frame alone (fusion="ir", no RGB): the input the anchors see, so the
+  like-for-like comparison of the contours;
 * SimpleITK's GeodesicActiveContourLevelSetImageFilter (200 iterations on the whole frame,
   shrinking, from the signed distance of the motion mask, curvature and advection scaling 1),
   twice, on two edge potentials of the IR frame: exp(-|grad|/3), the very function of
@@ -109,11 +111,13 @@ def time_interleaved(
     return masks, ms
 
 
-def fluxpy_runner(scene, fgm: np.ndarray, stats: dict):
-    seg = fluxpy.Segmenter()
+def fluxpy_runner(scene, fgm: np.ndarray, stats: dict, ir_only: bool = False):
+    """fluxpy's Segmenter with its defaults; `ir_only`: on the IR frame alone (fusion 'ir',
+    no RGB given), the input the anchors see."""
+    seg = fluxpy.Segmenter(fusion="ir") if ir_only else fluxpy.Segmenter()
 
     def run(t: int) -> np.ndarray:
-        labels = seg.segment(scene.ir[t], scene.rgb[t], fgm[t])
+        labels = seg.segment(scene.ir[t], None if ir_only else scene.rgb[t], fgm[t])
         stats[t] = dict(seg.last_stats)
         return labels > 0
 
@@ -290,10 +294,11 @@ def main() -> None:
     )
 
     sitk_version = sitk_setup(args.sitk_threads)
-    stats: dict = {"fluxpy": {}, "sitk_exp": {}, "sitk_sigmoid": {}}
+    stats: dict = {"fluxpy": {}, "fluxpy_ir": {}, "sitk_exp": {}, "sitk_sigmoid": {}}
     sigmoid = (sig_alpha, sig_beta)
     runners = {
         "fluxpy": fluxpy_runner(scene, fgm, stats["fluxpy"]),
+        "fluxpy_ir": fluxpy_runner(scene, fgm, stats["fluxpy_ir"], ir_only=True),
         "sitk_exp": sitk_runner(
             scene, fgm, args.sitk_iterations, "exp", sigmoid, stats["sitk_exp"]
         ),
@@ -303,6 +308,7 @@ def main() -> None:
     }
     names = {
         "fluxpy": "fluxpy.Segmenter",
+        "fluxpy_ir": "fluxpy.Segmenter, IR only",
         "sitk_exp": f"SimpleITK GAC, exp(-|grad|/{IR_CONTRAST:g})",
         "sitk_sigmoid": f"SimpleITK GAC, Sigmoid({sig_alpha:g}, {sig_beta:g})",
     }
@@ -331,7 +337,7 @@ def main() -> None:
             rows[key]["stats"] = [stats[key][t] for t in which[key]]
     flux = rows["fluxpy"]
     for key in runners:
-        if key != "fluxpy":
+        if key not in ("fluxpy", "fluxpy_ir"):
             rows[key]["ratio_vs_fluxpy"] = rows[key]["ms_median"] / flux["ms_median"]
 
     width = max(len(r["method"]) for r in rows.values())
@@ -360,7 +366,8 @@ def main() -> None:
         )
     its = {k: [s["iterations"] for s in rows[k]["stats"]] for k in stats}
     print(
-        f"iterations, median: fluxpy {statistics.median(its['fluxpy']):.0f} (all regions), "
+        f"iterations, median: fluxpy {statistics.median(its['fluxpy']):.0f} (all regions; "
+        f"IR only {statistics.median(its['fluxpy_ir']):.0f}), "
         f"SimpleITK {statistics.median(its['sitk_exp']):.0f} and "
         f"{statistics.median(its['sitk_sigmoid']):.0f}; fluxpy splits "
         f"{sum(s['splits'] for s in rows['fluxpy']['stats'])}"
@@ -368,9 +375,13 @@ def main() -> None:
 
     per_320x240 = flux["ms_median"] * (320 * 240) / (w * h)
     targets = [verdict(flux, rows[k]) for k in ("sitk_exp", "sitk_sigmoid")]
-    for v in targets:
+    # The anchors segment the IR frame alone: fluxpy on the same input is the like-for-like
+    # comparison (the default also fuses the colour edges, which stop the contour on the
+    # colour edges of cast shadows at the feet as well).
+    targets_ir = [verdict(rows["fluxpy_ir"], rows[k]) for k in ("sitk_exp", "sitk_sigmoid")]
+    for v, who in [(v, "fluxpy") for v in targets] + [(v, "fluxpy IR only") for v in targets_ir]:
         print(
-            f"target >= 20x {v['anchor']} at equal or better Dice: "
+            f"target {who} >= 20x {v['anchor']} at equal or better Dice: "
             f"{'met' if v['met'] else 'NOT met'} ({v['ratio']:.1f}x, Dice "
             f"{v['dice_fluxpy']:.3f} vs {v['dice_anchor']:.3f})"
         )
@@ -396,6 +407,7 @@ def main() -> None:
             "dice_ignores_cdnet_170": True,
             "rows": rows,
             "targets_vs_sitk": targets,
+            "targets_vs_sitk_ir_only": targets_ir,
             "target_under_2ms": bool(under),
             "fluxpy_ms_per_320x240": per_320x240,
         }
