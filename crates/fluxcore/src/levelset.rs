@@ -681,14 +681,12 @@ const RUN_GAP: u32 = 2 * CHUNK as u32;
 pub struct ContourSolver {
     phi: Padded,
     speed: Speed,
-    flat: Vec<f32>,
     delta: Vec<f32>,
     spans: Vec<Span>,
     runs: Vec<Span>,
     band_weight: Vec<f32>,
     inside: Vec<bool>,
     front: Vec<(u32, f32)>,
-    edt: EdtScratch,
     near: NearScratch,
 }
 
@@ -729,9 +727,23 @@ impl ContourSolver {
         }
         self.inside.clear();
         self.inside.extend_from_slice(init);
-        self.flat.resize(n, 0.0);
-        signed_distance(&self.inside, width, height, &mut self.flat, &mut self.edt);
-        self.phi.load(&self.flat, width, height);
+        // The start: the signed distance, exact on the band and its stencil's reach, as
+        // every reinitialisation makes it (beyond, only the sign matters).
+        self.phi.reshape(width, height);
+        let st = self.phi.stride();
+        signed_distance_near(
+            &self.inside,
+            width,
+            height,
+            cfg.band.ceil() as usize + 2,
+            &mut self.phi.data,
+            OutLayout {
+                start: st + 1,
+                stride: st,
+            },
+            &mut self.near,
+        );
+        replicate_border(&mut self.phi);
         self.rebuild_band(cfg.band);
         let mut stats = ContourStats {
             dt,
