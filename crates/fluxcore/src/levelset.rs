@@ -226,16 +226,18 @@ pub fn signed_distance(
 }
 
 /// Scratch of [`signed_distance_near`]: squared, capped column distances and their row
-/// minima on a grid padded by `reach` columns on both sides of every row.
+/// minima on a grid padded by `reach` columns on both sides of every row. They are small
+/// integers (at most `(reach + 1)^2 + reach^2`, below 2^16 for any valid band), so u16
+/// holds them exactly and a vector holds twice as many as in f32.
 #[derive(Debug, Default, Clone)]
 struct NearScratch {
-    col_in: Vec<f32>,
-    col_out: Vec<f32>,
-    best_in: Vec<f32>,
-    best_out: Vec<f32>,
-    run_in: Vec<f32>,
-    run_out: Vec<f32>,
-    inside: Vec<f32>,
+    col_in: Vec<u16>,
+    col_out: Vec<u16>,
+    best_in: Vec<u16>,
+    best_out: Vec<u16>,
+    run_in: Vec<u16>,
+    run_out: Vec<u16>,
+    outside: Vec<u16>,
 }
 
 /// Where [`signed_distance_near`] writes: pixel `(y, x)` goes to `start + y * stride + x`.
@@ -249,7 +251,8 @@ struct OutLayout {
 /// `+-(reach + 0.5)` beyond (the sign is always right). A pixel within Euclidean distance
 /// `reach` of another lies within `reach` columns of it, so per-column distances followed by
 /// a `2 reach + 1` minimum along the rows are exact there: linear in the pixels, no
-/// divisions. Used for the reinitialisations, where only the narrow band matters.
+/// divisions, integer arithmetic. Used for the reinitialisations, where only the narrow
+/// band matters. `reach` must be at most 180 (the squares stay below 2^16).
 fn signed_distance_near(
     mask: &[bool],
     width: usize,
@@ -262,21 +265,23 @@ fn signed_distance_near(
     if width == 0 || height == 0 {
         return;
     }
-    let cap = (reach + 1) as f32;
+    debug_assert!(reach <= 180);
+    let cap = (reach + 1) as u16;
     let stride = width + 2 * reach;
     let len = stride * height;
-    // The ghost columns hold the cap: never below a real candidate, so never chosen.
+    // The ghost columns hold the squared cap: never below a real candidate, so never
+    // chosen.
     for v in [&mut s.col_in, &mut s.col_out] {
         v.clear();
-        v.resize(len, cap);
+        v.resize(len, cap * cap);
     }
     near_columns(mask, width, height, reach, cap, s);
     near_rows(mask, width, height, reach, cap, s, phi, layout);
 }
 
-/// The column passes of [`signed_distance_near`]: the vertical distance to the nearest
-/// inside (`col_in`) and outside (`col_out`) pixel of the same column, capped; one pass
-/// down the rows and one up, each over whole rows at once and branch-free, so they
+/// The column passes of [`signed_distance_near`]: the squared vertical distance to the
+/// nearest inside (`col_in`) and outside (`col_out`) pixel of the same column, capped; one
+/// pass down the rows and one up, each over whole rows at once and branch-free, so they
 /// vectorise.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
 fn near_columns(
@@ -284,15 +289,14 @@ fn near_columns(
     width: usize,
     height: usize,
     reach: usize,
-    cap: f32,
+    cap: u16,
     s: &mut NearScratch,
 ) {
     let stride = width + 2 * reach;
-    // 1 inside, 0 outside, per pixel: x * 1 = x and x * 0 = 0 exactly, so the selects
-    // below are products.
-    s.inside.clear();
-    s.inside
-        .extend(mask.iter().map(|&m| f32::from(u8::from(m))));
+    // All ones outside, 0 inside: the selects below are bitwise ands.
+    s.outside.clear();
+    s.outside
+        .extend(mask.iter().map(|&m| u16::from(m).wrapping_sub(1)));
     for down in [true, false] {
         s.run_in.clear();
         s.run_in.resize(width, cap);
@@ -300,20 +304,22 @@ fn near_columns(
         s.run_out.resize(width, cap);
         for k in 0..height {
             let y = if down { k } else { height - 1 - k };
-            let m = &s.inside[y * width..(y + 1) * width];
+            let out = &s.outside[y * width..(y + 1) * width];
             let row = y * stride + reach..y * stride + reach + width;
             let (cin, cout) = (&mut s.col_in[row.clone()], &mut s.col_out[row]);
             let (rin, rout) = (&mut s.run_in[..width], &mut s.run_out[..width]);
             for x in 0..width {
-                let inside = m[x];
-                rin[x] = (rin[x] + 1.0).min(cap) * (1.0 - inside);
-                rout[x] = (rout[x] + 1.0).min(cap) * inside;
+                let o = out[x];
+                rin[x] = (rin[x] + 1).min(cap) & o;
+                rout[x] = (rout[x] + 1).min(cap) & !o;
                 if down {
                     cin[x] = rin[x];
                     cout[x] = rout[x];
                 } else {
-                    cin[x] = cin[x].min(rin[x]);
-                    cout[x] = cout[x].min(rout[x]);
+                    // The last pass also squares them, for the row pass.
+                    let (vin, vout) = (cin[x].min(rin[x]), cout[x].min(rout[x]));
+                    cin[x] = vin * vin;
+                    cout[x] = vout * vout;
                 }
             }
         }
@@ -330,28 +336,25 @@ fn near_rows(
     width: usize,
     height: usize,
     reach: usize,
-    cap: f32,
+    cap: u16,
     s: &mut NearScratch,
     phi: &mut [f32],
     layout: OutLayout,
 ) {
     let stride = width + 2 * reach;
     let len = stride * height;
-    for v in s.col_in.iter_mut().chain(s.col_out.iter_mut()) {
-        *v *= *v;
-    }
     let cap2 = cap * cap;
     s.best_in.clear();
     s.best_in.extend_from_slice(&s.col_in);
     s.best_out.clear();
     s.best_out.extend_from_slice(&s.col_out);
     for d in 1..=reach.min(len / 2) {
-        let dd = (d * d) as f32;
+        let dd = (d * d) as u16;
         let n = len - 2 * d;
         for (col, best) in [(&s.col_in, &mut s.best_in), (&s.col_out, &mut s.best_out)] {
             let (lo, hi, b) = (&col[..n], &col[2 * d..2 * d + n], &mut best[d..d + n]);
             for ((b, &l), &h) in b.iter_mut().zip(lo).zip(hi) {
-                *b = b.min(dd + l.min(h));
+                *b = (*b).min(dd + l.min(h));
             }
         }
     }
@@ -362,8 +365,8 @@ fn near_rows(
         let o = layout.start + y * layout.stride;
         let out = &mut phi[o..o + width];
         for x in 0..width {
-            let din = bin[x].min(cap2).sqrt();
-            let dout = bout[x].min(cap2).sqrt();
+            let din = f32::from(bin[x].min(cap2)).sqrt();
+            let dout = f32::from(bout[x].min(cap2)).sqrt();
             out[x] = if m[x] { 0.5 - dout } else { din - 0.5 };
         }
     }
