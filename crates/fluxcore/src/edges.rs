@@ -487,20 +487,45 @@ impl EdgeIndicators {
                 }
             }
         }
-        // Central differences with the smoothed image edge-replicated.
+        // Central differences with the smoothed image edge-replicated: whole rows at once,
+        // the image's first and last columns (where the neighbour outside is the pixel
+        // itself) after.
         let smooth = &s.smooth;
         let rw = rect.width();
+        if rw == 0 {
+            return;
+        }
+        let j0 = rect.x0 - xa;
         for y in rect.y0..rect.y1 {
             let up = (y.saturating_sub(1) - ya) * sw;
             let down = ((y + 1).min(h - 1) - ya) * sw;
             let mid = (y - ya) * sw;
             let base = (y - rect.y0) * rw;
-            for x in rect.x0..rect.x1 {
-                let left = x.saturating_sub(1) - xa;
-                let right = (x + 1).min(w - 1) - xa;
-                let i = base + (x - rect.x0);
-                gx[i] = 0.5 * (smooth[mid + right] - smooth[mid + left]);
-                gy[i] = 0.5 * (smooth[down + x - xa] - smooth[up + x - xa]);
+            let (up, down, row) = (
+                &smooth[up + j0..up + j0 + rw],
+                &smooth[down + j0..down + j0 + rw],
+                &smooth[mid..mid + sw],
+            );
+            let gy = &mut gy[base..base + rw];
+            for ((g, &d), &u) in gy.iter_mut().zip(down).zip(up) {
+                *g = 0.5 * (d - u);
+            }
+            let gx = &mut gx[base..base + rw];
+            // Pixel k has smoothed neighbours row[j0 + k - 1] and row[j0 + k + 1].
+            let k0 = usize::from(rect.x0 == 0);
+            let k1 = rw - usize::from(rect.x1 == w);
+            if k1 > k0 {
+                let (left, right) = (&row[j0 + k0 - 1..], &row[j0 + k0 + 1..]);
+                for ((g, &r), &l) in gx[k0..k1].iter_mut().zip(right).zip(left) {
+                    *g = 0.5 * (r - l);
+                }
+            }
+            if rect.x0 == 0 {
+                gx[0] = 0.5 * (row[(j0 + 1).min(sw - 1)] - row[j0]);
+            }
+            if rect.x1 == w && (rw > 1 || rect.x0 != 0) {
+                let j = j0 + rw - 1;
+                gx[rw - 1] = 0.5 * (row[j] - row[j.saturating_sub(1)]);
             }
         }
     }
@@ -555,4 +580,62 @@ pub fn check_inputs(ir: FrameView<'_>, rgb: Option<ColorView<'_>>) -> Result<()>
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{Array2, Array3};
+
+    /// The per-blob path (`fused_rect` on a rectangle) gives the values of the whole-frame
+    /// maps there, for rectangles inside the image and on each of its borders, down to
+    /// one-pixel-wide images.
+    #[test]
+    fn rectangles_match_the_whole_frame() {
+        let mut state = 7u32;
+        let mut next = move || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            state >> 8
+        };
+        for (h, w) in [(23, 31), (9, 1), (1, 12), (2, 2), (17, 5)] {
+            let ir = Array2::from_shape_fn((h, w), |_| (next() % 256) as u8);
+            let rgb = Array3::from_shape_fn((h, w, 3), |_| (next() % 256) as u8);
+            let edges = EdgeIndicators::new(EdgeConfig::default()).unwrap();
+            let maps = edges
+                .compute(FrameView::U8(ir.view()), Some(ColorView::U8(rgb.view())))
+                .unwrap();
+            let mut scratch = EdgeScratch::default();
+            let mut rects = vec![Rect::full(h, w)];
+            for _ in 0..40 {
+                let (ya, yb) = (next() as usize % h, next() as usize % h);
+                let (xa, xb) = (next() as usize % w, next() as usize % w);
+                rects.push(Rect {
+                    y0: ya.min(yb),
+                    y1: ya.max(yb) + 1,
+                    x0: xa.min(xb),
+                    x1: xa.max(xb) + 1,
+                });
+            }
+            for r in rects {
+                let mut g = vec![0.0f32; r.area()];
+                edges.fused_rect(
+                    FrameView::U8(ir.view()),
+                    Some(ColorView::U8(rgb.view())),
+                    r,
+                    &mut scratch,
+                    &mut g,
+                );
+                for y in r.y0..r.y1 {
+                    for x in r.x0..r.x1 {
+                        let got = g[(y - r.y0) * r.width() + x - r.x0];
+                        let want = maps.g_f[(y, x)];
+                        assert!(
+                            (got - want).abs() <= 1e-6,
+                            "{h}x{w} image, {r:?}, ({y}, {x}): {got} vs {want}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }
