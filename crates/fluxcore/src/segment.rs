@@ -284,7 +284,10 @@ impl Segmenter {
             }
         }
         self.fgm.clear();
-        self.fgm.extend(motion.iter().copied());
+        match motion.as_slice() {
+            Some(m) => self.fgm.extend_from_slice(m),
+            None => self.fgm.extend(motion.iter().copied()),
+        }
         self.fgm_labels.resize(h * w, 0);
         let n_blobs =
             label_components(&self.fgm, w, h, &mut self.fgm_labels, &mut self.morph) as usize;
@@ -301,15 +304,24 @@ impl Segmenter {
                 x1: 0,
             };
         }
+        // Most of the frame is background: whole chunks of it are skipped with one
+        // vectorised test.
+        const SKIP: usize = 32;
         for y in 0..h {
             let row = &self.fgm_labels[y * w..(y + 1) * w];
-            for (x, &l) in row.iter().enumerate() {
-                if l > 0 {
-                    let r = &mut self.jobs[l as usize - 1].rect;
-                    r.y0 = r.y0.min(y);
-                    r.y1 = r.y1.max(y + 1);
-                    r.x0 = r.x0.min(x);
-                    r.x1 = r.x1.max(x + 1);
+            for (c, chunk) in row.chunks(SKIP).enumerate() {
+                if chunk.iter().fold(0, |a, &l| a | l) == 0 {
+                    continue;
+                }
+                for (k, &l) in chunk.iter().enumerate() {
+                    if l > 0 {
+                        let x = c * SKIP + k;
+                        let r = &mut self.jobs[l as usize - 1].rect;
+                        r.y0 = r.y0.min(y);
+                        r.y1 = r.y1.max(y + 1);
+                        r.x0 = r.x0.min(x);
+                        r.x1 = r.x1.max(x + 1);
+                    }
                 }
             }
         }
