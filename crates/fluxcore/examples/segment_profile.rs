@@ -5,7 +5,7 @@
 //! speed change left the results bit-identical) and the F-measure of FGM and FGR against
 //! the scene's ground truth (CDnet rules: 255 moving; 0 and 50 negative; 85 and 170
 //! ignored). The optional TOML file is a pipeline configuration: its `[flux]` and
-//! `[segment.*]` sections are used.
+//! `[segment.*]` sections are used. RAYON_NUM_THREADS sets the workers.
 
 use fluxcore::flux::VideoView;
 use fluxcore::synth::{scene, SceneName};
@@ -45,17 +45,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (_, masks) = ft.process_video(VideoView::U8(s.ir.view()))?;
     let mut seg = Segmenter::new(cfg.segment)?;
     let (mut fgm_c, mut fgr_c) = ([0usize; 3], [0usize; 3]);
+    // Inside a pool, as fluxpy and the CLI run it.
+    let pool = rayon::ThreadPoolBuilder::new().build()?;
     let start = std::time::Instant::now();
     let (mut regions, mut iters, mut blobs, mut conv) = (0usize, 0usize, 0usize, 0usize);
     let mut checksum = 0u64;
     for r in 0..repeats {
         for t in 0..s.ir.dim().0 {
             let motion = masks.index_axis(Axis(0), t);
-            let (labels, st) = seg.segment(
-                FrameView::U8(s.ir.index_axis(Axis(0), t)),
-                Some(ColorView::U8(s.rgb.index_axis(Axis(0), t))),
-                motion,
-            )?;
+            let (ir, rgb) = (s.ir.index_axis(Axis(0), t), s.rgb.index_axis(Axis(0), t));
+            let (labels, st) =
+                pool.install(|| seg.segment(FrameView::U8(ir), Some(ColorView::U8(rgb)), motion))?;
             regions += st.regions;
             checksum = labels.iter().enumerate().fold(checksum, |h, (i, &l)| {
                 h.wrapping_mul(31)
