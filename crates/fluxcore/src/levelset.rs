@@ -1015,6 +1015,42 @@ mod tests {
         }
     }
 
+    #[test]
+    fn banded_distance_is_exact_at_the_widest_band() {
+        // band = 50 (the largest valid) needs reach 52: the u16 squares must not overflow.
+        let (w, h) = (150, 140);
+        let mask: Vec<bool> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                (x - 40.0).hypot(y - 70.0) < 12.0 || (x > 110.0 && y > 20.0 && y < 30.0)
+            })
+            .collect();
+        let mut exact = vec![0.0; w * h];
+        signed_distance(&mask, w, h, &mut exact, &mut EdtScratch::default());
+        let reach = 52;
+        let mut near = vec![0.0; w * h];
+        let layout = OutLayout {
+            start: 0,
+            stride: w,
+        };
+        signed_distance_near(
+            &mask,
+            w,
+            h,
+            reach,
+            &mut near,
+            layout,
+            &mut NearScratch::default(),
+        );
+        for (a, b) in near.iter().zip(&exact) {
+            if b.abs() <= reach as f32 - 0.5 {
+                assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+            } else {
+                assert!(a.abs() >= reach as f32 - 0.5 - 1e-4 && a.signum() == b.signum());
+            }
+        }
+    }
+
     fn area_radius(mask: &[bool]) -> f32 {
         (mask.iter().filter(|&&m| m).count() as f32 / std::f32::consts::PI).sqrt()
     }
