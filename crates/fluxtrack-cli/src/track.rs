@@ -270,6 +270,18 @@ fn grey_to_rgb(f: &Frame) -> Array3<u8> {
     }
 }
 
+/// The colour frame the next result's overlay is drawn on (results come `latency` frames
+/// after their input, in order); an empty one when no overlays are drawn.
+fn next_background(backgrounds: &mut VecDeque<Array3<u8>>, overlays: bool) -> Array3<u8> {
+    if overlays {
+        backgrounds
+            .pop_front()
+            .unwrap_or_else(|| Array3::zeros((1, 1, 3)))
+    } else {
+        Array3::zeros((0, 0, 3))
+    }
+}
+
 fn json_string(s: &str) -> String {
     let mut out = String::with_capacity(s.len() + 2);
     out.push('"');
@@ -412,27 +424,14 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
                 }
                 let rgb_view = rgb.as_ref().map(|a| ColorView::U8(a.view()));
                 if let Some(f) = pipeline.update(ir.view(), rgb_view)? {
-                    let bg = if args.overlays {
-                        backgrounds
-                            .pop_front()
-                            .unwrap_or_else(|| Array3::zeros((1, 1, 3)))
-                    } else {
-                        Array3::zeros((0, 0, 3))
-                    };
-                    out.write(&f, &bg)?;
+                    out.write(&f, &next_background(&mut backgrounds, args.overlays))?;
                     progress.inc(1);
                 }
             }
         }
         let (tail, summary): (Vec<OwnedFrameOutput>, TrackingSummary) = pipeline.finish()?;
         for f in &tail {
-            let bg = if args.overlays {
-                backgrounds
-                    .pop_front()
-                    .unwrap_or_else(|| Array3::zeros((1, 1, 3)))
-            } else {
-                Array3::zeros((0, 0, 3))
-            };
+            let bg = next_background(&mut backgrounds, args.overlays);
             let view = FrameOutput {
                 index: f.index,
                 motion: f.motion.view(),
