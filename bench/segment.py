@@ -41,10 +41,11 @@ import numpy as np  # noqa: E402
 
 import fluxpy  # noqa: E402
 
-# fluxpy's IR edge indicator g_IR = exp(-|grad(G_sigma * I)| / contrast) with its defaults;
-# both anchors get the same scale so that they see the same edges as fluxpy's IR channel.
-EDGE_SIGMA = 1.0
-IR_CONTRAST = 3.0
+# fluxpy's IR edge indicator g_IR = exp(-|grad(G_sigma * I)| / contrast) with its defaults,
+# read from fluxpy so that they cannot drift apart: the exp anchor gets the very same function.
+_DEFAULTS = fluxpy.Segmenter().config
+EDGE_SIGMA = float(_DEFAULTS["sigma"])
+IR_CONTRAST = float(_DEFAULTS["ir_contrast"])
 
 
 def missing(package: str, pip_name: str) -> SystemExit:
@@ -136,7 +137,7 @@ def sitk_runner(
         ir = sitk.GetImageFromArray(scene.ir[t].astype(np.float32))
         grad = sitk.GradientMagnitudeRecursiveGaussian(ir, sigma=EDGE_SIGMA)
         if feature == "exp":
-            # exp(-|grad(G_1 * I)| / 3): the very function of fluxpy's g_IR.
+            # exp(-|grad(G_1 * I)| / s_IR): the very function of fluxpy's g_IR.
             g = sitk.Exp(grad * (-1.0 / IR_CONTRAST))
         else:
             # ITK's usual edge potential, 1 / (1 + exp(-(|grad| - beta) / alpha)), alpha < 0.
@@ -246,7 +247,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=0, help="fluxpy threads (0 = all cores)")
     parser.add_argument("--sitk-threads", type=int, default=2, help="SimpleITK threads")
     parser.add_argument("--sitk-iterations", type=int, default=200)
-    # Sigmoid(-0.5, 3): a soft step at fluxpy's IR contrast (3 grey levels per pixel; the
+    # Sigmoid(-0.5, 3): a soft step at 3 grey levels per pixel (the
     # smoothed IR gradient is ~2 inside people, ~12 on their outline). It was the best of
     # (-1, 5), (-2, 10), (-1, 10) and (-0.5, 3) tried on 'crossing': the strong anchor.
     parser.add_argument(

@@ -97,7 +97,7 @@ def get_num_threads() -> int:
 class Segmenter:
     """Motion-constrained segmentation (Algorithm 1): FGM blobs to FGR object labels.
 
-    Keyword options (defaults): sigma=1.0, ir_contrast=3.0, rgb_contrast=20.0,
+    Keyword options (defaults): sigma=1.0, ir_contrast=2.5, rgb_contrast=25.0,
     color_edge="beltrami" ("cumani", "harris", "shi_tomasi"), harris_k=0.5, fusion="min"
     ("ir", "rgb", "tensor"), ir_weight=3.0, c=1.0, max_iterations=110, band=3.0, cfl=0.5,
     margin=3, convergence=0.05, split=True, se1_radius=3, se2_radius=2, min_part_area=60,
@@ -126,8 +126,8 @@ def edge_indicators(
     rgb: npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32] | None = None,
     *,
     sigma: float = 1.0,
-    ir_contrast: float = 3.0,
-    rgb_contrast: float = 20.0,
+    ir_contrast: float = 2.5,
+    rgb_contrast: float = 25.0,
     color_edge: str = "beltrami",
     harris_k: float = 0.5,
     fusion: str = "min",

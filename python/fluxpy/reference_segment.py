@@ -227,7 +227,7 @@ def smoothed_gradient(img: np.ndarray, sigma: float) -> tuple[np.ndarray, np.nda
     return gx.astype(np.float32), gy.astype(np.float32)
 
 
-def g_ir(ir: np.ndarray, sigma: float = 1.0, contrast: float = 3.0) -> np.ndarray:
+def g_ir(ir: np.ndarray, sigma: float = 1.0, contrast: float = 2.5) -> np.ndarray:
     """Infrared edge indicator, eq. 17, with a contrast scale.
 
     Parameters
@@ -252,7 +252,7 @@ def g_ir(ir: np.ndarray, sigma: float = 1.0, contrast: float = 3.0) -> np.ndarra
 
 
 def color_structure_tensor(
-    rgb: np.ndarray, sigma: float = 1.0, contrast: float = 20.0
+    rgb: np.ndarray, sigma: float = 1.0, contrast: float = 25.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """2-D colour structure tensor ``J_C``, eq. 18 (no neighbourhood integration).
 
@@ -302,7 +302,7 @@ def tensor_eigenvalues(
 def g_rgb(
     rgb: np.ndarray,
     sigma: float = 1.0,
-    contrast: float = 20.0,
+    contrast: float = 25.0,
     color_edge: str = "beltrami",
     harris_k: float = 0.5,
 ) -> np.ndarray:
@@ -343,8 +343,8 @@ def edge_indicators(
     ir: np.ndarray,
     rgb: np.ndarray | None = None,
     sigma: float = 1.0,
-    ir_contrast: float = 3.0,
-    rgb_contrast: float = 20.0,
+    ir_contrast: float = 2.5,
+    rgb_contrast: float = 25.0,
     color_edge: str = "beltrami",
     harris_k: float = 0.5,
     fusion: str = "min",

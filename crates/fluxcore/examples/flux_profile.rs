@@ -29,15 +29,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pool = rayon::ThreadPoolBuilder::new().build()?;
     let start = std::time::Instant::now();
     let mut on = 0usize;
+    // FNV-style hash of the sampled traces' bits: equal only for bit-identical results.
+    let mut checksum = 0xcbf2_9ce4_8422_2325u64;
     for i in 0..n {
         let frame = FrameView::U8(video.index_axis(ndarray::Axis(0), i % 16));
+        // Counting every mask would be a tenth of the time at 1080p: sample one in 64.
         if let Some(r) = pool.install(|| ft.push(frame))? {
-            on += r.mask.iter().filter(|&&m| m).count();
+            if i % 64 == 0 {
+                on += 64 * r.mask.iter().filter(|&&m| m).count();
+                checksum = r.trace.iter().fold(checksum, |c, v| {
+                    (c ^ u64::from(v.to_bits())).wrapping_mul(0x100_0000_01b3)
+                });
+            }
         }
     }
     let dt = start.elapsed().as_secs_f64();
     println!(
-        "{w}x{h}: {:.1} fps ({:.3} ms/frame), mean mask pixels {}",
+        "{w}x{h}: {:.1} fps ({:.3} ms/frame), mean mask pixels {}, trace checksum {checksum:016x}",
         n as f64 / dt,
         1e3 * dt / n as f64,
         on / n.max(1)

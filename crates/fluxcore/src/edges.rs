@@ -14,13 +14,27 @@
 //! Raw gradients of 8-bit images are tens of grey levels per pixel at object boundaries, so
 //! `exp(-|grad|)` would be ~0 on every faint texture line and useless as a stopping function.
 //! Gradients are therefore divided by a contrast scale in input units per pixel before the
-//! exponential: `s_IR` (`ir_contrast`) and `s_RGB` (`rgb_contrast`). The defaults were chosen
-//! on the generator's scenes and the OTCBVS pairs (8-bit): the smoothed IR gradient is about
-//! 0.8 grey levels/px on the background (median) and about 10 at people's outlines, so
-//! `s_IR = 3` gives `g_IR` ~ 0.77 on the background and ~ 0.04 on outlines; the RGB gradient
-//! norm over the three channels is about 3 on the background, up to 18 on paving joints and
-//! about 40 at outlines, so `s_RGB = 20` gives `g_RGB` ~ 0.98, ~ 0.45 and ~ 0.02. For uint16
-//! or float input scale both by the ratio of your units to 8-bit grey levels.
+//! exponential: `s_IR` (`ir_contrast`) and `s_RGB` (`rgb_contrast`). The defaults follow from
+//! the gradients of the generator's scenes and the OTCBVS pairs (8-bit, sigma = 1), with IR
+//! as the decisive stop (thermal outlines are sharp and cast shadows do not show in IR) and
+//! colour as the one that completes it where IR contrast is weak:
+//! * the smoothed IR gradient is about 0.8 grey levels/px on the background (median) and
+//!   about 10 at people's outlines, so `s_IR = 2.5` gives `g_IR` ~ 0.73 on the background
+//!   and ~ 0.02 on outlines;
+//! * the RGB gradient norm over the three channels (`sqrt(trace J_C)`, so that an edge gives
+//!   `g_RGB ~ exp(-(norm / s_RGB)^2)`) is about 3 on the background, up to 18 on paving
+//!   joints, 21–28 at the edges of cast shadows and 37–48 at outlines (medians), so
+//!   `s_RGB = 25` gives `g_RGB` ~ 1 on the background, ~ 0.6 on joints, ~ 0.4 on shadow
+//!   edges (the contour slows there but passes) and ~ 0.03–0.1 on outlines.
+//!
+//! These (2.5, 25) replaced (3, 20), which held contours on shadow edges and let them eat
+//! thin legs. Over the five generated scenes (`examples/segment_claims.py`) F of FGR went
+//! from 0.984 / 0.973 / 0.982 / 0.666 / 0.768 (crossing, side_by_side, shadows, camouflage,
+//! traffic) to 0.989 / 0.982 / 0.980 / 0.666 / 0.787, and the cast-shadow pixels left in
+//! FGR fell by two thirds. A sharper IR stop (`s_IR = 2`) made vehicles keep their shadow
+//! between the wheels (2.7% of traffic's FGR); a weaker colour one (`s_RGB = 30`) lowered
+//! shadows to 0.967. For uint16 or float input scale both by the ratio of your units to
+//! 8-bit grey levels.
 //!
 //! The paper's Beltrami function `exp(-|det E|)` is at most `1/e` (det E >= 1); we use
 //! `exp(-(det E - 1))` so that `g_RGB` is normalised to (0, 1] as eq. 27 requires (flat
@@ -155,8 +169,8 @@ impl Default for EdgeConfig {
     fn default() -> Self {
         EdgeConfig {
             sigma: 1.0,
-            ir_contrast: 3.0,
-            rgb_contrast: 20.0,
+            ir_contrast: 2.5,
+            rgb_contrast: 25.0,
             color_edge: ColorEdge::Beltrami,
             harris_k: 0.5,
             fusion: Fusion::Min,

@@ -67,7 +67,7 @@ impl<'py> Inputs<'py> {
 
 /// g_IR, g_RGB and the fused g_F of one frame, each float32 (H, W) in (0, 1].
 #[pyfunction]
-#[pyo3(signature = (ir, rgb=None, *, sigma=1.0, ir_contrast=3.0, rgb_contrast=20.0,
+#[pyo3(signature = (ir, rgb=None, *, sigma=1.0, ir_contrast=2.5, rgb_contrast=25.0,
     color_edge="beltrami", harris_k=0.5, fusion="min", ir_weight=3.0))]
 #[allow(clippy::too_many_arguments)]
 pub fn edge_indicators<'py>(
