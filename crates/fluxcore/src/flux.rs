@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::filters::{correlate_padded, madd, replicate_margins, Kernel};
 use crate::frame::{FrameView, PixelType};
-use crate::morphology::{postprocess_mask, MorphScratch};
+use crate::morphology::{packed_words, postprocess_packed, unpack, MorphScratch};
 
 /// Configuration of [`FluxTensor`]; `Default` holds the paper's values.
 ///
@@ -139,12 +139,13 @@ impl FluxFrameRef<'_> {
     }
 }
 
-/// Rows per band of the spatial passes: one band per 64 rows, between 4 and 16 bands (a
-/// band's first halo rows are computed twice, so few, tall bands waste less; four or more
-/// keep a few cores busy), and at least 16 rows. It depends on the frame size only, so the
-/// results are the same bits for any thread count.
+/// Rows per band of the spatial passes: one band per 128 rows, between 4 and 16 bands (a
+/// band's first `W / 2 + n_ds / 2` rows are computed twice, so few, tall bands waste less:
+/// 4% at 1080p against 9% with 64-row bands; four or more keep a few cores busy), and at
+/// least 16 rows. It depends on the frame size only, so the results are the same bits for
+/// any thread count.
 fn band_rows(height: usize) -> usize {
-    let bands = (height / 64).clamp(4, 16);
+    let bands = (height / 128).clamp(4, 16);
     height.div_ceil(bands).max(16)
 }
 
@@ -277,6 +278,9 @@ struct Buffers {
     band_rows: usize,
     /// Running temporal mean of the energy FIFO = trace(J_F) once the FIFO is full.
     trace: Vec<f32>,
+    /// The thresholded trace, bit-packed ([`packed_words`] per row), post-processed in place.
+    mask_bits: Vec<u64>,
+    /// `mask_bits` unpacked: the result's mask.
     mask: Vec<bool>,
     morph: MorphScratch,
 }
@@ -410,6 +414,7 @@ impl FluxTensor {
             bands: vec![band; n_bands],
             band_rows: rows,
             trace: vec![0.0; h * w],
+            mask_bits: vec![0; packed_words(w) * h],
             mask: vec![false; h * w],
             morph: MorphScratch::default(),
         });
@@ -522,22 +527,23 @@ impl FluxTensor {
         };
         let chunk = b.band_rows * w;
         let rows = b.band_rows;
+        let words = packed_words(w);
         current[0]
             .par_chunks_mut(chunk)
             .zip(b.trace.par_chunks_mut(chunk))
-            .zip(b.mask.par_chunks_mut(chunk))
+            .zip(b.mask_bits.par_chunks_mut(rows * words))
             .zip(b.bands.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (((energy, trace), mask), scratch))| {
-                run_band(&ctx, i * rows, energy, trace, mask, scratch);
+            .for_each(|(i, (((energy, trace), mask_bits), scratch))| {
+                run_band(&ctx, i * rows, energy, trace, mask_bits, scratch);
             });
         self.energy_count += 1;
         if self.energy_count < n_at {
             return false;
         }
         let cfg = &self.config;
-        postprocess_mask(
-            &mut b.mask,
+        postprocess_packed(
+            &mut b.mask_bits,
             w,
             h,
             cfg.closing_radius,
@@ -545,6 +551,7 @@ impl FluxTensor {
             cfg.min_area,
             &mut b.morph,
         );
+        unpack(&b.mask_bits, w, h, &mut b.mask);
         self.frames_out += 1;
         true
     }
@@ -716,13 +723,13 @@ fn run_band<'a>(
     y0: usize,
     slot: &mut [f32],
     trace: &mut [f32],
-    mask: &mut [bool],
+    mask_bits: &mut [u64],
     s: &mut BandScratch,
 ) {
     if multiversion::target::target_cfg_f!(target_feature = "fma") {
-        band_impl::<true>(ctx, y0, slot, trace, mask, s);
+        band_impl::<true>(ctx, y0, slot, trace, mask_bits, s);
     } else {
-        band_impl::<false>(ctx, y0, slot, trace, mask, s);
+        band_impl::<false>(ctx, y0, slot, trace, mask_bits, s);
     }
 }
 
@@ -800,10 +807,11 @@ fn band_impl<const FMA: bool>(
     y0: usize,
     slot: &mut [f32],
     trace: &mut [f32],
-    mask: &mut [bool],
+    mask_bits: &mut [u64],
     s: &mut BandScratch,
 ) {
     let (h, w) = (ctx.h, ctx.w);
+    let words = packed_words(w);
     let rows = slot.len() / w;
     let n_ds = ctx.px.len();
     let hs = n_ds / 2;
@@ -845,11 +853,7 @@ fn band_impl<const FMA: bool>(
         replicate_margins(&mut s.col_sum, r);
         correlate_padded::<FMA>(&s.col_sum, r, ctx.box_weights, &mut s.row_a, None);
         let row = i * w..(i + 1) * w;
-        let (slot_row, trace_row, mask_row) = (
-            &mut slot[row.clone()],
-            &mut trace[row.clone()],
-            &mut mask[row],
-        );
+        let (slot_row, trace_row) = (&mut slot[row.clone()], &mut trace[row]);
         if ctx.recompute {
             let off = (y0 + i) * w;
             trace_row.copy_from_slice(&s.row_a);
@@ -868,8 +872,35 @@ fn band_impl<const FMA: bool>(
                 *e = new;
             }
         }
-        for (m, &t) in mask_row.iter_mut().zip(trace_row.iter()) {
-            *m = t > ctx.threshold;
+        threshold_row(
+            trace_row,
+            ctx.threshold,
+            &mut mask_bits[i * words..(i + 1) * words],
+        );
+    }
+}
+
+/// Packs `trace > threshold` of one row into bits (bit `x % 64` of word `x / 64`, the bits
+/// past the row's end clear); whole words through fixed-size arrays, which vectorise.
+#[inline(always)]
+fn threshold_row(trace: &[f32], threshold: f32, bits: &mut [u64]) {
+    let mut chunks = trace.chunks_exact(64);
+    for (chunk, word) in (&mut chunks).zip(bits.iter_mut()) {
+        if let Ok(c) = <&[f32; 64]>::try_from(chunk) {
+            let mut w = 0u64;
+            for (j, &t) in c.iter().enumerate() {
+                w |= u64::from(t > threshold) << j;
+            }
+            *word = w;
+        }
+    }
+    let rest = chunks.remainder();
+    if !rest.is_empty() {
+        if let Some(word) = bits.get_mut(trace.len() / 64) {
+            *word = rest
+                .iter()
+                .enumerate()
+                .fold(0u64, |w, (j, &t)| w | (u64::from(t > threshold) << j));
         }
     }
 }

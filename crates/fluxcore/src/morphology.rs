@@ -22,7 +22,10 @@ pub struct Run {
 #[derive(Debug, Default, Clone)]
 pub struct MorphScratch {
     tmp: Vec<bool>,
-    bits: Vec<u64>,
+    /// Byte mask of the closing beyond one word's shift range.
+    tmp_mask: Vec<bool>,
+    /// Packed copy of a byte mask being post-processed.
+    packed: Vec<u64>,
     bits_tmp: Vec<u64>,
     runs: Vec<Run>,
     row_first: Vec<u32>,
@@ -388,75 +391,81 @@ fn pack_row(row: &[bool], dst: &mut [u64]) {
 }
 
 /// Square dilation (`dilate`) or erosion of the packed mask, windows clipped to the image
-/// (outside pixels never count), using `tmp` for the horizontal pass.
+/// (outside pixels never count), using `tmp` for the horizontal pass. Rows in parallel
+/// blocks: the mask is post-processed after the parallel filters, on the critical path.
 fn morph_bits(b: &mut Bits<'_>, r: usize, dilate: bool, tmp: &mut Vec<u64>) {
     let (words, height) = (b.words, b.height);
     let len = b.data.len();
     let tail = b.tail_mask();
     let fill = if dilate { 0 } else { u64::MAX };
-    // tmp = horizontal result, then one row with a neutral word on each side.
     tmp.clear();
-    tmp.resize(len + words + 2, fill);
-    let (horiz, padded) = tmp.split_at_mut(len);
+    tmp.resize(len, fill);
     // A window wider than the row covers it whole: clip the horizontal radius to the row.
     let rh = r.min(63).min(b.width.saturating_sub(1)) as u32;
-    for y in 0..height {
-        padded[1..=words].copy_from_slice(&b.data[y * words..(y + 1) * words]);
-        // Bits past the width are neutral too.
-        padded[words] = (padded[words] & tail) | (fill & !tail);
-        let dst = &mut horiz[y * words..(y + 1) * words];
-        for (i, d) in dst.iter_mut().enumerate() {
-            let (prev, cur, next) = (padded[i], padded[i + 1], padded[i + 2]);
-            let mut acc = cur;
-            for k in 1..=rh {
-                let from_left = (cur << k) | (prev >> (64 - k));
-                let from_right = (cur >> k) | (next << (64 - k));
-                acc = if dilate {
-                    acc | from_left | from_right
-                } else {
-                    acc & from_left & from_right
-                };
+    // Blocks of about 32 KiB of words.
+    let block = (4096 / words).clamp(1, height) * words;
+    tmp.par_chunks_mut(block)
+        .zip(b.data.par_chunks(block))
+        .for_each(|(dst, src)| {
+            for (d, s) in dst.chunks_exact_mut(words).zip(src.chunks_exact(words)) {
+                morph_row_bits(s, d, rh, dilate, tail);
             }
-            *d = acc;
-        }
-        dst[words - 1] &= tail;
-    }
-    let horiz = &horiz[..];
-    let combine = |d: &mut [u64], src: &[u64]| {
-        if dilate {
-            d.iter_mut().zip(src).for_each(|(d, &v)| *d |= v);
+        });
+    let horiz = &tmp[..];
+    b.data
+        .par_chunks_mut(block)
+        .enumerate()
+        .for_each(|(i, out)| {
+            let y0 = i * block / words;
+            for (j, row) in out.chunks_exact_mut(words).enumerate() {
+                let y = y0 + j;
+                row.copy_from_slice(&horiz[y * words..(y + 1) * words]);
+                for yy in y.saturating_sub(r)..=(y + r).min(height - 1) {
+                    if yy == y {
+                        continue;
+                    }
+                    let src = &horiz[yy * words..(yy + 1) * words];
+                    if dilate {
+                        row.iter_mut().zip(src).for_each(|(d, &v)| *d |= v);
+                    } else {
+                        row.iter_mut().zip(src).for_each(|(d, &v)| *d &= v);
+                    }
+                }
+            }
+        });
+}
+
+/// The horizontal pass of [`morph_bits`] on one packed row: pixels outside the row (the
+/// words beyond either end and the bits past the width) are neutral, and stay clear.
+#[inline]
+fn morph_row_bits(src: &[u64], dst: &mut [u64], rh: u32, dilate: bool, tail: u64) {
+    let words = src.len();
+    let fill = if dilate { 0 } else { u64::MAX };
+    let word = |i: usize| -> u64 {
+        if i + 1 == words {
+            (src[i] & tail) | (fill & !tail)
         } else {
-            d.iter_mut().zip(src).for_each(|(d, &v)| *d &= v);
+            src[i]
         }
     };
-    // Vertical: the rows whose window lies inside the image in one sweep per offset, the
-    // first and last r rows with their windows clipped.
-    b.data.copy_from_slice(horiz);
-    if height > 2 * r {
-        let inner = r * words..(height - r) * words;
-        for k in 1..=r {
-            let d = k * words;
-            combine(
-                &mut b.data[inner.clone()],
-                &horiz[inner.start - d..inner.end - d],
-            );
-            combine(
-                &mut b.data[inner.clone()],
-                &horiz[inner.start + d..inner.end + d],
-            );
+    let mut prev = fill;
+    let mut cur = word(0);
+    for (i, d) in dst.iter_mut().enumerate() {
+        let next = if i + 1 < words { word(i + 1) } else { fill };
+        let mut acc = cur;
+        for k in 1..=rh {
+            let from_left = (cur << k) | (prev >> (64 - k));
+            let from_right = (cur >> k) | (next << (64 - k));
+            acc = if dilate {
+                acc | from_left | from_right
+            } else {
+                acc & from_left & from_right
+            };
         }
+        *d = acc;
+        (prev, cur) = (cur, next);
     }
-    let edge_rows = (0..r.min(height)).chain(height.saturating_sub(r).max(r.min(height))..height);
-    for y in edge_rows {
-        for yy in y.saturating_sub(r)..=(y + r).min(height - 1) {
-            if yy != y {
-                combine(
-                    &mut b.data[y * words..(y + 1) * words],
-                    &horiz[yy * words..(yy + 1) * words],
-                );
-            }
-        }
-    }
+    dst[words - 1] &= tail;
 }
 
 /// Collects the runs of `value` of the packed mask into `s.runs` / `s.row_first`.
@@ -549,18 +558,50 @@ pub fn postprocess_mask(
     if width == 0 || height == 0 {
         return;
     }
-    let mut data = std::mem::take(&mut s.bits);
+    let mut data = std::mem::take(&mut s.packed);
+    pack(mask, width, height, &mut data);
+    postprocess_packed(&mut data, width, height, r, fill, min_area, s);
+    unpack(&data, width, height, mask);
+    s.packed = data;
+}
+
+/// Words per row of a bit-packed mask of `width` pixels (see [`postprocess_packed`]).
+pub fn packed_words(width: usize) -> usize {
+    width.div_ceil(64)
+}
+
+/// [`postprocess_mask`] on a bit-packed mask: row `y` is the [`packed_words`] u64 words
+/// `data[y * words..(y + 1) * words]`, pixel `x` is bit `x % 64` of word `x / 64`, and the
+/// bits past the width are clear (they stay clear). The motion detector thresholds straight
+/// into this form, so the mask is packed once, in parallel, and never copied as bytes.
+pub fn postprocess_packed(
+    data: &mut Vec<u64>,
+    width: usize,
+    height: usize,
+    r: usize,
+    fill: bool,
+    min_area: usize,
+    s: &mut MorphScratch,
+) {
+    if width == 0 || height == 0 {
+        return;
+    }
+    let words = packed_words(width);
     let mut tmp = std::mem::take(&mut s.bits_tmp);
     if r >= 64 {
-        // Beyond the shift range of one word: close on the byte mask first.
-        close_square(mask, width, height, r, s);
+        // Beyond the shift range of one word: close on a byte mask.
+        let mut bytes = std::mem::take(&mut s.tmp_mask);
+        bytes.resize(width * height, false);
+        unpack(data, width, height, &mut bytes);
+        close_square(&mut bytes, width, height, r, s);
+        pack(&bytes, width, height, data);
+        s.tmp_mask = bytes;
     }
-    let words = pack(mask, width, height, &mut data);
     let mut b = Bits {
         words,
         width,
         height,
-        data: &mut data,
+        data,
     };
     if r > 0 && r < 64 {
         morph_bits(&mut b, r, true, &mut tmp);
@@ -575,32 +616,82 @@ pub fn postprocess_mask(
             if !s.flag[root as usize] {
                 let run = s.runs[i];
                 let row = &mut b.data[run.row as usize * words..(run.row as usize + 1) * words];
-                for x in run.start as usize..run.end as usize {
-                    row[x / 64] |= 1u64 << (x % 64);
-                }
+                set_bits(row, run.start as usize, run.end as usize, true);
             }
         }
     }
-    collect_runs_bits(&b, true, s);
-    mask.fill(false);
-    let n = s.runs.len();
     if min_area > 1 {
+        collect_runs_bits(&b, true, s);
         link_runs(height, true, s);
-        component_areas(s);
-    }
-    for i in 0..n {
-        let keep = min_area <= 1 || {
+        let n = component_areas(s);
+        for i in 0..n {
             let root = find(&mut s.parent, i as u32) as usize;
-            s.area[root] >= min_area as u64
-        };
-        if keep {
-            let run = s.runs[i];
-            let base = run.row as usize * width;
-            mask[base + run.start as usize..base + run.end as usize].fill(true);
+            if s.area[root] < min_area as u64 {
+                let run = s.runs[i];
+                let row = &mut b.data[run.row as usize * words..(run.row as usize + 1) * words];
+                set_bits(row, run.start as usize, run.end as usize, false);
+            }
         }
     }
-    s.bits = data;
     s.bits_tmp = tmp;
+}
+
+/// Sets (`value`) or clears bits `start..end` of one packed row.
+fn set_bits(row: &mut [u64], start: usize, end: usize, value: bool) {
+    let mut x = start;
+    while x < end {
+        let (word, bit) = (x / 64, x % 64);
+        let n = (64 - bit).min(end - x);
+        let m = if n == 64 {
+            u64::MAX
+        } else {
+            ((1u64 << n) - 1) << bit
+        };
+        if value {
+            row[word] |= m;
+        } else {
+            row[word] &= !m;
+        }
+        x += n;
+    }
+}
+
+/// Unpacks a bit-packed mask (see [`postprocess_packed`]) into `mask`, rows in parallel.
+pub fn unpack(data: &[u64], width: usize, height: usize, mask: &mut [bool]) {
+    let words = packed_words(width);
+    if width == 0 || height == 0 {
+        return;
+    }
+    // Row blocks of about 64k pixels: big enough to amortise a task.
+    let rows = (65536 / width).clamp(1, height);
+    mask[..width * height]
+        .par_chunks_mut(rows * width)
+        .zip(data[..words * height].par_chunks(rows * words))
+        .for_each(|(m, d)| {
+            for (row, src) in m.chunks_exact_mut(width).zip(d.chunks_exact(words)) {
+                unpack_row(src, row);
+            }
+        });
+}
+
+/// Unpacks one row; whole words through fixed-size arrays, which vectorise.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn unpack_row(src: &[u64], row: &mut [bool]) {
+    let full = row.len() / 64;
+    let mut chunks = row.chunks_exact_mut(64);
+    for (chunk, &w) in (&mut chunks).zip(src) {
+        if let Ok(c) = <&mut [bool; 64]>::try_from(chunk) {
+            for (j, b) in c.iter_mut().enumerate() {
+                *b = (w >> j) & 1 == 1;
+            }
+        }
+    }
+    let rest = chunks.into_remainder();
+    if let Some(&w) = src.get(full) {
+        for (j, b) in rest.iter_mut().enumerate() {
+            *b = (w >> j) & 1 == 1;
+        }
+    }
 }
 
 #[cfg(test)]
