@@ -1,5 +1,6 @@
 //! Pushes generated frames through the detector for profiling:
-//! `flux_profile W H N [nopost]` (`nopost`: no closing, hole filling or area filter).
+//! `flux_profile W H N [nopost] [owned]` (`nopost`: no closing, hole filling or area filter;
+//! `owned`: copy each result into owned arrays, as fluxpy does).
 //!
 //! Runs inside a rayon pool, as fluxpy and the CLI do, so that the serial steps run on a
 //! worker.
@@ -25,6 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         cfg.fill_holes = false;
         cfg.min_area = 0;
     }
+    let owned = args.iter().any(|a| a == "owned");
     let mut ft = FluxTensor::new(cfg)?;
     let pool = rayon::ThreadPoolBuilder::new().build()?;
     let start = std::time::Instant::now();
@@ -34,7 +36,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for i in 0..n {
         let frame = FrameView::U8(video.index_axis(ndarray::Axis(0), i % 16));
         // Counting every mask would be a tenth of the time at 1080p: sample one in 64.
-        if let Some(r) = pool.install(|| ft.push(frame))? {
+        let pushed = pool.install(|| {
+            ft.push(frame).map(|r| {
+                r.map(|r| {
+                    // The copy fluxpy makes of every result, in the pool as there.
+                    let copy = owned.then(|| r.to_owned());
+                    (r, copy.map(|c| c.mask[[0, 0]]))
+                })
+            })
+        })?;
+        if let Some((r, copied)) = pushed {
+            on += usize::from(copied.unwrap_or(false));
             if i % 64 == 0 {
                 on += 64 * r.mask.iter().filter(|&&m| m).count();
                 checksum = r.trace.iter().fold(checksum, |c, v| {
