@@ -436,7 +436,9 @@ fn morph_bits(b: &mut Bits<'_>, r: usize, dilate: bool, tmp: &mut Vec<u64>) {
 }
 
 /// The horizontal pass of [`morph_bits`] on one packed row: pixels outside the row (the
-/// words beyond either end and the bits past the width) are neutral, and stay clear.
+/// words beyond either end and the bits past the width) are neutral, and stay clear. The
+/// interior words go through [`morph_words`] (vectorised for the usual radii), the two end
+/// words through the same arithmetic with the neutral word beyond.
 #[inline]
 fn morph_row_bits(src: &[u64], dst: &mut [u64], rh: u32, dilate: bool, tail: u64) {
     let words = src.len();
@@ -448,24 +450,60 @@ fn morph_row_bits(src: &[u64], dst: &mut [u64], rh: u32, dilate: bool, tail: u64
             src[i]
         }
     };
-    let mut prev = fill;
-    let mut cur = word(0);
-    for (i, d) in dst.iter_mut().enumerate() {
-        let next = if i + 1 < words { word(i + 1) } else { fill };
-        let mut acc = cur;
-        for k in 1..=rh {
-            let from_left = (cur << k) | (prev >> (64 - k));
-            let from_right = (cur >> k) | (next << (64 - k));
-            acc = if dilate {
-                acc | from_left | from_right
-            } else {
-                acc & from_left & from_right
-            };
+    let one = |prev: u64, cur: u64, next: u64| morph_word(prev, cur, next, rh, dilate);
+    if words == 1 {
+        dst[0] = one(fill, word(0), fill);
+    } else {
+        dst[0] = one(fill, word(0), word(1));
+        if words > 2 {
+            // Interior words: neighbours at i - 1 and i + 1, the last word fixed below.
+            let inner = &mut dst[1..words - 1];
+            match (rh, dilate) {
+                (1, true) => morph_words::<1, true>(src, inner),
+                (2, true) => morph_words::<2, true>(src, inner),
+                (3, true) => morph_words::<3, true>(src, inner),
+                (1, false) => morph_words::<1, false>(src, inner),
+                (2, false) => morph_words::<2, false>(src, inner),
+                (3, false) => morph_words::<3, false>(src, inner),
+                _ => {
+                    for (i, d) in inner.iter_mut().enumerate() {
+                        *d = one(src[i], src[i + 1], src[i + 2]);
+                    }
+                }
+            }
+            // The word before the last sees the last word with its neutral tail.
+            dst[words - 2] = one(src[words - 3], src[words - 2], word(words - 1));
         }
-        *d = acc;
-        (prev, cur) = (cur, next);
+        dst[words - 1] = one(word(words - 2), word(words - 1), fill);
     }
     dst[words - 1] &= tail;
+}
+
+/// One word of the horizontal dilation / erosion of radius `rh` (< 64) given its neighbours.
+#[inline(always)]
+fn morph_word(prev: u64, cur: u64, next: u64, rh: u32, dilate: bool) -> u64 {
+    let mut acc = cur;
+    for k in 1..=rh {
+        let from_left = (cur << k) | (prev >> (64 - k));
+        let from_right = (cur >> k) | (next << (64 - k));
+        acc = if dilate {
+            acc | from_left | from_right
+        } else {
+            acc & from_left & from_right
+        };
+    }
+    acc
+}
+
+/// `out[i] = morph_word(src[i], src[i + 1], src[i + 2])` with the radius known at compile
+/// time: constant shifts over three offset slices, which vectorise.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn morph_words<const R: u32, const DILATE: bool>(src: &[u64], out: &mut [u64]) {
+    let n = out.len();
+    let (a, b, c) = (&src[..n], &src[1..n + 1], &src[2..n + 2]);
+    for i in 0..n {
+        out[i] = morph_word(a[i], b[i], c[i], R, DILATE);
+    }
 }
 
 /// Collects the runs of `value` of the packed mask into `s.runs` / `s.row_first`.
@@ -774,8 +812,8 @@ mod tests {
         #[test]
         fn postprocess_equals_the_three_steps(
             bits in proptest::collection::vec(proptest::bool::weighted(0.3), 70 * 9),
-            w in prop_oneof![Just(70usize), Just(64), Just(7), Just(130), Just(2)],
-            r in prop_oneof![0usize..4, Just(70)],
+            w in prop_oneof![Just(70usize), Just(64), Just(7), Just(130), Just(2), Just(210)],
+            r in prop_oneof![0usize..4, Just(5), Just(70)],
             fill in any::<bool>(),
             min_area in 0usize..12,
         ) {
