@@ -3,9 +3,12 @@
 Runs, in one process and on the same generated grey frames, fluxpy's streaming FluxTensor,
 OpenCV's createBackgroundSubtractorMOG2 (grey input, OpenCV's default thread count) and the
 NumPy reference (fluxpy.reference.flux_trace) at 320x240, 640x480 and 1920x1080, and prints
-fps and the ratios. The issue's targets: >= 5x MOG2 and >= 20x the NumPy reference.
+fps and the ratios. The detectors alternate in rounds, so that a busy spell of a shared
+machine hits both alike; each one's fps is its best round. The issue's targets: >= 5x MOG2
+and >= 20x the NumPy reference.
 
-    python bench/motion.py [--seconds 2] [--sizes 320x240,640x480,1920x1080] [--json out.json]
+    python bench/motion.py [--seconds 4] [--rounds 5] [--sizes 320x240,640x480,1920x1080]
+                           [--threads 0] [--json out.json]
 """
 
 from __future__ import annotations
@@ -54,15 +57,21 @@ def time_loop(step, frames: np.ndarray, seconds: float, warmup: int = 10) -> flo
             return n / elapsed
 
 
-def bench_size(width: int, height: int, seconds: float) -> dict:
+def bench_size(width: int, height: int, seconds: float, rounds: int) -> dict:
     import cv2
 
     frames = generated_frames(48, width, height)
     ft = fluxpy.FluxTensor()
-    flux_fps = time_loop(ft.push, frames, seconds)
-
     mog2 = cv2.createBackgroundSubtractorMOG2()
-    mog2_fps = time_loop(mog2.apply, frames, seconds)
+    # Alternating rounds, so that a busy spell of a shared machine hits both detectors alike;
+    # each detector's best round is its fps (the least disturbed), and the per-round ratios
+    # show the spread.
+    flux_rounds, mog2_rounds = [], []
+    for _ in range(rounds):
+        flux_rounds.append(time_loop(ft.push, frames, seconds / rounds))
+        mog2_rounds.append(time_loop(mog2.apply, frames, seconds / rounds))
+    flux_fps, mog2_fps = max(flux_rounds), max(mog2_rounds)
+    round_ratios = sorted(f / m for f, m in zip(flux_rounds, mog2_rounds))
 
     # The reference works on whole videos; time one call over a short clip.
     n_ref = 24 if width * height <= 640 * 480 else 12
@@ -75,6 +84,7 @@ def bench_size(width: int, height: int, seconds: float) -> dict:
         "mog2_fps": mog2_fps,
         "reference_fps": ref_fps,
         "ratio_vs_mog2": flux_fps / mog2_fps,
+        "ratio_vs_mog2_per_round": round_ratios,
         "ratio_vs_reference": flux_fps / ref_fps,
     }
 
@@ -83,7 +93,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawTextHelpFormatter
     )
-    parser.add_argument("--seconds", type=float, default=2.0, help="time per detector and size")
+    parser.add_argument(
+        "--seconds", type=float, default=4.0, help="time per detector and size, all rounds"
+    )
+    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds per size")
     parser.add_argument("--sizes", default="320x240,640x480,1920x1080")
     parser.add_argument("--threads", type=int, default=0, help="fluxpy threads (0 = all cores)")
     parser.add_argument("--json", help="also write the results here")
@@ -97,18 +110,20 @@ def main() -> None:
     )
     header = (
         f"{'size':>10} {'fluxpy fps':>11} {'MOG2 fps':>9} {'NumPy ref fps':>14} "
-        f"{'x MOG2':>7} {'x ref':>7}"
+        f"{'x MOG2':>7} {'x ref':>7}  x MOG2 per round (min-median-max)"
     )
     print(header)
     rows = []
     for size in args.sizes.split(","):
         w, h = (int(v) for v in size.lower().split("x"))
-        r = bench_size(w, h, args.seconds)
+        r = bench_size(w, h, args.seconds, max(args.rounds, 1))
         rows.append(r)
+        rr = r["ratio_vs_mog2_per_round"]
         print(
             f"{r['size']:>10} {r['fluxpy_fps']:>11.1f} {r['mog2_fps']:>9.1f} "
             f"{r['reference_fps']:>14.2f} {r['ratio_vs_mog2']:>7.2f} "
-            f"{r['ratio_vs_reference']:>7.1f}",
+            f"{r['ratio_vs_reference']:>7.1f}  "
+            f"{rr[0]:.2f}-{rr[len(rr) // 2]:.2f}-{rr[-1]:.2f}",
             flush=True,
         )
     print("targets: x MOG2 >= 5, x ref >= 20")
