@@ -84,4 +84,15 @@ pub enum Error {
         /// Whether the stream started with RGB frames.
         with_rgb: bool,
     },
+    /// An output buffer given to [`FluxTensor::push_into`](crate::FluxTensor::push_into) does
+    /// not hold one value per pixel of the frame.
+    #[error("the output {what} holds {got} values but the frame has {expected} pixels")]
+    OutputSize {
+        /// Which output.
+        what: &'static str,
+        /// Pixels of the frame.
+        expected: usize,
+        /// Values the buffer holds.
+        got: usize,
+    },
 }

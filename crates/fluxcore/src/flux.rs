@@ -432,12 +432,55 @@ impl FluxTensor {
             // Start padding: the first frame stands in for the `latency` frames before it.
             for _ in 0..self.latency() {
                 self.write_raw(Some(&frame));
-                self.advance();
+                self.advance(None);
             }
         }
         self.frames_in += 1;
         self.write_raw(Some(&frame));
-        Ok(if self.advance() { self.current() } else { None })
+        Ok(if self.advance(None) {
+            self.current()
+        } else {
+            None
+        })
+    }
+
+    /// Like [`push`](FluxTensor::push), but writes the result into `trace_out` and
+    /// `mask_out` (`H * W` values each, row-major) and returns the index of the frame it
+    /// describes. The bands write the trace as they compute it and the mask is unpacked
+    /// straight into `mask_out`, so there is no copy of the result afterwards (fluxpy hands
+    /// these buffers to numpy). While the pipeline fills, nothing is written and the result
+    /// is `None`.
+    pub fn push_into(
+        &mut self,
+        frame: FrameView<'_>,
+        trace_out: &mut [f32],
+        mask_out: &mut [bool],
+    ) -> Result<Option<u64>> {
+        self.check(&frame)?;
+        let (h, w) = frame.dim();
+        for (what, got) in [("trace", trace_out.len()), ("mask", mask_out.len())] {
+            if got != h * w {
+                return Err(Error::OutputSize {
+                    what,
+                    expected: h * w,
+                    got,
+                });
+            }
+        }
+        if self.frames_in == 0 {
+            self.start_stream(h, w, frame.pixel_type());
+            for _ in 0..self.latency() {
+                self.write_raw(Some(&frame));
+                self.advance(None);
+            }
+        }
+        self.frames_in += 1;
+        self.write_raw(Some(&frame));
+        Ok(if self.advance(Some((trace_out, mask_out))) {
+            Some(self.frames_out - 1)
+        } else {
+            None
+        })
     }
 
     /// Returns the results not yet delivered (end padding by replicating the last frame) and
@@ -452,7 +495,7 @@ impl FluxTensor {
     pub fn flush_each(&mut self, mut f: impl FnMut(FluxFrameRef<'_>)) {
         while self.frames_out < self.frames_in {
             self.write_raw(None);
-            if self.advance() {
+            if self.advance(None) {
                 if let Some(r) = self.current() {
                     f(r);
                 }
@@ -489,8 +532,9 @@ impl FluxTensor {
     }
 
     /// Runs the filters for the newest raw frame; returns true when a new result is ready in
-    /// `trace`/`mask`.
-    fn advance(&mut self) -> bool {
+    /// `trace`/`mask`, or with `out`, in `out`'s trace and mask (the detector's own `mask`
+    /// is then left as it was).
+    fn advance(&mut self, out: Option<(&mut [f32], &mut [bool])>) -> bool {
         let n_dt = self.config.n_dt;
         let n_at = self.config.n_at;
         if self.raw_count < n_dt {
@@ -528,15 +572,31 @@ impl FluxTensor {
         let chunk = b.band_rows * w;
         let rows = b.band_rows;
         let words = packed_words(w);
-        current[0]
+        // While the energy FIFO fills there is no result to write out.
+        let out = out.filter(|_| self.energy_count + 1 >= n_at);
+        let bands = current[0]
             .par_chunks_mut(chunk)
             .zip(b.trace.par_chunks_mut(chunk))
             .zip(b.mask_bits.par_chunks_mut(rows * words))
             .zip(b.bands.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (((energy, trace), mask_bits), scratch))| {
-                run_band(&ctx, i * rows, energy, trace, mask_bits, scratch);
-            });
+            .enumerate();
+        let mask_out = match out {
+            Some((trace_out, mask_out)) => {
+                bands.zip(trace_out.par_chunks_mut(chunk)).for_each(
+                    |((i, (((energy, trace), mask_bits), scratch)), trace_out)| {
+                        let dst = (trace, Some(trace_out));
+                        run_band(&ctx, i * rows, energy, dst, mask_bits, scratch);
+                    },
+                );
+                Some(mask_out)
+            }
+            None => {
+                bands.for_each(|(i, (((energy, trace), mask_bits), scratch))| {
+                    run_band(&ctx, i * rows, energy, (trace, None), mask_bits, scratch);
+                });
+                None
+            }
+        };
         self.energy_count += 1;
         if self.energy_count < n_at {
             return false;
@@ -551,7 +611,7 @@ impl FluxTensor {
             cfg.min_area,
             &mut b.morph,
         );
-        unpack(&b.mask_bits, w, h, &mut b.mask);
+        unpack(&b.mask_bits, w, h, mask_out.unwrap_or(&mut b.mask[..]));
         self.frames_out += 1;
         true
     }
@@ -714,15 +774,19 @@ fn vertical_energy<const FMA: bool, const K: usize>(
     }
 }
 
+/// A band's rows of the running trace, and where the result goes as well (see
+/// [`FluxTensor::push_into`]).
+type TraceRows<'a> = (&'a mut [f32], Option<&'a mut [f32]>);
+
 /// Computes one band of rows `y0..y0 + slot.len()/w`: the spatially averaged energy (written
 /// into the FIFO `slot`), the running temporal mean `trace` and the thresholded `mask`.
 /// Compiled for AVX2+FMA too and chosen at run time: these loops are most of the work.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
-fn run_band<'a>(
+fn run_band<'a, 'b>(
     ctx: &BandContext<'a>,
     y0: usize,
     slot: &mut [f32],
-    trace: &mut [f32],
+    trace: TraceRows<'b>,
     mask_bits: &mut [u64],
     s: &mut BandScratch,
 ) {
@@ -806,7 +870,7 @@ fn band_impl<const FMA: bool>(
     ctx: &BandContext<'_>,
     y0: usize,
     slot: &mut [f32],
-    trace: &mut [f32],
+    (trace, mut trace_out): TraceRows<'_>,
     mask_bits: &mut [u64],
     s: &mut BandScratch,
 ) {
@@ -853,7 +917,7 @@ fn band_impl<const FMA: bool>(
         replicate_margins(&mut s.col_sum, r);
         correlate_padded::<FMA>(&s.col_sum, r, ctx.box_weights, &mut s.row_a, None);
         let row = i * w..(i + 1) * w;
-        let (slot_row, trace_row) = (&mut slot[row.clone()], &mut trace[row]);
+        let (slot_row, trace_row) = (&mut slot[row.clone()], &mut trace[row.clone()]);
         if ctx.recompute {
             let off = (y0 + i) * w;
             trace_row.copy_from_slice(&s.row_a);
@@ -871,6 +935,9 @@ fn band_impl<const FMA: bool>(
                 *t += (new - *e) * ctx.inv_n_at;
                 *e = new;
             }
+        }
+        if let Some(out) = trace_out.as_deref_mut() {
+            out[row].copy_from_slice(trace_row);
         }
         threshold_row(
             trace_row,
@@ -938,6 +1005,46 @@ mod tests {
         assert_eq!(indices, (0..7).collect::<Vec<_>>());
         let tail: Vec<u64> = ft.flush().iter().map(|r| r.index).collect();
         assert_eq!(tail, (7..12).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn push_into_gives_what_push_gives() {
+        let video = moving_square(80, 40, 60);
+        let cfg = FluxConfig::default();
+        let (mut a, mut b) = (
+            FluxTensor::new(cfg.clone()).unwrap(),
+            FluxTensor::new(cfg).unwrap(),
+        );
+        let (mut trace, mut mask) = (vec![f32::NAN; 40 * 60], vec![false; 40 * 60]);
+        let (mut results, mut moving) = (0, 0);
+        for i in 0..80 {
+            let frame = || FrameView::U8(video.index_axis(ndarray::Axis(0), i));
+            let want = a.push(frame()).unwrap().map(|r| r.to_owned());
+            let got = b.push_into(frame(), &mut trace, &mut mask).unwrap();
+            assert_eq!(got, want.as_ref().map(|r| r.index));
+            if let Some(r) = want {
+                assert_eq!(r.trace.as_slice().unwrap(), &trace[..]);
+                assert_eq!(r.mask.as_slice().unwrap(), &mask[..]);
+                moving += usize::from(r.mask.iter().any(|&m| m));
+                results += 1;
+            }
+        }
+        assert_eq!(results, 80 - a.latency());
+        assert!(moving > 20, "{moving}");
+        // The streams stay in step through the end padding.
+        let (ta, tb) = (a.flush(), b.flush());
+        assert_eq!(ta, tb);
+        let err = b
+            .push_into(
+                FrameView::U8(video.index_axis(ndarray::Axis(0), 0)),
+                &mut trace[1..],
+                &mut mask,
+            )
+            .unwrap_err();
+        assert!(
+            matches!(err, Error::OutputSize { what: "trace", .. }),
+            "{err}"
+        );
     }
 
     #[test]

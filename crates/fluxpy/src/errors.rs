@@ -23,9 +23,10 @@ pub fn raise(py: Python<'_>, class: &str, msg: String) -> PyErr {
 pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
     let class = match &e {
         Error::Config(_) => "ConfigError",
-        Error::EmptyFrame { .. } | Error::ShapeMismatch { .. } | Error::SizeMismatch { .. } => {
-            "ShapeError"
-        }
+        Error::EmptyFrame { .. }
+        | Error::ShapeMismatch { .. }
+        | Error::SizeMismatch { .. }
+        | Error::OutputSize { .. } => "ShapeError",
         Error::DtypeMismatch { .. } => "DtypeError",
         Error::Modality { .. } => "ModalityError",
         Error::NonFinite { .. } => "NonFiniteError",

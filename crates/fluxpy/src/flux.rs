@@ -1,7 +1,7 @@
 //! Bindings of `fluxcore::flux`: `FluxTensor`, `FluxFrame`, `flux_video`.
 
 use fluxcore::{FluxConfig, FluxFrame, FluxTensor};
-use numpy::{IntoPyArray, PyArray2, PyArray3};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::prelude::*;
 
 use crate::convert::PixelArray;
@@ -144,15 +144,36 @@ impl PyFluxTensor {
     /// Feeds one (H, W) frame; returns the FluxFrame `latency` frames back, or None.
     fn push(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<Option<PyFluxFrame>> {
         let arr = PixelArray::extract(frame, 2, "frame")?;
+        let [h, w] = arr.shape()[..] else {
+            return Err(raise(py, "ShapeError", "frame must be 2-D".into()));
+        };
+        // The result's numpy arrays, filled by the detector itself (`push_into`): a copy of
+        // its buffers afterwards was a fifth of a frame's time at 640x480 on 2 threads.
+        let trace = PyArray2::<f32>::zeros(py, [h, w], false);
+        let mask = PyArray2::<bool>::zeros(py, [h, w], false);
         let inner = &mut self.inner;
         let view = arr.frame_view();
-        let result = py.allow_threads(|| {
-            view.map(|v| threads::run(|| inner.push(v).map(|r| r.map(|r| r.to_owned()))))
-        });
+        let result = {
+            let (mut t, mut m) = (trace.readwrite(), mask.readwrite());
+            let (Ok(trace_out), Ok(mask_out)) = (t.as_slice_mut(), m.as_slice_mut()) else {
+                return Err(raise(
+                    py,
+                    "ShapeError",
+                    "new output arrays are not contiguous".into(),
+                ));
+            };
+            py.allow_threads(|| {
+                view.map(|v| threads::run(|| inner.push_into(v, trace_out, mask_out)))
+            })
+        };
         match result {
             None => Err(raise(py, "ShapeError", "frame must be 2-D".into())),
             Some(Err(e)) => Err(to_py(py, e)),
-            Some(Ok(r)) => Ok(r.map(|r| PyFluxFrame::new(py, r))),
+            Some(Ok(index)) => Ok(index.map(|index| PyFluxFrame {
+                index,
+                trace: trace.unbind(),
+                mask: mask.unbind(),
+            })),
         }
     }
 
