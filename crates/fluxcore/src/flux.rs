@@ -426,18 +426,7 @@ impl FluxTensor {
     /// detector is unchanged and stays usable.
     pub fn push(&mut self, frame: FrameView<'_>) -> Result<Option<FluxFrameRef<'_>>> {
         self.check(&frame)?;
-        if self.frames_in == 0 {
-            let (h, w) = frame.dim();
-            self.start_stream(h, w, frame.pixel_type());
-            // Start padding: the first frame stands in for the `latency` frames before it.
-            for _ in 0..self.latency() {
-                self.write_raw(Some(&frame));
-                self.advance(None);
-            }
-        }
-        self.frames_in += 1;
-        self.write_raw(Some(&frame));
-        Ok(if self.advance(None) {
+        Ok(if self.feed(&frame, None) {
             self.current()
         } else {
             None
@@ -467,20 +456,25 @@ impl FluxTensor {
                 });
             }
         }
+        let ready = self.feed(&frame, Some((trace_out, mask_out)));
+        Ok(ready.then(|| self.frames_out - 1))
+    }
+
+    /// Takes a checked frame into the stream and runs the filters; true when a result is
+    /// ready (in the detector's buffers, or in `out`).
+    fn feed(&mut self, frame: &FrameView<'_>, out: Option<(&mut [f32], &mut [bool])>) -> bool {
         if self.frames_in == 0 {
+            let (h, w) = frame.dim();
             self.start_stream(h, w, frame.pixel_type());
+            // Start padding: the first frame stands in for the `latency` frames before it.
             for _ in 0..self.latency() {
-                self.write_raw(Some(&frame));
+                self.write_raw(Some(frame));
                 self.advance(None);
             }
         }
         self.frames_in += 1;
-        self.write_raw(Some(&frame));
-        Ok(if self.advance(Some((trace_out, mask_out))) {
-            Some(self.frames_out - 1)
-        } else {
-            None
-        })
+        self.write_raw(Some(frame));
+        self.advance(out)
     }
 
     /// Returns the results not yet delivered (end padding by replicating the last frame) and
