@@ -1,6 +1,6 @@
 //! Pushes generated frames through the detector for profiling:
 //! `flux_profile W H N [nopost] [owned]` (`nopost`: no closing, hole filling or area filter;
-//! `owned`: copy each result into owned arrays, as fluxpy does).
+//! `owned`: each result into fresh arrays through `push_into`, as fluxpy does).
 //!
 //! Runs inside a rayon pool, as fluxpy and the CLI do, so that the serial steps run on a
 //! worker.
@@ -36,22 +36,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for i in 0..n {
         let frame = FrameView::U8(video.index_axis(ndarray::Axis(0), i % 16));
         // Counting every mask would be a tenth of the time at 1080p: sample one in 64.
-        let pushed = pool.install(|| {
-            ft.push(frame).map(|r| {
-                r.map(|r| {
-                    // The copy fluxpy makes of every result, in the pool as there.
-                    let copy = owned.then(|| r.to_owned());
-                    (r, copy.map(|c| c.mask[[0, 0]]))
-                })
-            })
-        })?;
-        if let Some((r, copied)) = pushed {
-            on += usize::from(copied.unwrap_or(false));
-            if i % 64 == 0 {
-                on += 64 * r.mask.iter().filter(|&&m| m).count();
-                checksum = r.trace.iter().fold(checksum, |c, v| {
-                    (c ^ u64::from(v.to_bits())).wrapping_mul(0x100_0000_01b3)
-                });
+        let sampled = i % 64 == 0;
+        if owned {
+            // What fluxpy's push does: fresh output arrays, filled by push_into.
+            let (mut trace, mut mask) = (vec![0.0f32; w * h], vec![false; w * h]);
+            let ready = pool.install(|| ft.push_into(frame, &mut trace, &mut mask))?;
+            if ready.is_some() && sampled {
+                tally(&trace, &mask, &mut on, &mut checksum);
+            }
+        } else if let Some(r) = pool.install(|| ft.push(frame))? {
+            if let (true, Some(trace), Some(mask)) =
+                (sampled, r.trace.as_slice(), r.mask.as_slice())
+            {
+                tally(trace, mask, &mut on, &mut checksum);
             }
         }
     }
@@ -63,4 +60,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         on / n.max(1)
     );
     Ok(())
+}
+
+/// Adds a sampled result to the mask-pixel count (standing for 64 frames) and the checksum.
+fn tally(trace: &[f32], mask: &[bool], on: &mut usize, checksum: &mut u64) {
+    *on += 64 * mask.iter().filter(|&&m| m).count();
+    *checksum = trace.iter().fold(*checksum, |c, v| {
+        (c ^ u64::from(v.to_bits())).wrapping_mul(0x100_0000_01b3)
+    });
 }
