@@ -4,6 +4,7 @@ the stream contract and bad input."""
 from __future__ import annotations
 
 import itertools
+import weakref
 
 import numpy as np
 import pytest
@@ -183,6 +184,61 @@ def test_flux_video_equals_stream_and_results_have_types() -> None:
     assert isinstance(r.index, int)
     assert r.trace.dtype == np.float32 and r.trace.shape == (48, 64)
     assert r.mask.dtype == np.bool_ and r.mask.shape == (48, 64)
+
+
+def test_released_results_are_refilled_but_held_ones_never_change() -> None:
+    # push refills output arrays that Python has let go of; whatever the caller still holds
+    # (a whole result, or only its trace or mask) must keep its values.
+    video = moving_square_video(n_frames=30, noise=2.0).astype(np.uint8)
+    want_trace, want_mask = fluxpy.flux_video(video)
+    ft = fluxpy.FluxTensor()
+    held: dict[int, object] = {}
+    released: list[weakref.ref] = []
+    refilled = 0
+    for frame in video:
+        r = ft.push(frame)
+        if r is None:
+            continue
+        refilled += any(w() is r.trace for w in released)
+        if r.index % 3 == 0:
+            held[r.index] = r
+        elif r.index % 3 == 1:
+            held[r.index] = r.trace
+        else:
+            held[r.index] = r.mask
+            released.append(weakref.ref(r.trace))
+        del r
+    for i, kept in held.items():
+        if i % 3 == 0:
+            np.testing.assert_array_equal(kept.trace, want_trace[i])
+            np.testing.assert_array_equal(kept.mask, want_mask[i])
+        elif i % 3 == 1:
+            np.testing.assert_array_equal(kept, want_trace[i])
+        else:
+            np.testing.assert_array_equal(kept, want_mask[i])
+    # The traces of every third result were released, and their arrays came back.
+    assert refilled > 0
+
+
+def test_released_arrays_someone_changed_are_not_reused() -> None:
+    video = moving_square_video(n_frames=20, noise=2.0).astype(np.uint8)
+    want_trace, _ = fluxpy.flux_video(video)
+    ft = fluxpy.FluxTensor()
+    got = {}
+    for frame in video:
+        r = ft.push(frame)
+        if r is None:
+            continue
+        got[r.index] = r.trace.copy()
+        t = r.trace
+        del r
+        if len(got) % 2:
+            t.flags.writeable = False
+        else:
+            t.shape = (t.shape[1], t.shape[0])
+        del t
+    for i, trace in got.items():
+        np.testing.assert_array_equal(trace, want_trace[i])
 
 
 def test_flush_and_reset_start_a_new_stream() -> None:

@@ -1,7 +1,10 @@
 //! Bindings of `fluxcore::flux`: `FluxTensor`, `FluxFrame`, `flux_video`.
 
 use fluxcore::{FluxConfig, FluxFrame, FluxTensor};
-use numpy::{IntoPyArray, PyArray2, PyArray3, PyArrayMethods};
+use numpy::{
+    Element, IntoPyArray, PyArray2, PyArray3, PyArrayDescrMethods, PyArrayMethods,
+    PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 use crate::convert::PixelArray;
@@ -45,7 +48,6 @@ impl PyFluxFrame {
     }
     fn __repr__(&self, py: Python<'_>) -> String {
         let (h, w) = {
-            use numpy::PyUntypedArrayMethods;
             let t = self.trace.bind(py);
             let s = t.shape();
             (s[0], s[1])
@@ -77,10 +79,55 @@ fn make_config(
     }
 }
 
+/// Output arrays of earlier results, kept so that `push` can refill one that Python no longer
+/// references instead of allocating: numpy zeroes fresh arrays, which took a twentieth of a
+/// frame's time at 640x480 (serially, on the calling thread), and a reused array is still in
+/// cache. Refilling is invisible: an array whose only reference is the pool's can be seen by
+/// no one. Arrays whose shape, dtype, layout or write flag someone changed are not reused.
+struct OutputPool<T: Element> {
+    arrays: Vec<Py<PyArray2<T>>>,
+}
+
+impl<T: Element> OutputPool<T> {
+    /// Arrays kept: the result a loop variable still holds while the next push runs, and
+    /// one or two released ones.
+    const KEEP: usize = 3;
+
+    fn new() -> Self {
+        OutputPool { arrays: Vec::new() }
+    }
+
+    /// An `(h, w)` array to fill: a released one from the pool, else a new one.
+    fn take<'py>(&mut self, py: Python<'py>, h: usize, w: usize) -> Bound<'py, PyArray2<T>> {
+        let free = self.arrays.iter().position(|a| {
+            let b = a.bind(py);
+            a.get_refcnt(py) == 1
+                && b.shape() == [h, w]
+                && b.is_c_contiguous()
+                && b.dtype().is_equiv_to(&numpy::dtype::<T>(py))
+                && b.try_readwrite().is_ok()
+        });
+        match free {
+            Some(i) => self.arrays.swap_remove(i).into_bound(py),
+            None => PyArray2::<T>::zeros(py, [h, w], false),
+        }
+    }
+
+    /// Remembers `array` for reuse once Python lets go of it (the oldest is forgotten).
+    fn keep(&mut self, array: &Bound<'_, PyArray2<T>>) {
+        self.arrays.push(array.clone().unbind());
+        if self.arrays.len() > Self::KEEP {
+            self.arrays.remove(0);
+        }
+    }
+}
+
 /// Streaming flux tensor motion detector (paper Section II).
 #[pyclass(name = "FluxTensor", module = "fluxpy")]
 pub struct PyFluxTensor {
     inner: FluxTensor,
+    traces: OutputPool<f32>,
+    masks: OutputPool<bool>,
 }
 
 #[pymethods]
@@ -110,7 +157,11 @@ impl PyFluxTensor {
             min_area,
         );
         let inner = FluxTensor::new(cfg).map_err(|e| to_py(py, e))?;
-        Ok(PyFluxTensor { inner })
+        Ok(PyFluxTensor {
+            inner,
+            traces: OutputPool::new(),
+            masks: OutputPool::new(),
+        })
     }
 
     /// Frames between an input and its result.
@@ -149,8 +200,10 @@ impl PyFluxTensor {
         };
         // The result's numpy arrays, filled by the detector itself (`push_into`): a copy of
         // its buffers afterwards was a fifth of a frame's time at 640x480 on 2 threads.
-        let trace = PyArray2::<f32>::zeros(py, [h, w], false);
-        let mask = PyArray2::<bool>::zeros(py, [h, w], false);
+        let trace = self.traces.take(py, h, w);
+        let mask = self.masks.take(py, h, w);
+        self.traces.keep(&trace);
+        self.masks.keep(&mask);
         let inner = &mut self.inner;
         let view = arr.frame_view();
         let result = {
