@@ -19,6 +19,7 @@
 //! replicates the edge of its own input.
 
 use ndarray::{Array2, Array3, ArrayView2, ArrayView3};
+use rayon::iter::Either;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -257,6 +258,58 @@ impl RawRing {
     }
 }
 
+impl RawRing {
+    /// Like [`ordered`](RawRing::ordered) with `frame` (contiguous, the ring's type) as the
+    /// newest frame instead of slot `(first + n - 1) % n`, which is handed out as bytes for
+    /// the bands to copy `frame` into (each its own rows, in parallel, while those rows are
+    /// in cache; a serial copy beforehand was 2-4% of a frame). `None` if `frame` is not
+    /// contiguous or of another type.
+    fn ordered_with_new<'a>(
+        &'a mut self,
+        first: usize,
+        frame: &'a FrameView<'_>,
+    ) -> Option<(RawFrames<'a>, &'a mut [u8], &'a [u8])> {
+        fn split<'a, T: bytemuck::Pod>(
+            r: &'a mut [Vec<T>],
+            first: usize,
+            new: &'a [T],
+        ) -> ([&'a [T]; MAX_NDT], &'a mut [u8], &'a [u8]) {
+            let n = r.len();
+            let newest = (first + n - 1) % n;
+            let mut frames: [&[T]; MAX_NDT] = [&[]; MAX_NDT];
+            let mut slot: &mut [T] = &mut [];
+            for (i, v) in r.iter_mut().enumerate() {
+                if i == newest {
+                    slot = v.as_mut_slice();
+                } else {
+                    frames[(i + n - first) % n] = v.as_slice();
+                }
+            }
+            frames[n - 1] = new;
+            (
+                frames,
+                bytemuck::cast_slice_mut(slot),
+                bytemuck::cast_slice(new),
+            )
+        }
+        Some(match (self, frame) {
+            (RawRing::U8(r), FrameView::U8(a)) => {
+                let (f, slot, new) = split(r, first, a.to_slice()?);
+                (RawFrames::U8(f), slot, new)
+            }
+            (RawRing::U16(r), FrameView::U16(a)) => {
+                let (f, slot, new) = split(r, first, a.to_slice()?);
+                (RawFrames::U16(f), slot, new)
+            }
+            (RawRing::F32(r), FrameView::F32(a)) => {
+                let (f, slot, new) = split(r, first, a.to_slice()?);
+                (RawFrames::F32(f), slot, new)
+            }
+            _ => return None,
+        })
+    }
+}
+
 /// Borrowed raw frames in time order (the first n_dt entries are used).
 #[derive(Clone, Copy)]
 enum RawFrames<'a> {
@@ -469,12 +522,16 @@ impl FluxTensor {
             // Start padding: the first frame stands in for the `latency` frames before it.
             for _ in 0..self.latency() {
                 self.write_raw(Some(frame));
-                self.advance(None);
+                self.advance(None, None);
             }
         }
         self.frames_in += 1;
-        self.write_raw(Some(frame));
-        self.advance(out)
+        // Once the raw FIFO is full, the bands copy the frame into it as they go.
+        let fused = self.raw_count + 1 >= self.config.n_dt && frame.is_contiguous();
+        if !fused {
+            self.write_raw(Some(frame));
+        }
+        self.advance(fused.then_some(frame), out)
     }
 
     /// Returns the results not yet delivered (end padding by replicating the last frame) and
@@ -489,7 +546,7 @@ impl FluxTensor {
     pub fn flush_each(&mut self, mut f: impl FnMut(FluxFrameRef<'_>)) {
         while self.frames_out < self.frames_in {
             self.write_raw(None);
-            if self.advance(None) {
+            if self.advance(None, None) {
                 if let Some(r) = self.current() {
                     f(r);
                 }
@@ -527,15 +584,34 @@ impl FluxTensor {
 
     /// Runs the filters for the newest raw frame; returns true when a new result is ready in
     /// `trace`/`mask`, or with `out`, in `out`'s trace and mask (the detector's own `mask`
-    /// is then left as it was).
-    fn advance(&mut self, out: Option<(&mut [f32], &mut [bool])>) -> bool {
+    /// is then left as it was). With `new`, a contiguous frame of the stream's type, the
+    /// newest frame is `new` itself, not yet in the raw FIFO (which must be full): the bands
+    /// read it from there and copy it into the FIFO.
+    fn advance(
+        &mut self,
+        new: Option<&FrameView<'_>>,
+        out: Option<(&mut [f32], &mut [bool])>,
+    ) -> bool {
         let n_dt = self.config.n_dt;
         let n_at = self.config.n_at;
+        if new.is_some() {
+            self.raw_count += 1;
+        }
         if self.raw_count < n_dt {
             return false;
         }
         let Some(b) = self.buffers.as_mut() else {
             return false;
+        };
+        let first = self.raw_count % n_dt;
+        // `feed` passes `new` only when it fits the FIFO (checked type, contiguous).
+        let fits = new.filter(|f| f.pixel_type() == b.raw.pixel_type() && f.is_contiguous());
+        let (raw, copy) = match fits {
+            Some(f) => match b.raw.ordered_with_new(first, f) {
+                Some((raw, slot, src)) => (raw, Some((slot, src))),
+                None => return false,
+            },
+            None => (b.raw.ordered(first), None),
         };
         let (h, w) = (b.height, b.width);
         let energy_slot = self.energy_count % n_at;
@@ -551,7 +627,7 @@ impl FluxTensor {
         let ctx = BandContext {
             h,
             w,
-            raw: b.raw.ordered(self.raw_count % n_dt),
+            raw,
             n_dt,
             dt1: &self.dt1.weights,
             dt2: &self.dt2.weights,
@@ -568,29 +644,52 @@ impl FluxTensor {
         let words = packed_words(w);
         // While the energy FIFO fills there is no result to write out.
         let out = out.filter(|_| self.energy_count + 1 >= n_at);
-        let bands = current[0]
+        let n_bands = b.bands.len();
+        let (trace_out, mask_out) = match out {
+            Some((t, m)) => (Either::Left(t.par_chunks_mut(chunk).map(Some)), Some(m)),
+            None => (
+                Either::Right((0..n_bands).into_par_iter().map(|_| None)),
+                None,
+            ),
+        };
+        // Band i copies bytes `i * bytes..` of the new frame into the raw FIFO.
+        let (copy_to, copy_from) = match copy {
+            Some((slot, src)) => {
+                let bytes = chunk * (src.len() / (h * w));
+                (
+                    Either::Left(slot.par_chunks_mut(bytes).map(Some)),
+                    (src, bytes),
+                )
+            }
+            None => (
+                Either::Right((0..n_bands).into_par_iter().map(|_| None)),
+                (&[][..], 0),
+            ),
+        };
+        current[0]
             .par_chunks_mut(chunk)
             .zip(b.trace.par_chunks_mut(chunk))
             .zip(b.mask_bits.par_chunks_mut(rows * words))
             .zip(b.bands.par_iter_mut())
-            .enumerate();
-        let mask_out = match out {
-            Some((trace_out, mask_out)) => {
-                bands.zip(trace_out.par_chunks_mut(chunk)).for_each(
-                    |((i, (((energy, trace), mask_bits), scratch)), trace_out)| {
-                        let dst = (trace, Some(trace_out));
-                        run_band(&ctx, i * rows, energy, dst, mask_bits, scratch);
-                    },
-                );
-                Some(mask_out)
-            }
-            None => {
-                bands.for_each(|(i, (((energy, trace), mask_bits), scratch))| {
-                    run_band(&ctx, i * rows, energy, (trace, None), mask_bits, scratch);
-                });
-                None
-            }
-        };
+            .zip(trace_out)
+            .zip(copy_to)
+            .enumerate()
+            .for_each(
+                |(i, (((((energy, trace), mask_bits), scratch), trace_out), copy_to))| {
+                    run_band(
+                        &ctx,
+                        i * rows,
+                        energy,
+                        (trace, trace_out),
+                        mask_bits,
+                        scratch,
+                    );
+                    if let Some(dst) = copy_to {
+                        let (src, bytes) = copy_from;
+                        dst.copy_from_slice(&src[i * bytes..i * bytes + dst.len()]);
+                    }
+                },
+            );
         self.energy_count += 1;
         if self.energy_count < n_at {
             return false;

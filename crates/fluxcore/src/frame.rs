@@ -38,6 +38,15 @@ pub enum FrameView<'a> {
 }
 
 impl<'a> FrameView<'a> {
+    /// Whether the pixels are one row-major block (then the detector reads them in place).
+    pub fn is_contiguous(&self) -> bool {
+        match self {
+            FrameView::U8(a) => a.is_standard_layout(),
+            FrameView::U16(a) => a.is_standard_layout(),
+            FrameView::F32(a) => a.is_standard_layout(),
+        }
+    }
+
     /// `(height, width)` of the frame.
     pub fn dim(&self) -> (usize, usize) {
         match self {

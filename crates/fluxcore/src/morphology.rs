@@ -391,92 +391,86 @@ fn pack_row(row: &[bool], dst: &mut [u64]) {
 }
 
 /// Square dilation (`dilate`) or erosion of the packed mask, windows clipped to the image
-/// (outside pixels never count), using `tmp` for the horizontal pass. Rows in parallel
-/// blocks: the mask is post-processed after the parallel filters, on the critical path.
+/// (outside pixels never count), using `tmp` for the horizontal pass.
+///
+/// Both passes run over the whole word array at once rather than row by row: rows are only
+/// 5-30 words long, and per-row loops (or parallel blocks) cost more than the work. The
+/// horizontal pass treats the array as one long row and then redoes the two end words of
+/// every row, whose neighbours across the row ends were wrong; the vertical pass is `2r`
+/// shifted whole-array ORs (ANDs), which clip the window to the image by construction.
 fn morph_bits(b: &mut Bits<'_>, r: usize, dilate: bool, tmp: &mut Vec<u64>) {
     let (words, height) = (b.words, b.height);
     let len = b.data.len();
+    if len == 0 {
+        return;
+    }
     let tail = b.tail_mask();
     let fill = if dilate { 0 } else { u64::MAX };
-    tmp.clear();
-    tmp.resize(len, fill);
     // A window wider than the row covers it whole: clip the horizontal radius to the row.
     let rh = r.min(63).min(b.width.saturating_sub(1)) as u32;
-    // Blocks of about 32 KiB of words.
-    let block = (4096 / words).clamp(1, height) * words;
-    tmp.par_chunks_mut(block)
-        .zip(b.data.par_chunks(block))
-        .for_each(|(dst, src)| {
-            for (d, s) in dst.chunks_exact_mut(words).zip(src.chunks_exact(words)) {
-                morph_row_bits(s, d, rh, dilate, tail);
-            }
-        });
-    let horiz = &tmp[..];
-    b.data
-        .par_chunks_mut(block)
-        .enumerate()
-        .for_each(|(i, out)| {
-            let y0 = i * block / words;
-            for (j, row) in out.chunks_exact_mut(words).enumerate() {
-                let y = y0 + j;
-                row.copy_from_slice(&horiz[y * words..(y + 1) * words]);
-                for yy in y.saturating_sub(r)..=(y + r).min(height - 1) {
-                    if yy == y {
-                        continue;
-                    }
-                    let src = &horiz[yy * words..(yy + 1) * words];
-                    if dilate {
-                        row.iter_mut().zip(src).for_each(|(d, &v)| *d |= v);
-                    } else {
-                        row.iter_mut().zip(src).for_each(|(d, &v)| *d &= v);
-                    }
-                }
-            }
-        });
-}
-
-/// The horizontal pass of [`morph_bits`] on one packed row: pixels outside the row (the
-/// words beyond either end and the bits past the width) are neutral, and stay clear. The
-/// interior words go through [`morph_words`] (vectorised for the usual radii), the two end
-/// words through the same arithmetic with the neutral word beyond.
-#[inline]
-fn morph_row_bits(src: &[u64], dst: &mut [u64], rh: u32, dilate: bool, tail: u64) {
-    let words = src.len();
-    let fill = if dilate { 0 } else { u64::MAX };
-    let word = |i: usize| -> u64 {
-        if i + 1 == words {
-            (src[i] & tail) | (fill & !tail)
-        } else {
-            src[i]
-        }
-    };
-    let one = |prev: u64, cur: u64, next: u64| morph_word(prev, cur, next, rh, dilate);
-    if words == 1 {
-        dst[0] = one(fill, word(0), fill);
-    } else {
-        dst[0] = one(fill, word(0), word(1));
-        if words > 2 {
-            // Interior words: neighbours at i - 1 and i + 1, the last word fixed below.
-            let inner = &mut dst[1..words - 1];
-            match (rh, dilate) {
-                (1, true) => morph_words::<1, true>(src, inner),
-                (2, true) => morph_words::<2, true>(src, inner),
-                (3, true) => morph_words::<3, true>(src, inner),
-                (1, false) => morph_words::<1, false>(src, inner),
-                (2, false) => morph_words::<2, false>(src, inner),
-                (3, false) => morph_words::<3, false>(src, inner),
-                _ => {
-                    for (i, d) in inner.iter_mut().enumerate() {
-                        *d = one(src[i], src[i + 1], src[i + 2]);
-                    }
-                }
-            }
-            // The word before the last sees the last word with its neutral tail.
-            dst[words - 2] = one(src[words - 3], src[words - 2], word(words - 1));
-        }
-        dst[words - 1] = one(word(words - 2), word(words - 1), fill);
+    let data = &mut b.data[..];
+    if !dilate {
+        // Bits past the width are clear; for erosion they must be neutral (set).
+        data.chunks_exact_mut(words)
+            .for_each(|row| row[words - 1] |= !tail);
     }
-    dst[words - 1] &= tail;
+    tmp.resize(len, 0);
+    let one = |prev: u64, cur: u64, next: u64| morph_word(prev, cur, next, rh, dilate);
+    if len > 2 {
+        let inner = &mut tmp[1..len - 1];
+        match (rh, dilate) {
+            (1, true) => morph_words::<1, true>(data, inner),
+            (2, true) => morph_words::<2, true>(data, inner),
+            (3, true) => morph_words::<3, true>(data, inner),
+            (1, false) => morph_words::<1, false>(data, inner),
+            (2, false) => morph_words::<2, false>(data, inner),
+            (3, false) => morph_words::<3, false>(data, inner),
+            _ => {
+                for (i, d) in inner.iter_mut().enumerate() {
+                    *d = one(data[i], data[i + 1], data[i + 2]);
+                }
+            }
+        }
+    }
+    for y in 0..height {
+        let (first, last) = (y * words, y * words + words - 1);
+        let at = |i: usize| {
+            if i >= first && i <= last {
+                data[i]
+            } else {
+                fill
+            }
+        };
+        tmp[first] = one(fill, data[first], at(first + 1));
+        if last != first {
+            tmp[last] = one(at(last - 1), data[last], fill);
+        }
+        tmp[last] &= tail;
+    }
+    data.copy_from_slice(tmp);
+    for dy in 1..=r.min(height - 1) {
+        let off = dy * words;
+        let (above, below) = (&tmp[..len - off], &tmp[off..]);
+        if dilate {
+            data[off..]
+                .iter_mut()
+                .zip(above)
+                .for_each(|(d, &v)| *d |= v);
+            data[..len - off]
+                .iter_mut()
+                .zip(below)
+                .for_each(|(d, &v)| *d |= v);
+        } else {
+            data[off..]
+                .iter_mut()
+                .zip(above)
+                .for_each(|(d, &v)| *d &= v);
+            data[..len - off]
+                .iter_mut()
+                .zip(below)
+                .for_each(|(d, &v)| *d &= v);
+        }
+    }
 }
 
 /// One word of the horizontal dilation / erosion of radius `rh` (< 64) given its neighbours.
@@ -812,7 +806,7 @@ mod tests {
         #[test]
         fn postprocess_equals_the_three_steps(
             bits in proptest::collection::vec(proptest::bool::weighted(0.3), 70 * 9),
-            w in prop_oneof![Just(70usize), Just(64), Just(7), Just(130), Just(2), Just(210)],
+            w in prop_oneof![Just(70usize), Just(64), Just(7), Just(130), Just(2), Just(210), Just(630)],
             r in prop_oneof![0usize..4, Just(5), Just(70)],
             fill in any::<bool>(),
             min_area in 0usize..12,
