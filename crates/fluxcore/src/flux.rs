@@ -1141,6 +1141,45 @@ mod tests {
     }
 
     #[test]
+    fn strided_frames_give_what_contiguous_frames_give() {
+        // Contiguous frames are read in place and copied into the raw FIFO by the bands;
+        // strided ones are copied first. Mixing both must not change a bit, for every type.
+        let video = moving_square(30, 40, 60);
+        let wide = Array3::from_shape_fn((30, 40, 120), |(t, y, x)| video[[t, y, x / 2]]);
+        let strided = wide.slice(ndarray::s![.., .., ..;2]);
+        let as_u16 = video.mapv(|v| u16::from(v) * 3);
+        let wide_u16 = wide.mapv(|v| u16::from(v) * 3);
+        let strided_u16 = wide_u16.slice(ndarray::s![.., .., ..;2]);
+        fn run<'v>(frame: impl Fn(usize) -> FrameView<'v>) -> Vec<FluxFrame> {
+            let mut ft = FluxTensor::new(FluxConfig::default()).unwrap();
+            let mut out: Vec<FluxFrame> = (0..30)
+                .filter_map(|i| ft.push(frame(i)).unwrap().map(|r| r.to_owned()))
+                .collect();
+            out.extend(ft.flush());
+            out
+        }
+        let plain = run(|i| FrameView::U8(video.index_axis(ndarray::Axis(0), i)));
+        let mixed = run(|i| {
+            if i % 3 == 0 {
+                FrameView::U8(strided.index_axis(ndarray::Axis(0), i))
+            } else {
+                FrameView::U8(video.index_axis(ndarray::Axis(0), i))
+            }
+        });
+        assert_eq!(plain.len(), 30);
+        assert_eq!(plain, mixed);
+        let plain = run(|i| FrameView::U16(as_u16.index_axis(ndarray::Axis(0), i)));
+        let mixed = run(|i| {
+            if i % 2 == 0 {
+                FrameView::U16(strided_u16.index_axis(ndarray::Axis(0), i))
+            } else {
+                FrameView::U16(as_u16.index_axis(ndarray::Axis(0), i))
+            }
+        });
+        assert_eq!(plain, mixed);
+    }
+
+    #[test]
     fn short_stream_still_gets_every_result() {
         let video = moving_square(2, 20, 30);
         let mut ft = FluxTensor::new(FluxConfig::default()).unwrap();
