@@ -396,8 +396,9 @@ fn pack_row(row: &[bool], dst: &mut [u64]) {
 /// Both passes run over the whole word array at once rather than row by row: rows are only
 /// 5-30 words long, and per-row loops (or parallel blocks) cost more than the work. The
 /// horizontal pass treats the array as one long row and then redoes the two end words of
-/// every row, whose neighbours across the row ends were wrong; the vertical pass is `2r`
-/// shifted whole-array ORs (ANDs), which clip the window to the image by construction.
+/// every row, whose neighbours across the row ends were wrong; the vertical pass ORs (ANDs)
+/// the `2r + 1` rows of the window in one sweep, over a copy padded with neutral rows, so
+/// that the window is clipped to the image without edge cases.
 fn morph_bits(b: &mut Bits<'_>, r: usize, dilate: bool, tmp: &mut Vec<u64>) {
     let (words, height) = (b.words, b.height);
     let len = b.data.len();
@@ -414,10 +415,16 @@ fn morph_bits(b: &mut Bits<'_>, r: usize, dilate: bool, tmp: &mut Vec<u64>) {
         data.chunks_exact_mut(words)
             .for_each(|row| row[words - 1] |= !tail);
     }
-    tmp.resize(len, 0);
+    // tmp holds the horizontal pass between rv neutral rows above and below, so that the
+    // vertical window never needs clipping.
+    let rv = r.min(height - 1);
+    let pad = rv * words;
+    tmp.clear();
+    tmp.resize(len + 2 * pad, fill);
+    let horiz = &mut tmp[pad..pad + len];
     let one = |prev: u64, cur: u64, next: u64| morph_word(prev, cur, next, rh, dilate);
     if len > 2 {
-        let inner = &mut tmp[1..len - 1];
+        let inner = &mut horiz[1..len - 1];
         match (rh, dilate) {
             (1, true) => morph_words::<1, true>(data, inner),
             (2, true) => morph_words::<2, true>(data, inner),
@@ -441,35 +448,46 @@ fn morph_bits(b: &mut Bits<'_>, r: usize, dilate: bool, tmp: &mut Vec<u64>) {
                 fill
             }
         };
-        tmp[first] = one(fill, data[first], at(first + 1));
+        horiz[first] = one(fill, data[first], at(first + 1));
         if last != first {
-            tmp[last] = one(at(last - 1), data[last], fill);
+            horiz[last] = one(at(last - 1), data[last], fill);
         }
-        tmp[last] &= tail;
+        horiz[last] &= tail;
     }
-    data.copy_from_slice(tmp);
-    for dy in 1..=r.min(height - 1) {
-        let off = dy * words;
-        let (above, below) = (&tmp[..len - off], &tmp[off..]);
-        if dilate {
-            data[off..]
-                .iter_mut()
-                .zip(above)
-                .for_each(|(d, &v)| *d |= v);
-            data[..len - off]
-                .iter_mut()
-                .zip(below)
-                .for_each(|(d, &v)| *d |= v);
-        } else {
-            data[off..]
-                .iter_mut()
-                .zip(above)
-                .for_each(|(d, &v)| *d &= v);
-            data[..len - off]
-                .iter_mut()
-                .zip(below)
-                .for_each(|(d, &v)| *d &= v);
+    // The horizontal rows' tails are clear, so the output's are too.
+    match (rv, dilate) {
+        (1, true) => morph_rows::<3, true>(tmp, words, data),
+        (2, true) => morph_rows::<5, true>(tmp, words, data),
+        (3, true) => morph_rows::<7, true>(tmp, words, data),
+        (1, false) => morph_rows::<3, false>(tmp, words, data),
+        (2, false) => morph_rows::<5, false>(tmp, words, data),
+        (3, false) => morph_rows::<7, false>(tmp, words, data),
+        _ => {
+            data.copy_from_slice(&tmp[..len]);
+            for k in 1..=2 * rv {
+                let src = &tmp[k * words..k * words + len];
+                if dilate {
+                    data.iter_mut().zip(src).for_each(|(d, &v)| *d |= v);
+                } else {
+                    data.iter_mut().zip(src).for_each(|(d, &v)| *d &= v);
+                }
+            }
         }
+    }
+}
+
+/// `out[i] = OR (AND) of padded[i + k * words]` for `k < K`: the vertical pass of
+/// [`morph_bits`] in one sweep over the padded array, the window's rows as fixed slices.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn morph_rows<const K: usize, const DILATE: bool>(padded: &[u64], words: usize, out: &mut [u64]) {
+    let n = out.len();
+    let rows: [&[u64]; K] = std::array::from_fn(|k| &padded[k * words..k * words + n]);
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut acc = rows[0][i];
+        for row in &rows[1..] {
+            acc = if DILATE { acc | row[i] } else { acc & row[i] };
+        }
+        *o = acc;
     }
 }
 
