@@ -32,6 +32,14 @@ pub struct MorphScratch {
     parent: Vec<u32>,
     area: Vec<u64>,
     flag: Vec<bool>,
+    /// Background runs as the gaps between foreground runs (hole filling fused with the
+    /// area filter), their rows' first indices, and the foreground runs left and right of
+    /// each (`u32::MAX` at the image edge).
+    gaps: Vec<Run>,
+    gap_first: Vec<u32>,
+    gap_sides: Vec<(u32, u32)>,
+    /// Whether each gap belongs to a hole.
+    hole: Vec<bool>,
 }
 
 /// Dilation with a `(2r+1) x (2r+1)` square; pixels outside the image count as background.
@@ -210,15 +218,28 @@ fn label_runs(
 fn link_runs(height: usize, diagonal: bool, s: &mut MorphScratch) {
     s.parent.clear();
     s.parent.extend(0..s.runs.len() as u32);
+    link_run_list(&s.runs, &s.row_first, height, diagonal, 0, &mut s.parent);
+}
+
+/// Links `runs` (rows delimited by `row_first`, `height + 1` entries) of adjacent rows that
+/// touch, as union-find nodes `base + index` of `parent`.
+fn link_run_list(
+    runs: &[Run],
+    row_first: &[u32],
+    height: usize,
+    diagonal: bool,
+    base: u32,
+    parent: &mut [u32],
+) {
     let reach = u32::from(diagonal);
     for y in 1..height {
-        let (a0, a1) = (s.row_first[y - 1] as usize, s.row_first[y] as usize);
-        let b1 = s.row_first[y + 1] as usize;
+        let (a0, a1) = (row_first[y - 1] as usize, row_first[y] as usize);
+        let b1 = row_first[y + 1] as usize;
         let (mut i, mut j) = (a0, a1);
         while i < a1 && j < b1 {
-            let (a, b) = (s.runs[i], s.runs[j]);
+            let (a, b) = (runs[i], runs[j]);
             if a.start < b.end + reach && b.start < a.end + reach {
-                union(&mut s.parent, i as u32, j as u32);
+                union(parent, base + i as u32, base + j as u32);
             }
             if a.end < b.end {
                 i += 1;
@@ -657,6 +678,11 @@ pub fn postprocess_packed(
         morph_bits(&mut b, r, true, &mut tmp);
         morph_bits(&mut b, r, false, &mut tmp);
     }
+    if fill && min_area > 1 {
+        fill_and_filter_bits(&mut b, min_area, s);
+        s.bits_tmp = tmp;
+        return;
+    }
     if fill {
         collect_runs_bits(&b, false, s);
         link_runs(height, false, s);
@@ -684,6 +710,110 @@ pub fn postprocess_packed(
         }
     }
     s.bits_tmp = tmp;
+}
+
+/// Hole filling followed by the removal of 8-connected regions under `min_area` pixels, in
+/// one labelling: the foreground runs are collected once and the background runs are the
+/// gaps between them. A hole (a 4-connected background component off the border) joins the
+/// foreground runs left and right of each of its runs, which are the regions around and
+/// inside it, so that the union-find then holds the regions of the filled mask and their
+/// areas without a second collection and linking (a third of the post-processing).
+fn fill_and_filter_bits(b: &mut Bits<'_>, min_area: usize, s: &mut MorphScratch) {
+    let (width, height, words) = (b.width, b.height, b.words);
+    collect_runs_bits(b, true, s);
+    s.gaps.clear();
+    s.gap_first.clear();
+    s.gap_sides.clear();
+    for y in 0..height {
+        s.gap_first.push(s.gaps.len() as u32);
+        let (f0, f1) = (s.row_first[y], s.row_first[y + 1]);
+        let mut prev = (0u32, u32::MAX);
+        for k in f0..f1 {
+            let run = s.runs[k as usize];
+            if run.start > prev.0 {
+                s.gaps.push(Run {
+                    row: y as u32,
+                    start: prev.0,
+                    end: run.start,
+                });
+                s.gap_sides.push((prev.1, k));
+            }
+            prev = (run.end, k);
+        }
+        if (prev.0 as usize) < width {
+            s.gaps.push(Run {
+                row: y as u32,
+                start: prev.0,
+                end: width as u32,
+            });
+            s.gap_sides.push((prev.1, u32::MAX));
+        }
+    }
+    s.gap_first.push(s.gaps.len() as u32);
+    let (nf, ng) = (s.runs.len(), s.gaps.len());
+    s.parent.clear();
+    s.parent.extend(0..(nf + ng) as u32);
+    link_run_list(&s.runs, &s.row_first, height, true, 0, &mut s.parent);
+    link_run_list(
+        &s.gaps,
+        &s.gap_first,
+        height,
+        false,
+        nf as u32,
+        &mut s.parent,
+    );
+    // Background components touching the border are not holes.
+    s.flag.clear();
+    s.flag.resize(nf + ng, false);
+    for (i, gap) in s.gaps.iter().enumerate() {
+        let at_border = gap.row == 0
+            || gap.row as usize == height - 1
+            || gap.start == 0
+            || gap.end as usize == width;
+        if at_border {
+            let root = find(&mut s.parent, (nf + i) as u32);
+            s.flag[root as usize] = true;
+        }
+    }
+    // Marks the holes' runs before their components change.
+    s.hole.clear();
+    for i in 0..ng {
+        let root = find(&mut s.parent, (nf + i) as u32) as usize;
+        s.hole.push(!s.flag[root]);
+    }
+    for i in 0..ng {
+        if s.hole[i] {
+            let (left, right) = s.gap_sides[i];
+            for side in [left, right] {
+                if side != u32::MAX {
+                    union(&mut s.parent, (nf + i) as u32, side);
+                }
+            }
+        }
+    }
+    s.area.clear();
+    s.area.resize(nf + ng, 0);
+    let kept = |i: usize, s: &MorphScratch| i < nf || s.hole[i - nf];
+    for i in 0..nf + ng {
+        if kept(i, s) {
+            let run = if i < nf { s.runs[i] } else { s.gaps[i - nf] };
+            let root = find(&mut s.parent, i as u32) as usize;
+            s.area[root] += u64::from(run.end - run.start);
+        }
+    }
+    for i in 0..nf + ng {
+        if !kept(i, s) {
+            continue;
+        }
+        let root = find(&mut s.parent, i as u32) as usize;
+        let run = if i < nf { s.runs[i] } else { s.gaps[i - nf] };
+        let value = s.area[root] >= min_area as u64;
+        // Foreground runs that stay need no change.
+        if i >= nf || !value {
+            let row = &mut b.data[run.row as usize * words..(run.row as usize + 1) * words];
+            set_bits(row, run.start as usize, run.end as usize, value);
+        }
+    }
 }
 
 /// Sets (`value`) or clears bits `start..end` of one packed row.
@@ -823,11 +953,14 @@ mod tests {
     proptest! {
         #[test]
         fn postprocess_equals_the_three_steps(
-            bits in proptest::collection::vec(proptest::bool::weighted(0.3), 70 * 9),
+            // Denser masks have holes, and islands inside them.
+            bits in prop_oneof![Just(0.3), Just(0.55), Just(0.7)].prop_flat_map(|p| {
+                proptest::collection::vec(proptest::bool::weighted(p), 70 * 9)
+            }),
             w in prop_oneof![Just(70usize), Just(64), Just(7), Just(130), Just(2), Just(210), Just(630)],
             r in prop_oneof![0usize..4, Just(5), Just(70)],
             fill in any::<bool>(),
-            min_area in 0usize..12,
+            min_area in prop_oneof![0usize..12, 12usize..60],
         ) {
             let h = bits.len() / w;
             let bits = &bits[..w * h];
