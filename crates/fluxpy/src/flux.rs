@@ -99,7 +99,8 @@ impl<T: Element> OutputPool<T> {
 
     /// An `(h, w)` array to fill: a released one from the pool, else a new one.
     fn take<'py>(&mut self, py: Python<'py>, h: usize, w: usize) -> Bound<'py, PyArray2<T>> {
-        let free = self.arrays.iter().position(|a| {
+        // The most recently used one first: it is the likeliest to be still in cache.
+        let free = self.arrays.iter().rposition(|a| {
             let b = a.bind(py);
             a.get_refcnt(py) == 1
                 && b.shape() == [h, w]
@@ -108,7 +109,7 @@ impl<T: Element> OutputPool<T> {
                 && b.try_readwrite().is_ok()
         });
         match free {
-            Some(i) => self.arrays.swap_remove(i).into_bound(py),
+            Some(i) => self.arrays.remove(i).into_bound(py),
             None => PyArray2::<T>::zeros(py, [h, w], false),
         }
     }
