@@ -256,9 +256,7 @@ impl RawRing {
             RawRing::F32(r) => RawFrames::F32(order(r, first)),
         }
     }
-}
 
-impl RawRing {
     /// Like [`ordered`](RawRing::ordered) with `frame` (contiguous, the ring's type) as the
     /// newest frame instead of slot `(first + n - 1) % n`, which is handed out as bytes for
     /// the bands to copy `frame` into (each its own rows, in parallel, while those rows are
@@ -604,7 +602,9 @@ impl FluxTensor {
             return false;
         };
         let first = self.raw_count % n_dt;
-        // `feed` passes `new` only when it fits the FIFO (checked type, contiguous).
+        // `feed` passes `new` only when it fits the FIFO (the stream's type, contiguous);
+        // checked here as well, so that `ordered_with_new` cannot fail below (a fallback
+        // to `ordered` in its `None` arm would not pass the borrow checker).
         let fits = new.filter(|f| f.pixel_type() == b.raw.pixel_type() && f.is_contiguous());
         let (raw, copy) = match fits {
             Some(f) => match b.raw.ordered_with_new(first, f) {
