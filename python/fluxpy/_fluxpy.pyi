@@ -46,7 +46,12 @@ class FluxTensor:
     def config(self) -> dict[str, int | float | bool]:
         """The configuration."""
     def push(self, frame: npt.NDArray[np.uint8 | np.uint16 | np.float32]) -> FluxFrame | None:
-        """Feeds one (H, W) frame; returns the result `latency` frames back, or None."""
+        """Feeds one (H, W) frame; returns the result `latency` frames back, or None.
+
+        The result's arrays belong to the caller and never change afterwards. Arrays of
+        earlier results that nothing references any more are refilled instead of
+        allocating new ones (up to three of each kind are kept for that).
+        """
     def flush(self) -> list[FluxFrame]:
         """Returns the remaining results and readies the detector for a new stream."""
     def reset(self) -> None:

@@ -194,6 +194,10 @@ impl PyFluxTensor {
     }
 
     /// Feeds one (H, W) frame; returns the FluxFrame `latency` frames back, or None.
+    ///
+    /// The result's arrays belong to the caller and never change afterwards. Arrays of
+    /// earlier results that nothing references any more are refilled instead of allocating
+    /// new ones (up to three of each kind are kept for that).
     fn push(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<Option<PyFluxFrame>> {
         let arr = PixelArray::extract(frame, 2, "frame")?;
         let [h, w] = arr.shape()[..] else {
