@@ -268,18 +268,30 @@ fn flag_border_components(width: usize, height: usize, s: &mut MorphScratch) -> 
     let n = s.runs.len();
     s.flag.clear();
     s.flag.resize(n, false);
-    for i in 0..n {
-        let run = s.runs[i];
+    flag_border_runs(&s.runs, 0, width, height, &mut s.parent, &mut s.flag);
+    n
+}
+
+/// Sets `flag[root]` for the components (union-find nodes `base + index` of `parent`) of
+/// the `runs` that touch the image border.
+fn flag_border_runs(
+    runs: &[Run],
+    base: usize,
+    width: usize,
+    height: usize,
+    parent: &mut [u32],
+    flag: &mut [bool],
+) {
+    for (i, run) in runs.iter().enumerate() {
         let at_border = run.row == 0
             || run.row as usize == height - 1
             || run.start == 0
             || run.end as usize == width;
         if at_border {
-            let root = find(&mut s.parent, i as u32);
-            s.flag[root as usize] = true;
+            let root = find(parent, (base + i) as u32);
+            flag[root as usize] = true;
         }
     }
-    n
 }
 
 /// Fills holes: background regions not 4-connected to the image border become foreground.
@@ -765,16 +777,7 @@ fn fill_and_filter_bits(b: &mut Bits<'_>, min_area: usize, s: &mut MorphScratch)
     // Background components touching the border are not holes.
     s.flag.clear();
     s.flag.resize(nf + ng, false);
-    for (i, gap) in s.gaps.iter().enumerate() {
-        let at_border = gap.row == 0
-            || gap.row as usize == height - 1
-            || gap.start == 0
-            || gap.end as usize == width;
-        if at_border {
-            let root = find(&mut s.parent, (nf + i) as u32);
-            s.flag[root as usize] = true;
-        }
-    }
+    flag_border_runs(&s.gaps, nf, width, height, &mut s.parent, &mut s.flag);
     // Marks the holes' runs before their components change.
     s.hole.clear();
     for i in 0..ng {
@@ -791,22 +794,24 @@ fn fill_and_filter_bits(b: &mut Bits<'_>, min_area: usize, s: &mut MorphScratch)
             }
         }
     }
+    // The filled mask's runs: node i < nf is foreground run i, node nf + j hole gap j.
+    let filled = |i: usize, s: &MorphScratch| match i.checked_sub(nf) {
+        None => Some(s.runs[i]),
+        Some(j) => s.hole[j].then_some(s.gaps[j]),
+    };
     s.area.clear();
     s.area.resize(nf + ng, 0);
-    let kept = |i: usize, s: &MorphScratch| i < nf || s.hole[i - nf];
     for i in 0..nf + ng {
-        if kept(i, s) {
-            let run = if i < nf { s.runs[i] } else { s.gaps[i - nf] };
+        if let Some(run) = filled(i, s) {
             let root = find(&mut s.parent, i as u32) as usize;
             s.area[root] += u64::from(run.end - run.start);
         }
     }
     for i in 0..nf + ng {
-        if !kept(i, s) {
+        let Some(run) = filled(i, s) else {
             continue;
-        }
+        };
         let root = find(&mut s.parent, i as u32) as usize;
-        let run = if i < nf { s.runs[i] } else { s.gaps[i - nf] };
         let value = s.area[root] >= min_area as u64;
         // Foreground runs that stay need no change.
         if i >= nf || !value {
