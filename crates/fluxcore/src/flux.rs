@@ -338,14 +338,19 @@ struct Buffers {
     height: usize,
     width: usize,
     raw: RawRing,
-    /// FIFO of the last n_at spatially averaged energies.
+    /// FIFO of the last n_at spatially averaged energies, in band-tile order
+    /// ([`tile_row_offset`]).
     energy: Vec<Vec<f32>>,
     bands: Vec<BandScratch>,
     /// Rows per band.
     band_rows: usize,
     /// Column tiles of every band ([`column_tiles`]).
     tiles: Vec<(usize, usize)>,
-    /// Running temporal mean of the energy FIFO = trace(J_F) once the FIFO is full.
+    /// Running temporal mean of the energy FIFO = trace(J_F) once the FIFO is full, in
+    /// band-tile order like the FIFO.
+    running: Vec<f32>,
+    /// The result's trace, row-major (what [`FluxTensor::push`] hands out; `push_into`
+    /// writes the caller's array instead).
     trace: Vec<f32>,
     /// The thresholded trace, bit-packed ([`packed_words`] per row), post-processed in place.
     mask_bits: Vec<u64>,
@@ -457,7 +462,7 @@ impl FluxTensor {
                     b.raw = RawRing::new(pixel_type, self.config.n_dt, h * w);
                 }
                 b.energy.iter_mut().for_each(|e| e.fill(0.0));
-                b.trace.fill(0.0);
+                b.running.fill(0.0);
                 return;
             }
         }
@@ -487,6 +492,7 @@ impl FluxTensor {
             bands: vec![band; n_bands],
             band_rows: rows,
             tiles,
+            running: vec![0.0; h * w],
             trace: vec![0.0; h * w],
             mask_bits: vec![0; packed_words(w) * h],
             mask: vec![false; h * w],
@@ -666,15 +672,16 @@ impl FluxTensor {
         let chunk = b.band_rows * w;
         let rows = b.band_rows;
         let words = packed_words(w);
-        // While the energy FIFO fills there is no result to write out.
-        let out = out.filter(|_| self.energy_count + 1 >= n_at);
+        // While the energy FIFO fills there is no result to write out; then the result goes
+        // to `out`, or to the detector's own trace and mask.
         let n_bands = b.bands.len();
         let (trace_out, mask_out) = match out {
-            Some((t, m)) => (Either::Left(t.par_chunks_mut(chunk).map(Some)), Some(m)),
-            None => (
+            _ if self.energy_count + 1 < n_at => (
                 Either::Right((0..n_bands).into_par_iter().map(|_| None)),
                 None,
             ),
+            Some((t, m)) => (Either::Left(t.par_chunks_mut(chunk).map(Some)), Some(m)),
+            None => (Either::Left(b.trace.par_chunks_mut(chunk).map(Some)), None),
         };
         // Band i copies bytes `i * bytes..` of the new frame into the raw FIFO.
         let (copy_to, copy_from) = match copy {
@@ -692,7 +699,7 @@ impl FluxTensor {
         };
         current[0]
             .par_chunks_mut(chunk)
-            .zip(b.trace.par_chunks_mut(chunk))
+            .zip(b.running.par_chunks_mut(chunk))
             .zip(b.mask_bits.par_chunks_mut(rows * words))
             .zip(b.bands.par_iter_mut())
             .zip(trace_out)
@@ -983,9 +990,18 @@ fn vertical_energy<const FMA: bool, const K: usize>(
     }
 }
 
-/// A band's rows of the running trace, and where the result goes as well (see
-/// [`FluxTensor::push_into`]).
+/// A band's part of the running trace (band-tile order), and of the result's trace
+/// (row-major; `None` while the energy FIFO fills).
 type TraceRows<'a> = (&'a mut [f32], Option<&'a mut [f32]>);
+
+/// Where row `i` of the tile starting at column `x0`, `tw` wide, lies in a band's part of
+/// the energy FIFO and the running trace, `rows` rows high: band-tile order, each tile's
+/// rows one after the other. The tiles' rows then stream from memory as one run, which the
+/// hardware prefetcher follows (row-major, they were 1 KiB pieces a frame width apart, and
+/// the update waited on them: this order made a frame 3-8% faster).
+fn tile_row_offset(x0: usize, tw: usize, rows: usize, i: usize) -> usize {
+    x0 * rows + i * tw
+}
 
 /// Computes one band of rows `y0..y0 + slot.len()/w`: the spatially averaged energy (written
 /// into the FIFO `slot`), the running temporal mean `trace` and the thresholded `mask`.
@@ -1196,11 +1212,9 @@ fn tile_impl<const FMA: bool>(
     }
     for i in 0..rows {
         let y = (y0 + i) as isize;
-        if i + PREFETCH_ROWS < rows {
-            let o = (i + PREFETCH_ROWS) * w + t.x0;
-            prefetch(&slot[o..o + tw]);
-            prefetch(&trace[o..o + tw]);
-            if let Some(out) = trace_out.as_deref() {
+        if let Some(out) = trace_out.as_deref() {
+            if i + PREFETCH_ROWS < rows {
+                let o = (i + PREFETCH_ROWS) * w + t.x0;
                 prefetch(&out[o..o + tw]);
             }
         }
@@ -1221,7 +1235,9 @@ fn tile_impl<const FMA: bool>(
         // Horizontal box (times 1/W^2: the W x W average), then the temporal mean
         // (running, or exact every RECOMPUTE_EVERY frames) and the threshold T.
         let row = i * w + t.x0..i * w + t.x1;
-        let (slot_row, trace_row) = (&mut slot[row.clone()], &mut trace[row.clone()]);
+        let tile_row = tile_row_offset(t.x0, tw, rows, i);
+        let tile_row = tile_row..tile_row + tw;
+        let (slot_row, trace_row) = (&mut slot[tile_row.clone()], &mut trace[tile_row]);
         let fused = !ctx.recompute
             && box_update(
                 padded,
@@ -1235,7 +1251,7 @@ fn tile_impl<const FMA: bool>(
             let row_a = &mut s.row_a[..tw];
             box_row(padded, ctx.inv_box_area, &mut groups, row_a);
             if ctx.recompute {
-                let off = (y0 + i) * w + t.x0;
+                let off = y0 * w + tile_row_offset(t.x0, tw, rows, i);
                 trace_row.copy_from_slice(row_a);
                 for other in ctx.others {
                     for (t, &v) in trace_row.iter_mut().zip(&other[off..off + tw]) {
@@ -1320,15 +1336,16 @@ fn box_sums(src: &[f32], terms: usize, step: usize, scale: f32, out: &mut [f32])
     }
 }
 
-/// Rows ahead of the one being computed whose FIFO slot and trace are prefetched.
+/// Rows ahead of the one being computed whose part of the result's trace is prefetched.
 const PREFETCH_ROWS: usize = 2;
 
 /// Asks the cache for every line of `data`, a hint that loads nothing into registers.
 ///
-/// The trace update reads and writes the FIFO slot and the running trace, tile row by tile
+/// The update writes the result's trace (row-major, the caller's layout) tile row by tile
 /// row: 1 KiB pieces a frame width apart, which the hardware prefetcher follows badly, and
-/// the update then waits on memory (with those rows in L1 a frame took a quarter less
-/// time). Prefetching them two rows ahead overlaps the wait with the energy passes.
+/// each write first reads its line. Prefetching them two rows ahead overlaps that wait with
+/// the energy passes (the FIFO and running trace, prefetched the same way when they were
+/// row-major, took a quarter of a frame without it).
 #[inline(always)]
 #[allow(unsafe_code)]
 fn prefetch(data: &[f32]) {
