@@ -192,7 +192,7 @@ struct BandScratch {
 }
 
 /// FIFO of the last n_dt raw frames, kept in the input's own type (a quarter of the memory
-/// traffic of f32 for 8-bit video).
+/// traffic of f32 for 8-bit video), each frame in [`RawLayout`]'s blocks.
 #[derive(Debug, Clone)]
 enum RawRing {
     U8(Vec<Vec<u8>>),
@@ -217,18 +217,25 @@ impl RawRing {
         }
     }
 
-    /// Writes `frame` into `slot`; returns false if the types differ (checked earlier).
-    fn write(&mut self, slot: usize, frame: &FrameView<'_>) -> bool {
-        fn copy<T: Copy>(src: &ndarray::ArrayView2<'_, T>, dst: &mut [T]) {
-            match src.as_slice() {
-                Some(s) => dst.copy_from_slice(s),
-                None => dst.iter_mut().zip(src.iter()).for_each(|(d, &v)| *d = v),
+    /// Writes `frame` into `slot`, block by block; returns false if the types differ
+    /// (checked earlier).
+    fn write(&mut self, slot: usize, frame: &FrameView<'_>, layout: &RawLayout) -> bool {
+        fn copy<T: Copy>(src: &ndarray::ArrayView2<'_, T>, dst: &mut [T], layout: &RawLayout) {
+            for blk in layout.blocks.iter().flatten() {
+                for (j, y) in (blk.y_lo..blk.y_lo + blk.n_rows).enumerate() {
+                    let o = blk.offset + j * blk.nd;
+                    let row = src.row(y);
+                    let row = row.slice(ndarray::s![blk.dx0..blk.dx0 + blk.nd]);
+                    for (d, &v) in dst[o..o + blk.nd].iter_mut().zip(row.iter()) {
+                        *d = v;
+                    }
+                }
             }
         }
         match (self, frame) {
-            (RawRing::U8(r), FrameView::U8(a)) => copy(a, &mut r[slot]),
-            (RawRing::U16(r), FrameView::U16(a)) => copy(a, &mut r[slot]),
-            (RawRing::F32(r), FrameView::F32(a)) => copy(a, &mut r[slot]),
+            (RawRing::U8(r), FrameView::U8(a)) => copy(a, &mut r[slot], layout),
+            (RawRing::U16(r), FrameView::U16(a)) => copy(a, &mut r[slot], layout),
+            (RawRing::F32(r), FrameView::F32(a)) => copy(a, &mut r[slot], layout),
             _ => return false,
         }
         true
@@ -273,11 +280,11 @@ impl RawRing {
         }
     }
 
-    /// Like [`ordered`](RawRing::ordered) with `frame` (contiguous, the ring's type) as the
-    /// newest frame instead of slot `(first + n - 1) % n`, which is handed out as bytes for
-    /// the bands to copy `frame` into (each its own rows, in parallel, while those rows are
-    /// in cache; a serial copy beforehand was 2-4% of a frame). `None` if `frame` is not
-    /// contiguous or of another type.
+    /// Like [`ordered`](RawRing::ordered) with `frame` (contiguous, row-major, the ring's
+    /// type) as the newest frame instead of slot `(first + n - 1) % n`, which is handed out
+    /// as bytes for the bands to copy `frame` into (each its own blocks, in parallel, while
+    /// those rows are in cache; a serial copy beforehand was 2-4% of a frame). `None` if
+    /// `frame` is not contiguous or of another type.
     fn ordered_with_new<'a>(
         &'a mut self,
         first: usize,
@@ -324,6 +331,104 @@ impl RawRing {
     }
 }
 
+/// Where one tile of one band finds its raw frames in the FIFO: rows `y_lo..y_lo + n_rows`
+/// of the columns `dx0..dx0 + nd` that its temporal pass reads (halos included), one row
+/// after the other from `offset` on.
+#[derive(Debug, Clone, Copy, Default)]
+struct RawBlock {
+    y_lo: usize,
+    n_rows: usize,
+    dx0: usize,
+    nd: usize,
+    offset: usize,
+}
+
+/// The raw FIFO's frame layout: a block per band and tile ([`RawBlock`]), band after band,
+/// each band's blocks within its own `part` values. A tile's rows are then one run in
+/// memory, which the hardware prefetcher follows (row-major, they were pieces a frame width
+/// apart, and the temporal pass waited on them); the halos the neighbours share are stored
+/// in both, about a seventh more memory.
+#[derive(Debug, Clone, Default)]
+struct RawLayout {
+    /// `blocks[band][tile]`.
+    blocks: Vec<Vec<RawBlock>>,
+    /// Values per band (the largest band's blocks; each band's part starts at a multiple).
+    part: usize,
+}
+
+impl RawLayout {
+    fn new(
+        h: usize,
+        w: usize,
+        band_rows: usize,
+        tiles: &[(usize, usize)],
+        r: usize,
+        hs: usize,
+    ) -> Self {
+        let n_bands = h.div_ceil(band_rows);
+        let halo = r + hs;
+        let mut blocks: Vec<Vec<RawBlock>> = (0..n_bands)
+            .map(|b| {
+                let y0 = b * band_rows;
+                let y1 = (y0 + band_rows).min(h);
+                let y_lo = y0.saturating_sub(halo);
+                let n_rows = (y1 + halo).min(h) - y_lo;
+                let mut offset = 0;
+                tiles
+                    .iter()
+                    .map(|&(x0, x1)| {
+                        let t = TileColumns::new(x0, x1, w, r, hs);
+                        let blk = RawBlock {
+                            y_lo,
+                            n_rows,
+                            dx0: t.dx0,
+                            nd: t.nd,
+                            offset,
+                        };
+                        offset += n_rows * t.nd;
+                        blk
+                    })
+                    .collect()
+            })
+            .collect();
+        let part = blocks
+            .iter()
+            .map(|b| b.iter().map(|k| k.n_rows * k.nd).sum::<usize>())
+            .max()
+            .unwrap_or(0);
+        for (i, band) in blocks.iter_mut().enumerate() {
+            band.iter_mut().for_each(|k| k.offset += i * part);
+        }
+        RawLayout { blocks, part }
+    }
+
+    /// Values of one frame.
+    fn len(&self) -> usize {
+        self.blocks.len() * self.part
+    }
+}
+
+/// Copies band `band`'s blocks of a row-major frame `src`, `w` wide, into `dst`, the band's
+/// part of a FIFO slot (all as bytes, `es` per value).
+fn copy_band_blocks(
+    layout: &RawLayout,
+    band: usize,
+    w: usize,
+    es: usize,
+    src: &[u8],
+    dst: &mut [u8],
+) {
+    let base = band * layout.part;
+    for blk in &layout.blocks[band] {
+        for j in 0..blk.n_rows {
+            let from = ((blk.y_lo + j) * w + blk.dx0) * es;
+            let to = (blk.offset - base + j * blk.nd) * es;
+            let n = blk.nd * es;
+            dst[to..to + n].copy_from_slice(&src[from..from + n]);
+        }
+    }
+}
+
 /// Borrowed raw frames in time order (the first n_dt entries are used).
 #[derive(Clone, Copy)]
 enum RawFrames<'a> {
@@ -338,6 +443,7 @@ struct Buffers {
     height: usize,
     width: usize,
     raw: RawRing,
+    raw_layout: RawLayout,
     /// FIFO of the last n_at spatially averaged energies, in band-tile order
     /// ([`tile_row_offset`]).
     energy: Vec<Vec<f32>>,
@@ -459,7 +565,7 @@ impl FluxTensor {
         if let Some(b) = &mut self.buffers {
             if b.height == h && b.width == w {
                 if b.raw.pixel_type() != pixel_type {
-                    b.raw = RawRing::new(pixel_type, self.config.n_dt, h * w);
+                    b.raw = RawRing::new(pixel_type, self.config.n_dt, b.raw_layout.len());
                 }
                 b.energy.iter_mut().for_each(|e| e.fill(0.0));
                 b.running.fill(0.0);
@@ -474,6 +580,7 @@ impl FluxTensor {
         let r = self.config.n_as / 2;
         let widest = tiles.iter().map(|(a, b)| b - a).max().unwrap_or(w);
         let stride = padded_width((widest + 2 * r).min(w));
+        let raw_layout = RawLayout::new(h, w, rows, &tiles, r, n_ds / 2);
         let band = BandScratch {
             d1: vec![0.0; stride + 2 * (n_ds / 2) + LANES],
             d2: vec![0.0; stride + 2 * (n_ds / 2) + LANES],
@@ -487,7 +594,8 @@ impl FluxTensor {
         self.buffers = Some(Buffers {
             height: h,
             width: w,
-            raw: RawRing::new(pixel_type, self.config.n_dt, h * w),
+            raw: RawRing::new(pixel_type, self.config.n_dt, raw_layout.len()),
+            raw_layout,
             energy: vec![vec![0.0; h * w]; self.config.n_at],
             bands: vec![band; n_bands],
             band_rows: rows,
@@ -602,7 +710,7 @@ impl FluxTensor {
         let slot = self.raw_count % n;
         match frame {
             Some(f) => {
-                b.raw.write(slot, f);
+                b.raw.write(slot, f, &b.raw_layout);
             }
             None => b.raw.replicate((self.raw_count + n - 1) % n, slot),
         }
@@ -631,6 +739,7 @@ impl FluxTensor {
             return false;
         };
         let first = self.raw_count % n_dt;
+        let es = b.raw.pixel_type().bytes();
         // `feed` passes `new` only when it fits the FIFO (the stream's type, contiguous);
         // checked here as well, so that `ordered_with_new` cannot fail below (a fallback
         // to `ordered` in its `None` arm would not pass the borrow checker).
@@ -657,6 +766,9 @@ impl FluxTensor {
             w,
             tiles: &b.tiles,
             raw,
+            raw_layout: &b.raw_layout,
+            newest_row_major: copy.is_some(),
+            band_rows: b.band_rows,
             n_dt,
             dt1: &self.dt1.weights,
             dt2: &self.dt2.weights,
@@ -683,18 +795,15 @@ impl FluxTensor {
             Some((t, m)) => (Either::Left(t.par_chunks_mut(chunk).map(Some)), Some(m)),
             None => (Either::Left(b.trace.par_chunks_mut(chunk).map(Some)), None),
         };
-        // Band i copies bytes `i * bytes..` of the new frame into the raw FIFO.
+        // Band i copies its blocks of the new frame into its part of the raw FIFO's slot.
         let (copy_to, copy_from) = match copy {
-            Some((slot, src)) => {
-                let bytes = chunk * (src.len() / (h * w));
-                (
-                    Either::Left(slot.par_chunks_mut(bytes).map(Some)),
-                    (src, bytes),
-                )
-            }
+            Some((slot, src)) => (
+                Either::Left(slot.par_chunks_mut(b.raw_layout.part * es).map(Some)),
+                src,
+            ),
             None => (
                 Either::Right((0..n_bands).into_par_iter().map(|_| None)),
-                (&[][..], 0),
+                &[][..],
             ),
         };
         current[0]
@@ -716,8 +825,7 @@ impl FluxTensor {
                         scratch,
                     );
                     if let Some(dst) = copy_to {
-                        let (src, bytes) = copy_from;
-                        dst.copy_from_slice(&src[i * bytes..i * bytes + dst.len()]);
+                        copy_band_blocks(ctx.raw_layout, i, w, es, copy_from, dst);
                     }
                 },
             );
@@ -811,6 +919,11 @@ struct BandContext<'a> {
     w: usize,
     tiles: &'a [(usize, usize)],
     raw: RawFrames<'a>,
+    /// Where each band's tiles find the raw frames ([`RawLayout`]).
+    raw_layout: &'a RawLayout,
+    /// The newest raw frame is the caller's, row-major, not yet in the FIFO.
+    newest_row_major: bool,
+    band_rows: usize,
     n_dt: usize,
     dt1: &'a [f32],
     dt2: &'a [f32],
@@ -827,11 +940,12 @@ struct BandContext<'a> {
     recompute: bool,
 }
 
-/// `d1 = sum_k dt1[k] f_k`, `d2 = sum_k dt2[k] f_k` over one row of the n_dt raw frames.
+/// `d1 = sum_k dt1[k] f_k`, `d2 = sum_k dt2[k] f_k` over one row of the n_dt raw frames,
+/// which starts at `offs.0` in each frame but the newest, and at `offs.1` in that.
 #[inline(always)]
 fn temporal_row<const FMA: bool, T: Copy + Into<f32>>(
     frames: &[&[T]],
-    off: usize,
+    off: (usize, usize),
     dt1: &[f32],
     dt2: &[f32],
     d1: &mut [f32],
@@ -847,7 +961,7 @@ fn temporal_row<const FMA: bool, T: Copy + Into<f32>>(
 #[inline(always)]
 fn temporal_row_fixed<const FMA: bool, T: Copy + Into<f32>, const K: usize>(
     frames: &[&[T]],
-    off: usize,
+    (off, off_newest): (usize, usize),
     dt1: &[f32],
     dt2: &[f32],
     d1: &mut [f32],
@@ -858,7 +972,10 @@ fn temporal_row_fixed<const FMA: bool, T: Copy + Into<f32>, const K: usize>(
     let (mut a, mut b) = ([0.0f32; K], [0.0f32; K]);
     a.copy_from_slice(&dt1[..K]);
     b.copy_from_slice(&dt2[..K]);
-    let rows: [&[T]; K] = std::array::from_fn(|k| &frames[k][off..off + n]);
+    let rows: [&[T]; K] = std::array::from_fn(|k| {
+        let o = if k + 1 == K { off_newest } else { off };
+        &frames[k][o..o + n]
+    });
     if n < LANES {
         for x in 0..n {
             let (mut s1, mut s2) = (0.0f32, 0.0f32);
@@ -1039,6 +1156,8 @@ struct TileColumns {
     dx0: usize,
     nd: usize,
     lp: usize,
+    /// The tile's raw frames in the FIFO (the same columns).
+    raw: RawBlock,
 }
 
 impl TileColumns {
@@ -1056,6 +1175,7 @@ impl TileColumns {
             dx0,
             nd: dx1 - dx0,
             lp: hs - (ex0 - dx0),
+            raw: RawBlock::default(),
         }
     }
 }
@@ -1091,20 +1211,41 @@ fn ensure_energy<const FMA: bool>(
     while next_e <= upto {
         let need_h = (next_e + hs).min(h - 1);
         while next_h <= need_h {
-            let off = next_h * w + t.dx0;
+            // The FIFO's frames in the tile's block; the newest maybe still the caller's.
+            let off = t.raw.offset + (next_h - t.raw.y_lo) * t.nd;
+            let off_newest = if ctx.newest_row_major {
+                next_h * w + t.dx0
+            } else {
+                off
+            };
             // D1, D2 with replicated margins at the frame's edges, so the horizontal passes
             // need no edge cases.
             let (d1, d2) = (&mut s.d1[t.lp..t.lp + t.nd], &mut s.d2[t.lp..t.lp + t.nd]);
             match ctx.raw {
-                RawFrames::U8(f) => {
-                    temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, d1, d2)
-                }
-                RawFrames::U16(f) => {
-                    temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, d1, d2)
-                }
-                RawFrames::F32(f) => {
-                    temporal_row::<FMA, _>(&f[..ctx.n_dt], off, ctx.dt1, ctx.dt2, d1, d2)
-                }
+                RawFrames::U8(f) => temporal_row::<FMA, _>(
+                    &f[..ctx.n_dt],
+                    (off, off_newest),
+                    ctx.dt1,
+                    ctx.dt2,
+                    d1,
+                    d2,
+                ),
+                RawFrames::U16(f) => temporal_row::<FMA, _>(
+                    &f[..ctx.n_dt],
+                    (off, off_newest),
+                    ctx.dt1,
+                    ctx.dt2,
+                    d1,
+                    d2,
+                ),
+                RawFrames::F32(f) => temporal_row::<FMA, _>(
+                    &f[..ctx.n_dt],
+                    (off, off_newest),
+                    ctx.dt1,
+                    ctx.dt2,
+                    d1,
+                    d2,
+                ),
             }
             pad_row(&mut s.d1[..t.pe + 2 * hs], t.lp, t.nd);
             pad_row(&mut s.d2[..t.pe + 2 * hs], t.lp, t.nd);
@@ -1148,8 +1289,16 @@ fn band_impl<const FMA: bool>(
 ) {
     let hs = ctx.px.len() / 2;
     let r = ctx.n_as / 2;
-    for &(x0, x1) in ctx.tiles {
-        let t = TileColumns::new(x0, x1, ctx.w, r, hs);
+    let blocks = ctx
+        .raw_layout
+        .blocks
+        .get(y0 / ctx.band_rows)
+        .map_or(&[][..], |b| &b[..]);
+    for (&(x0, x1), &raw) in ctx.tiles.iter().zip(blocks) {
+        let t = TileColumns {
+            raw,
+            ..TileColumns::new(x0, x1, ctx.w, r, hs)
+        };
         tile_impl::<FMA>(
             ctx,
             &t,
@@ -1671,6 +1820,41 @@ mod tests {
         assert_eq!(ft.frames_in(), 1);
         ft.push(FrameView::U8(a.view())).unwrap();
         assert_eq!(ft.flush().len(), 2);
+    }
+
+    #[test]
+    fn raw_layout_blocks_are_disjoint_and_cover_what_the_tiles_read() {
+        for (h, w, n_ds, n_as) in [
+            (480, 640, 5, 9),
+            (101, 333, 7, 5),
+            (30, 70, 3, 3),
+            (1, 1, 5, 9),
+        ] {
+            let (r, hs) = (n_as / 2, n_ds / 2);
+            let rows = band_rows(h);
+            let tiles = column_tiles(w);
+            let layout = RawLayout::new(h, w, rows, &tiles, r, hs);
+            assert_eq!(layout.blocks.len(), h.div_ceil(rows));
+            let mut used = vec![false; layout.len()];
+            for (band, blocks) in layout.blocks.iter().enumerate() {
+                let (y0, y1) = (band * rows, ((band + 1) * rows).min(h));
+                assert_eq!(blocks.len(), tiles.len());
+                for (blk, &(x0, x1)) in blocks.iter().zip(&tiles) {
+                    let t = TileColumns::new(x0, x1, w, r, hs);
+                    // The rows and columns the tile's temporal pass reads (clamped halos).
+                    assert_eq!((blk.dx0, blk.nd), (t.dx0, t.nd));
+                    assert_eq!(blk.y_lo, y0.saturating_sub(r + hs));
+                    assert_eq!(blk.y_lo + blk.n_rows, (y1 + r + hs).min(h));
+                    let range = blk.offset..blk.offset + blk.n_rows * blk.nd;
+                    assert!(range.start >= band * layout.part);
+                    assert!(range.end <= (band + 1) * layout.part);
+                    for u in &mut used[range] {
+                        assert!(!*u, "blocks overlap");
+                        *u = true;
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -16,6 +16,17 @@ pub enum PixelType {
     F32,
 }
 
+impl PixelType {
+    /// Bytes per value.
+    pub fn bytes(self) -> usize {
+        match self {
+            PixelType::U8 => 1,
+            PixelType::U16 => 2,
+            PixelType::F32 => 4,
+        }
+    }
+}
+
 impl fmt::Display for PixelType {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
