@@ -1601,17 +1601,34 @@ fn group_sums<'g>(padded: &[f32], groups: &'g mut [f32]) -> &'g mut [f32] {
         }
         return g;
     }
-    for x0 in block_starts(g.len()) {
-        let (a, b, c) = (
-            &padded[x0..x0 + LANES],
-            &padded[x0 + 1..x0 + 1 + LANES],
-            &padded[x0 + 2..x0 + 2 + LANES],
-        );
-        for (l, v) in g[x0..x0 + LANES].iter_mut().enumerate() {
-            *v = a[l] + b[l] + c[l];
-        }
+    // Whole blocks counted from the length and one fixed window each, so that LLVM drops
+    // the per-block bounds checks (three times the block's own instructions); then one
+    // block ending at the end, overlapping the last one.
+    let n = g.len();
+    for blk in 0..n / LANES {
+        group_block(padded, blk * LANES, g);
+    }
+    if !n.is_multiple_of(LANES) {
+        group_block(padded, n - LANES, g);
     }
     g
+}
+
+/// One block of [`group_sums`] at `x0`. A function, not a closure, so that it inherits the
+/// caller's target features.
+#[inline(always)]
+fn group_block(padded: &[f32], x0: usize, g: &mut [f32]) {
+    let (Some(Ok(win)), Some(Ok(out))) = (
+        padded
+            .get(x0..x0 + LANES + 2)
+            .map(<&[f32; LANES + 2]>::try_from),
+        g.get_mut(x0..x0 + LANES).map(<&mut [f32; LANES]>::try_from),
+    ) else {
+        return;
+    };
+    for l in 0..LANES {
+        out[l] = win[l] + win[l + 1] + win[l + 2];
+    }
 }
 
 /// Starts of [`LANES`]-wide blocks covering `0..n` (`n >= LANES`), the last one overlapping
