@@ -282,19 +282,19 @@ impl RawRing {
 
     /// Like [`ordered`](RawRing::ordered) with `frame` (contiguous, row-major, the ring's
     /// type) as the newest frame instead of slot `(first + n - 1) % n`, which is handed out
-    /// as bytes for the bands to copy `frame` into (each its own blocks, in parallel, while
-    /// those rows are in cache; a serial copy beforehand was 2-4% of a frame). `None` if
+    /// as bytes for the bands to copy `frame` into (each its own blocks, row by row as the
+    /// temporal pass reads them; a serial copy beforehand was 2-4% of a frame). `None` if
     /// `frame` is not contiguous or of another type.
     fn ordered_with_new<'a>(
         &'a mut self,
         first: usize,
         frame: &'a FrameView<'_>,
-    ) -> Option<(RawFrames<'a>, &'a mut [u8], &'a [u8])> {
+    ) -> Option<(RawFrames<'a>, &'a mut [u8])> {
         fn split<'a, T: bytemuck::Pod>(
             r: &'a mut [Vec<T>],
             first: usize,
             new: &'a [T],
-        ) -> ([&'a [T]; MAX_NDT], &'a mut [u8], &'a [u8]) {
+        ) -> ([&'a [T]; MAX_NDT], &'a mut [u8]) {
             let n = r.len();
             let newest = (first + n - 1) % n;
             let mut frames: [&[T]; MAX_NDT] = [&[]; MAX_NDT];
@@ -307,24 +307,20 @@ impl RawRing {
                 }
             }
             frames[n - 1] = new;
-            (
-                frames,
-                bytemuck::cast_slice_mut(slot),
-                bytemuck::cast_slice(new),
-            )
+            (frames, bytemuck::cast_slice_mut(slot))
         }
         Some(match (self, frame) {
             (RawRing::U8(r), FrameView::U8(a)) => {
-                let (f, slot, new) = split(r, first, a.to_slice()?);
-                (RawFrames::U8(f), slot, new)
+                let (f, slot) = split(r, first, a.to_slice()?);
+                (RawFrames::U8(f), slot)
             }
             (RawRing::U16(r), FrameView::U16(a)) => {
-                let (f, slot, new) = split(r, first, a.to_slice()?);
-                (RawFrames::U16(f), slot, new)
+                let (f, slot) = split(r, first, a.to_slice()?);
+                (RawFrames::U16(f), slot)
             }
             (RawRing::F32(r), FrameView::F32(a)) => {
-                let (f, slot, new) = split(r, first, a.to_slice()?);
-                (RawFrames::F32(f), slot, new)
+                let (f, slot) = split(r, first, a.to_slice()?);
+                (RawFrames::F32(f), slot)
             }
             _ => return None,
         })
@@ -405,27 +401,6 @@ impl RawLayout {
     /// Values of one frame.
     fn len(&self) -> usize {
         self.blocks.len() * self.part
-    }
-}
-
-/// Copies band `band`'s blocks of a row-major frame `src`, `w` wide, into `dst`, the band's
-/// part of a FIFO slot (all as bytes, `es` per value).
-fn copy_band_blocks(
-    layout: &RawLayout,
-    band: usize,
-    w: usize,
-    es: usize,
-    src: &[u8],
-    dst: &mut [u8],
-) {
-    let base = band * layout.part;
-    for blk in &layout.blocks[band] {
-        for j in 0..blk.n_rows {
-            let from = ((blk.y_lo + j) * w + blk.dx0) * es;
-            let to = (blk.offset - base + j * blk.nd) * es;
-            let n = blk.nd * es;
-            dst[to..to + n].copy_from_slice(&src[from..from + n]);
-        }
     }
 }
 
@@ -746,7 +721,7 @@ impl FluxTensor {
         let fits = new.filter(|f| f.pixel_type() == b.raw.pixel_type() && f.is_contiguous());
         let (raw, copy) = match fits {
             Some(f) => match b.raw.ordered_with_new(first, f) {
-                Some((raw, slot, src)) => (raw, Some((slot, src))),
+                Some((raw, slot)) => (raw, Some(slot)),
                 None => return false,
             },
             None => (b.raw.ordered(first), None),
@@ -796,15 +771,9 @@ impl FluxTensor {
             None => (Either::Left(b.trace.par_chunks_mut(chunk).map(Some)), None),
         };
         // Band i copies its blocks of the new frame into its part of the raw FIFO's slot.
-        let (copy_to, copy_from) = match copy {
-            Some((slot, src)) => (
-                Either::Left(slot.par_chunks_mut(b.raw_layout.part * es).map(Some)),
-                src,
-            ),
-            None => (
-                Either::Right((0..n_bands).into_par_iter().map(|_| None)),
-                &[][..],
-            ),
+        let copy_to = match copy {
+            Some(slot) => Either::Left(slot.par_chunks_mut(b.raw_layout.part * es).map(Some)),
+            None => Either::Right((0..n_bands).into_par_iter().map(|_| None)),
         };
         current[0]
             .par_chunks_mut(chunk)
@@ -823,10 +792,8 @@ impl FluxTensor {
                         (trace, trace_out),
                         mask_bits,
                         scratch,
+                        copy_to,
                     );
-                    if let Some(dst) = copy_to {
-                        copy_band_blocks(ctx.raw_layout, i, w, es, copy_from, dst);
-                    }
                 },
             );
         self.energy_count += 1;
@@ -1121,7 +1088,9 @@ fn tile_row_offset(x0: usize, tw: usize, rows: usize, i: usize) -> usize {
 }
 
 /// Computes one band of rows `y0..y0 + slot.len()/w`: the spatially averaged energy (written
-/// into the FIFO `slot`), the running temporal mean `trace` and the thresholded `mask`.
+/// into the FIFO `slot`), the running temporal mean `trace` and the thresholded `mask`; with
+/// `raw_copy`, the band's part of the raw FIFO's newest slot (bytes), copies the newest
+/// frame's blocks into it as the temporal pass reads them.
 /// Compiled for AVX2+FMA too and chosen at run time: these loops are most of the work.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
 fn run_band<'a, 'b>(
@@ -1131,11 +1100,12 @@ fn run_band<'a, 'b>(
     trace: TraceRows<'b>,
     mask_bits: &mut [u64],
     s: &mut BandScratch,
+    raw_copy: Option<&mut [u8]>,
 ) {
     if multiversion::target::target_cfg_f!(target_feature = "fma") {
-        band_impl::<true>(ctx, y0, slot, trace, mask_bits, s);
+        band_impl::<true>(ctx, y0, slot, trace, mask_bits, s, raw_copy);
     } else {
-        band_impl::<false>(ctx, y0, slot, trace, mask_bits, s);
+        band_impl::<false>(ctx, y0, slot, trace, mask_bits, s, raw_copy);
     }
 }
 
@@ -1201,6 +1171,7 @@ fn ensure_energy<const FMA: bool>(
     done: &mut (usize, usize),
     upto: usize,
     s: &mut BandScratch,
+    mut raw_copy: Option<&mut (&mut [u8], usize)>,
 ) {
     let (h, w) = (ctx.h, ctx.w);
     let n_ds = ctx.px.len();
@@ -1247,6 +1218,17 @@ fn ensure_energy<const FMA: bool>(
                     d2,
                 ),
             }
+            // The newest frame's row into its block of the FIFO, while it is in cache.
+            if let Some((dst, base)) = raw_copy.as_deref_mut() {
+                let new = off_newest..off_newest + t.nd;
+                let (src, es): (&[u8], usize) = match ctx.raw {
+                    RawFrames::U8(f) => (bytemuck::cast_slice(&f[ctx.n_dt - 1][new]), 1),
+                    RawFrames::U16(f) => (bytemuck::cast_slice(&f[ctx.n_dt - 1][new]), 2),
+                    RawFrames::F32(f) => (bytemuck::cast_slice(&f[ctx.n_dt - 1][new]), 4),
+                };
+                let to = (off - *base) * es;
+                dst[to..to + src.len()].copy_from_slice(src);
+            }
             pad_row(&mut s.d1[..t.pe + 2 * hs], t.lp, t.nd);
             pad_row(&mut s.d2[..t.pe + 2 * hs], t.lp, t.nd);
             let o = (next_h % n_ds) * 3 * stride;
@@ -1286,6 +1268,7 @@ fn band_impl<const FMA: bool>(
     (trace, mut trace_out): TraceRows<'_>,
     mask_bits: &mut [u64],
     s: &mut BandScratch,
+    mut raw_copy: Option<&mut [u8]>,
 ) {
     let hs = ctx.px.len() / 2;
     let r = ctx.n_as / 2;
@@ -1305,8 +1288,8 @@ fn band_impl<const FMA: bool>(
             y0,
             slot,
             (trace, trace_out.as_deref_mut()),
-            mask_bits,
             s,
+            (&mut *mask_bits, raw_copy.as_deref_mut()),
         );
     }
 }
@@ -1323,8 +1306,8 @@ fn tile_impl<const FMA: bool>(
     y0: usize,
     slot: &mut [f32],
     (trace, mut trace_out): TraceRows<'_>,
-    mask_bits: &mut [u64],
     s: &mut BandScratch,
+    (mask_bits, raw_copy): (&mut [u64], Option<&mut [u8]>),
 ) {
     let (h, w) = (ctx.h, ctx.w);
     let words = packed_words(w);
@@ -1340,7 +1323,16 @@ fn tile_impl<const FMA: bool>(
     let e_first = y0.saturating_sub(r);
     let mut rows_done = (e_first.saturating_sub(hs), e_first);
     let e_row = |y: isize| -> usize { (clamp(y) % e_ring) * stride };
-    ensure_energy::<FMA>(ctx, t, &mut rows_done, (y0 + r).min(h - 1), s);
+    let band_base = (y0 / ctx.band_rows) * ctx.raw_layout.part;
+    let mut copy = raw_copy.map(|c| (c, band_base));
+    ensure_energy::<FMA>(
+        ctx,
+        t,
+        &mut rows_done,
+        (y0 + r).min(h - 1),
+        s,
+        copy.as_mut(),
+    );
     // col_sum[j] is the vertical box sum of column x0 - r + j: the energy columns from `cl`
     // on, replicated past the frame's edges for the horizontal box. The running update runs
     // over the energy rows' whole blocks (`pe`); the columns past `ne` are overwritten by
@@ -1368,7 +1360,14 @@ fn tile_impl<const FMA: bool>(
             }
         }
         if i > 0 {
-            ensure_energy::<FMA>(ctx, t, &mut rows_done, clamp(y + r as isize), s);
+            ensure_energy::<FMA>(
+                ctx,
+                t,
+                &mut rows_done,
+                clamp(y + r as isize),
+                s,
+                copy.as_mut(),
+            );
             let add = e_row(y + r as isize);
             let sub = e_row(y - r as isize - 1);
             for ((c, &a), &b) in col_sum[cl..cl + t.pe]
