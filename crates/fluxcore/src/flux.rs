@@ -10,7 +10,9 @@
 //! derivatives first: one frame gives two temporal derivative images instead of three spatial
 //! ones, and the spatial passes, the squares and the box average then run band by band on
 //! rows that stay in cache. A second FIFO holds the `n_at` spatially averaged energies for the
-//! temporal average.
+//! temporal average. Bands run in column tiles, and both FIFOs (and the running mean) are
+//! stored tile by tile (`RawLayout`, `tile_row_offset`), so that each tile reads its rows
+//! from memory as one run.
 //!
 //! Stream semantics (ARCHITECTURE.md): the result for frame `t` is known once frame
 //! `t + latency` has arrived, `latency = (n_dt - 1)/2 + (n_at - 1)/2`; the stream is padded at

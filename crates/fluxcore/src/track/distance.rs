@@ -1,4 +1,4 @@
-//! The multi-stage overlap distance `D_MOD` (Section VI, after Bunyak et al. 2005 [44]):
+//! The multi-stage overlap distance `D_MOD` (Section VI, after Bunyak et al. 2005 \[44\]):
 //! three distance functions for three ranges of object motion, each with its own range of
 //! values so that a closer kind of match always wins.
 //!
