@@ -993,6 +993,28 @@ fn temporal_block<const FMA: bool, T: Copy + Into<f32>, const K: usize>(
     d2[x0..x0 + LANES].copy_from_slice(&s2);
 }
 
+/// [`temporal_row`] of one tile row over the first n_dt `frames`, the newest frame's row then
+/// copied into its block of the FIFO while it is in cache (with `copy`: the band's part of
+/// the newest slot, as bytes, and where that part starts in the slot).
+#[inline(always)]
+fn temporal_and_copy<const FMA: bool, T: bytemuck::Pod + Into<f32>>(
+    ctx: &BandContext<'_>,
+    frames: &[&[T]],
+    (off, off_newest): (usize, usize),
+    d1: &mut [f32],
+    d2: &mut [f32],
+    copy: Option<&mut (&mut [u8], usize)>,
+) {
+    let n = d1.len();
+    let frames = &frames[..ctx.n_dt];
+    temporal_row::<FMA, T>(frames, (off, off_newest), ctx.dt1, ctx.dt2, d1, d2);
+    if let (Some((dst, base)), Some(newest)) = (copy, frames.last()) {
+        let src: &[u8] = bytemuck::cast_slice(&newest[off_newest..off_newest + n]);
+        let to = (off - *base) * std::mem::size_of::<T>();
+        dst[to..to + src.len()].copy_from_slice(src);
+    }
+}
+
 /// Fills the margins of a row whose `w` values start at `buf[pad]`: the first value into
 /// the `pad` before it, the last value into everything after it (the block padding of the
 /// horizontal passes reads up to `pad` past the padded width).
@@ -1194,42 +1216,12 @@ fn ensure_energy<const FMA: bool>(
             // D1, D2 with replicated margins at the frame's edges, so the horizontal passes
             // need no edge cases.
             let (d1, d2) = (&mut s.d1[t.lp..t.lp + t.nd], &mut s.d2[t.lp..t.lp + t.nd]);
+            let offs = (off, off_newest);
+            let copy = raw_copy.as_deref_mut();
             match ctx.raw {
-                RawFrames::U8(f) => temporal_row::<FMA, _>(
-                    &f[..ctx.n_dt],
-                    (off, off_newest),
-                    ctx.dt1,
-                    ctx.dt2,
-                    d1,
-                    d2,
-                ),
-                RawFrames::U16(f) => temporal_row::<FMA, _>(
-                    &f[..ctx.n_dt],
-                    (off, off_newest),
-                    ctx.dt1,
-                    ctx.dt2,
-                    d1,
-                    d2,
-                ),
-                RawFrames::F32(f) => temporal_row::<FMA, _>(
-                    &f[..ctx.n_dt],
-                    (off, off_newest),
-                    ctx.dt1,
-                    ctx.dt2,
-                    d1,
-                    d2,
-                ),
-            }
-            // The newest frame's row into its block of the FIFO, while it is in cache.
-            if let Some((dst, base)) = raw_copy.as_deref_mut() {
-                let new = off_newest..off_newest + t.nd;
-                let (src, es): (&[u8], usize) = match ctx.raw {
-                    RawFrames::U8(f) => (bytemuck::cast_slice(&f[ctx.n_dt - 1][new]), 1),
-                    RawFrames::U16(f) => (bytemuck::cast_slice(&f[ctx.n_dt - 1][new]), 2),
-                    RawFrames::F32(f) => (bytemuck::cast_slice(&f[ctx.n_dt - 1][new]), 4),
-                };
-                let to = (off - *base) * es;
-                dst[to..to + src.len()].copy_from_slice(src);
+                RawFrames::U8(f) => temporal_and_copy::<FMA, _>(ctx, &f, offs, d1, d2, copy),
+                RawFrames::U16(f) => temporal_and_copy::<FMA, _>(ctx, &f, offs, d1, d2, copy),
+                RawFrames::F32(f) => temporal_and_copy::<FMA, _>(ctx, &f, offs, d1, d2, copy),
             }
             pad_row(&mut s.d1[..t.pe + 2 * hs], t.lp, t.nd);
             pad_row(&mut s.d2[..t.pe + 2 * hs], t.lp, t.nd);
