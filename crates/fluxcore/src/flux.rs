@@ -228,8 +228,10 @@ impl RawRing {
                     let o = blk.offset + j * blk.nd;
                     let row = src.row(y);
                     let row = row.slice(ndarray::s![blk.dx0..blk.dx0 + blk.nd]);
-                    for (d, &v) in dst[o..o + blk.nd].iter_mut().zip(row.iter()) {
-                        *d = v;
+                    let dst = &mut dst[o..o + blk.nd];
+                    match row.as_slice() {
+                        Some(r) => dst.copy_from_slice(r),
+                        None => dst.iter_mut().zip(row.iter()).for_each(|(d, &v)| *d = v),
                     }
                 }
             }
