@@ -746,7 +746,6 @@ impl FluxTensor {
             tiles: &b.tiles,
             raw,
             raw_layout: &b.raw_layout,
-            newest_row_major: copy.is_some(),
             band_rows: b.band_rows,
             n_dt,
             dt1: &self.dt1.weights,
@@ -892,8 +891,6 @@ struct BandContext<'a> {
     raw: RawFrames<'a>,
     /// Where each band's tiles find the raw frames ([`RawLayout`]).
     raw_layout: &'a RawLayout,
-    /// The newest raw frame is the caller's, row-major, not yet in the FIFO.
-    newest_row_major: bool,
     band_rows: usize,
     n_dt: usize,
     dt1: &'a [f32],
@@ -1208,9 +1205,10 @@ fn ensure_energy<const FMA: bool>(
     while next_e <= upto {
         let need_h = (next_e + hs).min(h - 1);
         while next_h <= need_h {
-            // The FIFO's frames in the tile's block; the newest maybe still the caller's.
+            // The FIFO's frames in the tile's block; with `raw_copy` the newest is still the
+            // caller's (row-major), copied into its block below.
             let off = t.raw.offset + (next_h - t.raw.y_lo) * t.nd;
-            let off_newest = if ctx.newest_row_major {
+            let off_newest = if raw_copy.is_some() {
                 next_h * w + t.dx0
             } else {
                 off
