@@ -27,14 +27,10 @@
 //!   `s_RGB = 25` gives `g_RGB` ~ 1 on the background, ~ 0.6 on joints, ~ 0.4 on shadow
 //!   edges (the contour slows there but passes) and ~ 0.03–0.1 on outlines.
 //!
-//! These (2.5, 25) replaced (3, 20), which held contours on shadow edges and let them eat
-//! thin legs. Over the five generated scenes (`examples/segment_claims.py`) F of FGR went
-//! from 0.984 / 0.973 / 0.982 / 0.666 / 0.768 (crossing, side_by_side, shadows, camouflage,
-//! traffic) to 0.989 / 0.982 / 0.980 / 0.666 / 0.787, and the cast-shadow pixels left in
-//! FGR fell by two thirds. A sharper IR stop (`s_IR = 2`) made vehicles keep their shadow
-//! between the wheels (2.7% of traffic's FGR); a weaker colour one (`s_RGB = 30`) lowered
-//! shadows to 0.967. For uint16 or float input scale both by the ratio of your units to
-//! 8-bit grey levels.
+//! A sharper IR stop makes vehicles keep their shadow between the wheels, a weaker colour
+//! one lets contours pass the outlines of people in shadow; the measurements behind these
+//! values are in `docs/performance.md`. For uint16 or float input scale both by the ratio of
+//! your units to 8-bit grey levels.
 //!
 //! The paper's Beltrami function `exp(-|det E|)` is at most `1/e` (det E >= 1); we use
 //! `exp(-(det E - 1))` so that `g_RGB` is normalised to (0, 1] as eq. 27 requires (flat
