@@ -116,6 +116,24 @@ pub enum CliError {
         output: String,
     },
     /// The output path exists and is not a folder.
+    /// The output folder is, contains or is inside an input folder.
+    #[error(
+        "output folder {} overlaps the input {} (it is, contains or is inside it, after \
+         resolving links): choose an output folder outside every input",
+        .out.display(),
+        .input.display()
+    )]
+    OutputOverlapsInput {
+        /// The output folder given.
+        out: PathBuf,
+        /// The input it overlaps.
+        input: PathBuf,
+    },
+
+    /// SIGINT, SIGTERM or SIGHUP arrived during the run.
+    #[error("interrupted by a signal; nothing was published")]
+    Interrupted,
+
     #[error("output {} exists and is not a folder", .0.display())]
     OutNotDir(PathBuf),
     /// The TOML configuration file is unreadable or invalid.

@@ -4,8 +4,9 @@
 use std::cmp::Ordering;
 use std::ffi::OsString;
 use std::fs::{self, File};
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
 
 use fluxcore::FrameView;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
@@ -14,6 +15,19 @@ use ndarray::Array2;
 use rayon::prelude::*;
 
 use crate::error::{CliError, Result};
+
+/// Set by the signal handler (SIGINT, SIGTERM, SIGHUP); the frame loops stop at the next
+/// frame and unwind, so that the staging folders are removed on the way out.
+pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// An error once a termination signal has arrived.
+pub fn check_interrupted() -> Result<()> {
+    if INTERRUPTED.load(AtomicOrdering::Relaxed) {
+        Err(CliError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
 
 /// File extensions read as images (compared case-insensitively).
 pub const IMAGE_EXTENSIONS: [&str; 6] = ["png", "bmp", "jpg", "jpeg", "tif", "tiff"];
@@ -287,18 +301,20 @@ fn write_png(
     color: ExtendedColorType,
 ) -> Result<()> {
     let file = File::create(path).map_err(|e| CliError::io("cannot create", path, e))?;
-    let encoder = PngEncoder::new_with_quality(
-        BufWriter::new(file),
-        CompressionType::Fast,
-        FilterType::Adaptive,
-    );
+    let mut writer = BufWriter::new(file);
+    let encoder =
+        PngEncoder::new_with_quality(&mut writer, CompressionType::Fast, FilterType::Adaptive);
     let (w, h) = dims_u32(width, height)?;
     encoder
         .write_image(pixels, w, h, color)
         .map_err(|source| CliError::Encode {
             path: path.to_path_buf(),
             source,
-        })
+        })?;
+    // Dropping a BufWriter flushes it and throws the error away: a full disk would pass.
+    writer
+        .flush()
+        .map_err(|e| CliError::io("cannot write", path, e))
 }
 
 /// Writes an 8-bit grey PNG through a temporary sibling, renamed into place when complete.
@@ -314,14 +330,53 @@ pub fn write_gray8_atomic(path: &Path, width: usize, height: usize, pixels: &[u8
 
 /// Writes a text file through a temporary sibling, renamed into place when complete.
 pub fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
-    let tmp = partial_sibling(path);
-    let result = fs::write(&tmp, text)
-        .and_then(|()| fs::rename(&tmp, path))
-        .map_err(|e| CliError::io("cannot write", path, e));
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+    let staged = StagedFile::write(path, text.as_bytes())?;
+    staged.commit()
+}
+
+/// A file written and synced under a temporary sibling name (`.NAME.partial-<pid>`), renamed
+/// to its name by [`commit`](StagedFile::commit); dropped without a commit, it is removed.
+#[derive(Debug)]
+pub struct StagedFile {
+    tmp: PathBuf,
+    path: PathBuf,
+    done: bool,
+}
+
+impl StagedFile {
+    /// Writes `bytes` to the temporary sibling of `path` and syncs it to the disk.
+    pub fn write(path: &Path, bytes: &[u8]) -> Result<Self> {
+        let staged = StagedFile {
+            tmp: partial_sibling(path),
+            path: path.to_path_buf(),
+            done: false,
+        };
+        let written = File::create(&staged.tmp).and_then(|mut f| {
+            f.write_all(bytes)?;
+            f.sync_all()
+        });
+        written.map_err(|e| CliError::io("cannot write", path, e))?;
+        Ok(staged)
     }
-    result
+
+    /// Renames the file into place.
+    pub fn commit(mut self) -> Result<()> {
+        fs::rename(&self.tmp, &self.path)
+            .map_err(|e| CliError::io("cannot write", &self.path, e))?;
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for StagedFile {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = fs::remove_file(&self.tmp);
+            if let Some(out) = self.path.parent() {
+                remove_out_if_created_and_empty(out);
+            }
+        }
+    }
 }
 
 fn partial_sibling(path: &Path) -> PathBuf {
@@ -349,21 +404,23 @@ pub struct Staging {
     out: PathBuf,
     name: String,
     tmp: PathBuf,
-    created_out: bool,
     done: bool,
 }
 
 impl Staging {
     /// Creates `OUT` if needed and the temporary folder. `OUT` must be a folder if it exists.
     pub fn create(out: &Path, name: &str) -> Result<Self> {
-        let created_out = match fs::metadata(out) {
-            Ok(m) if m.is_dir() => false,
+        match fs::metadata(out) {
+            Ok(m) if m.is_dir() => {}
             Ok(_) => return Err(CliError::OutNotDir(out.to_path_buf())),
             Err(_) => {
                 fs::create_dir_all(out).map_err(|e| CliError::io("cannot create", out, e))?;
-                true
+                if let Ok(mut created) = CREATED_OUT.lock() {
+                    created.push(out.to_path_buf());
+                }
             }
-        };
+        }
+        remove_stale_partials(out)?;
         let tmp = out.join(format!(".{name}.partial-{}", std::process::id()));
         if tmp.exists() {
             // Left over from an earlier process with our pid that was killed.
@@ -373,7 +430,6 @@ impl Staging {
             out: out.to_path_buf(),
             name: name.to_string(),
             tmp,
-            created_out,
             done: false,
         };
         fs::create_dir(&staging.tmp).map_err(|e| CliError::io("cannot create", &staging.tmp, e))?;
@@ -392,6 +448,7 @@ impl Staging {
 
     /// Moves the temporary folder to `OUT/NAME`, replacing what was there.
     pub fn commit(mut self) -> Result<PathBuf> {
+        sync_folder(&self.tmp)?;
         let target = self.final_path();
         if fs::symlink_metadata(&target).is_ok() {
             let old = self
@@ -427,12 +484,117 @@ impl Drop for Staging {
     fn drop(&mut self) {
         if !self.done {
             let _ = fs::remove_dir_all(&self.tmp);
-            if self.created_out {
-                // Only succeeds when empty: never removes anything but what we created.
-                let _ = fs::remove_dir(&self.out);
-            }
+            remove_out_if_created_and_empty(&self.out);
         }
     }
+}
+
+/// The OUT folders this process created: a failed run removes them once they are empty,
+/// whichever of its staging folders is dropped last.
+static CREATED_OUT: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn remove_out_if_created_and_empty(out: &Path) {
+    let created = CREATED_OUT
+        .lock()
+        .map(|c| c.iter().any(|p| p == out))
+        .unwrap_or(false);
+    if created {
+        // Only succeeds when empty: never removes anything but what we created.
+        let _ = fs::remove_dir(out);
+    }
+}
+
+/// Syncs every file of `dir` (not recursive) and `dir` itself to the disk, so that a
+/// deferred write error (a full disk, an I/O error) shows before the folder is published.
+fn sync_folder(dir: &Path) -> Result<()> {
+    let files: Vec<PathBuf> = fs::read_dir(dir)
+        .map_err(|e| CliError::io("cannot list", dir, e))?
+        .map(|e| e.map(|e| e.path()))
+        .collect::<std::io::Result<_>>()
+        .map_err(|e| CliError::io("cannot list", dir, e))?;
+    files.par_iter().try_for_each(|f| {
+        File::open(f)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| CliError::io("cannot write", f, e))
+    })?;
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| CliError::io("cannot write", dir, e))
+}
+
+/// The pid in a staging name `.NAME.partial-<pid>` or `.NAME.old-<pid>`.
+fn staging_pid(name: &str) -> Option<u32> {
+    let rest = name.strip_prefix('.')?;
+    let (_, pid) = rest
+        .rsplit_once(".partial-")
+        .or_else(|| rest.rsplit_once(".old-"))?;
+    pid.parse().ok()
+}
+
+/// Removes the staging folders and files that processes which no longer run left in `out`
+/// (killed, or a machine that went down). Processes are looked up in /proc; where there is
+/// no /proc nothing is removed.
+pub fn remove_stale_partials(out: &Path) -> Result<()> {
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return Ok(());
+    }
+    let Ok(entries) = fs::read_dir(out) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(staging_pid) else {
+            continue;
+        };
+        if proc.join(pid.to_string()).exists() {
+            continue;
+        }
+        let path = entry.path();
+        let removed = if path.is_dir() {
+            fs::remove_dir_all(&path)
+        } else {
+            fs::remove_file(&path)
+        };
+        removed.map_err(|e| CliError::io("cannot remove the stale", &path, e))?;
+    }
+    Ok(())
+}
+
+/// `path` made absolute with every symlink resolved; the part that does not exist yet is
+/// appended to its nearest existing ancestor, resolved.
+fn resolve(path: &Path) -> Result<PathBuf> {
+    let abs = std::path::absolute(path).map_err(|e| CliError::io("cannot resolve", path, e))?;
+    let mut existing = abs.as_path();
+    let mut rest = Vec::new();
+    loop {
+        if let Ok(real) = fs::canonicalize(existing) {
+            return Ok(rest.iter().rev().fold(real, |p: PathBuf, c| p.join(c)));
+        }
+        match (existing.parent(), existing.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                existing = parent;
+            }
+            _ => return Ok(abs),
+        }
+    }
+}
+
+/// Refuses an output folder that is, contains or is inside one of the input folders (after
+/// resolving symlinks): the outputs would overwrite or mix with the inputs.
+pub fn check_output_apart(out: &Path, inputs: &[&Path]) -> Result<()> {
+    let out_real = resolve(out)?;
+    for input in inputs {
+        let in_real = resolve(input)?;
+        if out_real.starts_with(&in_real) || in_real.starts_with(&out_real) {
+            return Err(CliError::OutputOverlapsInput {
+                out: out.to_path_buf(),
+                input: input.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Decodes one colour image to 8-bit RGB (grey is replicated, 16-bit scaled to 8 bits),

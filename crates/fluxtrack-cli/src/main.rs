@@ -124,10 +124,28 @@ fn run(cli: Cli) -> Result<()> {
     Ok(())
 }
 
+/// The first signal asks the run to stop and clean up; a second one ends the process at once
+/// (a later run into the same OUT removes what it left).
+fn install_signal_handler() {
+    let handled = ctrlc::set_handler(|| {
+        if io::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    });
+    if let Err(e) = handled {
+        eprintln!("warning: cannot handle SIGINT/SIGTERM ({e}); an interrupted run may leave hidden partial folders");
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    install_signal_handler();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e @ CliError::Interrupted) => {
+            eprintln!("error: {e}");
+            ExitCode::from(130)
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(1)

@@ -77,6 +77,7 @@ pub fn run(args: &MotionArgs) -> Result<MotionSummary> {
     let start = Instant::now();
     let config = args.flux.resolve()?;
     let inputs = io::list_images(&args.input)?;
+    io::check_output_apart(&args.out, &[&args.input])?;
     let header = io::check_headers(&inputs)?;
     let names = io::output_names(&inputs, "motion")?;
     let n = inputs.len();
@@ -201,6 +202,7 @@ fn detect(
     let mut elapsed = Duration::ZERO;
     let mut received = 0usize;
     for frame in frames {
+        io::check_interrupted()?;
         let frame = frame?;
         received += 1;
         let t0 = Instant::now();

@@ -348,6 +348,10 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         None => PipelineConfig::default(),
     };
     let ir_paths = io::list_images(&args.ir)?;
+    let inputs: Vec<&std::path::Path> = std::iter::once(args.ir.as_path())
+        .chain(args.rgb.as_deref())
+        .collect();
+    io::check_output_apart(&args.out, &inputs)?;
     let header = io::check_headers(&ir_paths)?;
     let rgb_paths = match &args.rgb {
         Some(dir) => {
@@ -415,6 +419,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
                 })
                 .collect();
             for frame in frames {
+                io::check_interrupted()?;
                 let (ir, rgb) = frame?;
                 if args.overlays {
                     backgrounds.push_back(match &rgb {
@@ -459,16 +464,21 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         names,
         ..
     } = out;
+    // Everything is written and synced before anything is published.
+    let tracks =
+        io::StagedFile::write(&args.out.join("tracks.txt"), mot_text(&summary).as_bytes())?;
+    let events_file = io::StagedFile::write(
+        &args.out.join("events.json"),
+        events_json(&summary, &names).as_bytes(),
+    )?;
+    io::check_interrupted()?;
     masks.commit()?;
     motion.commit()?;
     if let Some(o) = overlays {
         o.commit()?;
     }
-    io::write_text_atomic(&args.out.join("tracks.txt"), &mot_text(&summary))?;
-    io::write_text_atomic(
-        &args.out.join("events.json"),
-        &events_json(&summary, &names),
-    )?;
+    tracks.commit()?;
+    events_file.commit()?;
     Ok(TrackSummary {
         frames: n,
         wall: start.elapsed(),
