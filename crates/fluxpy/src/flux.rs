@@ -9,8 +9,9 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::sync::GILOnceCell;
 
+use crate::config;
 use crate::convert::PixelArray;
-use crate::errors::{raise, to_py};
+use crate::errors::{from_core, ShapeError};
 use crate::threads;
 
 /// One result of the flux tensor detector.
@@ -58,27 +59,31 @@ impl PyFluxFrame {
     }
 }
 
-#[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
-fn make_config(
-    n_ds: usize,
-    n_dt: usize,
-    n_as: usize,
-    n_at: usize,
-    threshold: f32,
-    closing_radius: usize,
-    fill_holes: bool,
-    min_area: usize,
-) -> FluxConfig {
-    FluxConfig {
-        n_ds,
-        n_dt,
-        n_as,
-        n_at,
-        threshold,
-        closing_radius,
-        fill_holes,
-        min_area,
+/// The detector's config from its keyword arguments, those not given (None) at the
+/// defaults of [`FluxConfig`].
+fn make_config(options: &[(&str, Option<&Bound<'_, PyAny>>)]) -> PyResult<FluxConfig> {
+    let mut table = toml::Table::new();
+    for (key, value) in options {
+        if let Some(v) = value.filter(|v| !v.is_none()) {
+            table.insert((*key).to_string(), config::to_value(v, key)?);
+        }
     }
+    config::deserialize(table, |path| path.join("."))
+}
+
+/// A config (or any serializable value) shown as `Name(key=value, ...)` with Python reprs.
+pub(crate) fn config_repr<T: serde::Serialize>(
+    py: Python<'_>,
+    name: &str,
+    cfg: &T,
+) -> PyResult<String> {
+    let d = config::to_python(py, &config::serialize(cfg)?)?;
+    let d = d.downcast::<pyo3::types::PyDict>()?;
+    let mut parts = Vec::new();
+    for (k, v) in d.iter() {
+        parts.push(format!("{}={}", k, v.repr()?));
+    }
+    Ok(format!("{name}({})", parts.join(", ")))
 }
 
 /// Output arrays of earlier results, kept so that `push` can refill one that Python no longer
@@ -177,31 +182,32 @@ pub struct PyFluxTensor {
 
 #[pymethods]
 impl PyFluxTensor {
+    /// Options left out (or None) take the paper's defaults, which `config` shows.
     #[new]
-    #[pyo3(signature = (n_ds=5, n_dt=5, n_as=9, n_at=7, threshold=4.0, closing_radius=2, fill_holes=true, min_area=20))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (n_ds=None, n_dt=None, n_as=None, n_at=None, threshold=None,
+        closing_radius=None, fill_holes=None, min_area=None))]
+    #[allow(clippy::too_many_arguments)] // the Python keyword arguments
     fn new(
-        py: Python<'_>,
-        n_ds: usize,
-        n_dt: usize,
-        n_as: usize,
-        n_at: usize,
-        threshold: f32,
-        closing_radius: usize,
-        fill_holes: bool,
-        min_area: usize,
+        n_ds: Option<&Bound<'_, PyAny>>,
+        n_dt: Option<&Bound<'_, PyAny>>,
+        n_as: Option<&Bound<'_, PyAny>>,
+        n_at: Option<&Bound<'_, PyAny>>,
+        threshold: Option<&Bound<'_, PyAny>>,
+        closing_radius: Option<&Bound<'_, PyAny>>,
+        fill_holes: Option<&Bound<'_, PyAny>>,
+        min_area: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let cfg = make_config(
-            n_ds,
-            n_dt,
-            n_as,
-            n_at,
-            threshold,
-            closing_radius,
-            fill_holes,
-            min_area,
-        );
-        let inner = FluxTensor::new(cfg).map_err(|e| to_py(py, e))?;
+        let cfg = make_config(&[
+            ("n_ds", n_ds),
+            ("n_dt", n_dt),
+            ("n_as", n_as),
+            ("n_at", n_at),
+            ("threshold", threshold),
+            ("closing_radius", closing_radius),
+            ("fill_holes", fill_holes),
+            ("min_area", min_area),
+        ])?;
+        let inner = FluxTensor::new(cfg).map_err(from_core)?;
         Ok(PyFluxTensor {
             inner,
             traces: OutputPool::new(),
@@ -221,20 +227,10 @@ impl PyFluxTensor {
         self.inner.frames_in()
     }
 
-    /// The configuration as a dict.
+    /// The configuration as a dict (the constructor's keywords).
     #[getter]
-    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-        let c = self.inner.config();
-        let d = pyo3::types::PyDict::new(py);
-        d.set_item("n_ds", c.n_ds)?;
-        d.set_item("n_dt", c.n_dt)?;
-        d.set_item("n_as", c.n_as)?;
-        d.set_item("n_at", c.n_at)?;
-        d.set_item("threshold", c.threshold)?;
-        d.set_item("closing_radius", c.closing_radius)?;
-        d.set_item("fill_holes", c.fill_holes)?;
-        d.set_item("min_area", c.min_area)?;
-        Ok(d)
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        config::to_python(py, &config::serialize(self.inner.config())?)
     }
 
     /// Feeds one (H, W) frame; returns the FluxFrame `latency` frames back, or None.
@@ -246,7 +242,7 @@ impl PyFluxTensor {
     fn push(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<Option<PyFluxFrame>> {
         let arr = PixelArray::extract(frame, 2, "frame")?;
         let [h, w] = arr.shape()[..] else {
-            return Err(raise(py, "ShapeError", "frame must be 2-D".into()));
+            return Err(ShapeError::new_err("frame must be 2-D"));
         };
         // The result's numpy arrays, filled by the detector itself (`push_into`): a copy of
         // its buffers afterwards was a fifth of a frame's time at 640x480 on 2 threads.
@@ -259,19 +255,15 @@ impl PyFluxTensor {
         let result = {
             let (mut t, mut m) = (trace.readwrite(), mask.readwrite());
             let (Ok(trace_out), Ok(mask_out)) = (t.as_slice_mut(), m.as_slice_mut()) else {
-                return Err(raise(
-                    py,
-                    "ShapeError",
-                    "new output arrays are not contiguous".into(),
-                ));
+                return Err(ShapeError::new_err("new output arrays are not contiguous"));
             };
             py.allow_threads(|| {
                 view.map(|v| threads::run(|| inner.push_into(v, trace_out, mask_out)))
             })
         };
         match result {
-            None => Err(raise(py, "ShapeError", "frame must be 2-D".into())),
-            Some(Err(e)) => Err(to_py(py, e)),
+            None => Err(ShapeError::new_err("frame must be 2-D")),
+            Some(Err(e)) => Err(from_core(e)),
             Some(Ok(index)) => Ok(index.map(|index| PyFluxFrame {
                 index,
                 trace: trace.unbind(),
@@ -296,57 +288,49 @@ impl PyFluxTensor {
         self.inner.reset();
     }
 
-    fn __repr__(&self) -> String {
-        let c = self.inner.config();
-        format!(
-            "FluxTensor(n_ds={}, n_dt={}, n_as={}, n_at={}, threshold={}, closing_radius={}, fill_holes={}, min_area={})",
-            c.n_ds,
-            c.n_dt,
-            c.n_as,
-            c.n_at,
-            c.threshold,
-            c.closing_radius,
-            if c.fill_holes { "True" } else { "False" },
-            c.min_area
-        )
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        config_repr(py, "FluxTensor", self.inner.config())
     }
 }
 
 type VideoResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray3<bool>>);
 
 /// Runs the detector over a whole (T, H, W) video; returns (trace, mask), both (T, H, W).
+///
+/// Options left out (or None) take the defaults of `FluxTensor`.
 #[pyfunction]
-#[pyo3(signature = (video, n_ds=5, n_dt=5, n_as=9, n_at=7, threshold=4.0, closing_radius=2, fill_holes=true, min_area=20))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (video, n_ds=None, n_dt=None, n_as=None, n_at=None, threshold=None,
+    closing_radius=None, fill_holes=None, min_area=None))]
+#[allow(clippy::too_many_arguments)] // the Python keyword arguments
 pub fn flux_video<'py>(
     py: Python<'py>,
     video: &Bound<'py, PyAny>,
-    n_ds: usize,
-    n_dt: usize,
-    n_as: usize,
-    n_at: usize,
-    threshold: f32,
-    closing_radius: usize,
-    fill_holes: bool,
-    min_area: usize,
+    n_ds: Option<&Bound<'py, PyAny>>,
+    n_dt: Option<&Bound<'py, PyAny>>,
+    n_as: Option<&Bound<'py, PyAny>>,
+    n_at: Option<&Bound<'py, PyAny>>,
+    threshold: Option<&Bound<'py, PyAny>>,
+    closing_radius: Option<&Bound<'py, PyAny>>,
+    fill_holes: Option<&Bound<'py, PyAny>>,
+    min_area: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<VideoResult<'py>> {
-    let cfg = make_config(
-        n_ds,
-        n_dt,
-        n_as,
-        n_at,
-        threshold,
-        closing_radius,
-        fill_holes,
-        min_area,
-    );
-    let mut ft = FluxTensor::new(cfg).map_err(|e| to_py(py, e))?;
+    let cfg = make_config(&[
+        ("n_ds", n_ds),
+        ("n_dt", n_dt),
+        ("n_as", n_as),
+        ("n_at", n_at),
+        ("threshold", threshold),
+        ("closing_radius", closing_radius),
+        ("fill_holes", fill_holes),
+        ("min_area", min_area),
+    ])?;
+    let mut ft = FluxTensor::new(cfg).map_err(from_core)?;
     let arr = PixelArray::extract(video, 3, "video")?;
     let view = arr.video_view();
     let result = py.allow_threads(|| view.map(|v| threads::run(|| ft.process_video(v))));
     match result {
-        None => Err(raise(py, "ShapeError", "video must be 3-D".into())),
-        Some(Err(e)) => Err(to_py(py, e)),
+        None => Err(ShapeError::new_err("video must be 3-D")),
+        Some(Err(e)) => Err(from_core(e)),
         Some(Ok((t, m))) => Ok((t.into_pyarray(py), m.into_pyarray(py))),
     }
 }

@@ -1,9 +1,7 @@
 //! Bindings of `fluxcore::edges`, `levelset`, `shape` and `segment`: `edge_indicators`,
 //! `Segmenter`, and the low-level `signed_distance`, `levelset_step`, `shape_split`.
 
-use std::str::FromStr;
-
-use fluxcore::edges::{ColorEdge, EdgeConfig, EdgeIndicators, Fusion};
+use fluxcore::edges::{EdgeConfig, EdgeIndicators};
 use fluxcore::levelset::{self, EdtScratch};
 use fluxcore::shape::{self, SplitScratch};
 use fluxcore::{ColorView, FrameView, SegmentConfig, SegmentStats, Segmenter};
@@ -12,8 +10,9 @@ use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedAr
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::config;
 use crate::convert::PixelArray;
-use crate::errors::{raise, to_py};
+use crate::errors::{from_core, raise, to_py, ConfigError, DtypeError, ShapeError};
 use crate::threads;
 
 type Maps<'py> = (
@@ -21,10 +20,6 @@ type Maps<'py> = (
     Bound<'py, PyArray2<f32>>,
     Bound<'py, PyArray2<f32>>,
 );
-
-fn parse<T: FromStr<Err = fluxcore::Error>>(py: Python<'_>, s: &str) -> PyResult<T> {
-    T::from_str(s).map_err(|e| to_py(py, e))
-}
 
 /// An IR frame and an optional colour frame, borrowed from numpy.
 pub struct Inputs<'py> {
@@ -40,13 +35,9 @@ impl<'py> Inputs<'py> {
                 let a = PixelArray::extract_shaped(r, 3, "(H, W, 3)", "rgb")?;
                 let shape = a.shape();
                 if shape[2] != 3 {
-                    return Err(raise(
-                        r.py(),
-                        "ShapeError",
-                        format!(
-                            "rgb must have shape (H, W, 3) with channels in RGB order, got {shape:?}"
-                        ),
-                    ));
+                    return Err(ShapeError::new_err(format!(
+                        "rgb must have shape (H, W, 3) with channels in RGB order, got {shape:?}"
+                    )));
                 }
                 Some(a)
             }
@@ -66,39 +57,44 @@ impl<'py> Inputs<'py> {
 }
 
 /// g_IR, g_RGB and the fused g_F of one frame, each float32 (H, W) in (0, 1].
+///
+/// Options left out (or None) take the defaults of `Segmenter`.
 #[pyfunction]
-#[pyo3(signature = (ir, rgb=None, *, sigma=1.0, ir_contrast=2.5, rgb_contrast=25.0,
-    color_edge="beltrami", harris_k=0.5, fusion="min", ir_weight=3.0))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (ir, rgb=None, *, sigma=None, ir_contrast=None, rgb_contrast=None,
+    color_edge=None, harris_k=None, fusion=None, ir_weight=None))]
+#[allow(clippy::too_many_arguments)] // the Python keyword arguments
 pub fn edge_indicators<'py>(
     py: Python<'py>,
     ir: &Bound<'py, PyAny>,
     rgb: Option<&Bound<'py, PyAny>>,
-    sigma: f32,
-    ir_contrast: f32,
-    rgb_contrast: f32,
-    color_edge: &str,
-    harris_k: f32,
-    fusion: &str,
-    ir_weight: f32,
+    sigma: Option<&Bound<'py, PyAny>>,
+    ir_contrast: Option<&Bound<'py, PyAny>>,
+    rgb_contrast: Option<&Bound<'py, PyAny>>,
+    color_edge: Option<&Bound<'py, PyAny>>,
+    harris_k: Option<&Bound<'py, PyAny>>,
+    fusion: Option<&Bound<'py, PyAny>>,
+    ir_weight: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Maps<'py>> {
-    let cfg = EdgeConfig {
-        sigma,
-        ir_contrast,
-        rgb_contrast,
-        color_edge: parse::<ColorEdge>(py, color_edge)?,
-        harris_k,
-        fusion: parse::<Fusion>(py, fusion)?,
-        ir_weight,
-    };
-    let stage = EdgeIndicators::new(cfg).map_err(|e| to_py(py, e))?;
+    let cfg: EdgeConfig = options_config(
+        toml::Table::new(),
+        &[
+            ("sigma", sigma),
+            ("ir_contrast", ir_contrast),
+            ("rgb_contrast", rgb_contrast),
+            ("color_edge", color_edge),
+            ("harris_k", harris_k),
+            ("fusion", fusion),
+            ("ir_weight", ir_weight),
+        ],
+    )?;
+    let stage = EdgeIndicators::new(cfg).map_err(from_core)?;
     let inputs = Inputs::extract(ir, rgb)?;
     let views = inputs.views();
     let result =
         py.allow_threads(|| views.map(|(ir, rgb)| threads::run(|| stage.compute(ir, rgb))));
     match result {
-        None => Err(raise(py, "ShapeError", "ir must be 2-D and rgb 3-D".into())),
-        Some(Err(e)) => Err(to_py(py, e)),
+        None => Err(ShapeError::new_err("ir must be 2-D and rgb 3-D")),
+        Some(Err(e)) => Err(from_core(e)),
         Some(Ok(m)) => Ok((
             m.g_ir.into_pyarray(py),
             m.g_rgb.into_pyarray(py),
@@ -107,119 +103,113 @@ pub fn edge_indicators<'py>(
     }
 }
 
-/// Every keyword a segmentation config accepts, for error messages.
-pub const SEGMENT_KEYS: &[&str] = &[
-    "sigma",
-    "ir_contrast",
-    "rgb_contrast",
-    "color_edge",
-    "harris_k",
-    "fusion",
-    "ir_weight",
-    "c",
-    "max_iterations",
-    "band",
-    "cfl",
-    "margin",
-    "convergence",
-    "split",
-    "se1_radius",
-    "se2_radius",
-    "min_part_area",
-    "min_part_fraction",
-    "max_separator_fraction",
-    "max_column_overlap",
-    "fill_holes",
-    "active_contours",
-    "min_area",
-];
-
-/// Sets one segmentation option by its keyword; `Ok(false)` when the key is not one.
-pub fn set_segment_option(
-    cfg: &mut SegmentConfig,
-    key: &str,
-    value: &Bound<'_, PyAny>,
-) -> PyResult<bool> {
-    let py = value.py();
-    match key {
-        "sigma" => cfg.edges.sigma = value.extract()?,
-        "ir_contrast" => cfg.edges.ir_contrast = value.extract()?,
-        "rgb_contrast" => cfg.edges.rgb_contrast = value.extract()?,
-        "color_edge" => cfg.edges.color_edge = parse(py, &value.extract::<String>()?)?,
-        "harris_k" => cfg.edges.harris_k = value.extract()?,
-        "fusion" => cfg.edges.fusion = parse(py, &value.extract::<String>()?)?,
-        "ir_weight" => cfg.edges.ir_weight = value.extract()?,
-        "c" => cfg.contour.c = value.extract()?,
-        "max_iterations" => cfg.contour.max_iterations = value.extract()?,
-        "band" => cfg.contour.band = value.extract()?,
-        "cfl" => cfg.contour.cfl = value.extract()?,
-        "margin" => cfg.contour.margin = value.extract()?,
-        "convergence" => cfg.contour.convergence = value.extract()?,
-        "split" => cfg.split.enabled = value.extract()?,
-        "se1_radius" => cfg.split.se1_radius = value.extract()?,
-        "se2_radius" => cfg.split.se2_radius = value.extract()?,
-        "min_part_area" => cfg.split.min_part_area = value.extract()?,
-        "min_part_fraction" => cfg.split.min_part_fraction = value.extract()?,
-        "max_separator_fraction" => cfg.split.max_separator_fraction = value.extract()?,
-        "max_column_overlap" => cfg.split.max_column_overlap = value.extract()?,
-        "fill_holes" => cfg.stage.fill_holes = value.extract()?,
-        "active_contours" => cfg.stage.active_contours = value.extract()?,
-        "min_area" => cfg.stage.min_area = value.extract()?,
-        _ => return Ok(false),
+/// A config from keyword arguments added to `table`, those not given (None) at the
+/// defaults of `T`.
+fn options_config<T: serde::de::DeserializeOwned>(
+    mut table: toml::Table,
+    options: &[(&str, Option<&Bound<'_, PyAny>>)],
+) -> PyResult<T> {
+    for (key, value) in options {
+        if let Some(v) = value.filter(|v| !v.is_none()) {
+            table.insert((*key).to_string(), config::to_value(v, key)?);
+        }
     }
-    Ok(true)
+    config::deserialize(table, |path| path.join("."))
 }
 
-/// An f32 as the f64 with the same shortest decimal form, so 0.15 shows as 0.15 in Python.
-fn short(v: f32) -> f64 {
-    v.to_string().parse().unwrap_or(f64::from(v))
+/// The tables of a segmentation config (`edges`, `contour`, `split`, `stage`).
+pub const SEGMENT_TABLES: &[&str] = &["edges", "contour", "split", "stage"];
+
+/// The flat keyword of `field` of the table `table`: the field's name, except that a
+/// table's `enabled` switch is named after the table (`split`).
+fn keyword(table: &str, field: &str) -> String {
+    if field == "enabled" {
+        table.to_string()
+    } else {
+        field.to_string()
+    }
 }
 
-/// The segmentation config as a flat dict with the keywords of [`SEGMENT_KEYS`].
-pub fn segment_config_dict<'py>(
-    py: Python<'py>,
-    c: &SegmentConfig,
-    d: &Bound<'py, PyDict>,
-) -> PyResult<()> {
-    d.set_item("sigma", short(c.edges.sigma))?;
-    d.set_item("ir_contrast", short(c.edges.ir_contrast))?;
-    d.set_item("rgb_contrast", short(c.edges.rgb_contrast))?;
-    d.set_item("color_edge", c.edges.color_edge.as_str())?;
-    d.set_item("harris_k", short(c.edges.harris_k))?;
-    d.set_item("fusion", c.edges.fusion.as_str())?;
-    d.set_item("ir_weight", short(c.edges.ir_weight))?;
-    d.set_item("c", short(c.contour.c))?;
-    d.set_item("max_iterations", c.contour.max_iterations)?;
-    d.set_item("band", short(c.contour.band))?;
-    d.set_item("cfl", short(c.contour.cfl))?;
-    d.set_item("margin", c.contour.margin)?;
-    d.set_item("convergence", short(c.contour.convergence))?;
-    d.set_item("split", c.split.enabled)?;
-    d.set_item("se1_radius", c.split.se1_radius)?;
-    d.set_item("se2_radius", c.split.se2_radius)?;
-    d.set_item("min_part_area", c.split.min_part_area)?;
-    d.set_item("min_part_fraction", short(c.split.min_part_fraction))?;
-    d.set_item(
-        "max_separator_fraction",
-        short(c.split.max_separator_fraction),
-    )?;
-    d.set_item("max_column_overlap", short(c.split.max_column_overlap))?;
-    d.set_item("fill_holes", c.stage.fill_holes)?;
-    d.set_item("active_contours", c.stage.active_contours)?;
-    d.set_item("min_area", c.stage.min_area)?;
-    let _ = py;
-    Ok(())
+/// Every keyword of the flat form of a segmentation config with its table and field, in
+/// the order `SegmentConfig` declares them; derived from the serialized default.
+pub fn segment_keys() -> PyResult<Vec<(String, String, String)>> {
+    let mut keys = Vec::new();
+    if let serde_json::Value::Object(tables) = config::serialize(&SegmentConfig::default())? {
+        for (table, fields) in tables {
+            if let serde_json::Value::Object(fields) = fields {
+                for field in fields.keys() {
+                    keys.push((keyword(&table, field), table.clone(), field.clone()));
+                }
+            }
+        }
+    }
+    Ok(keys)
 }
 
-pub fn unknown_key(py: Python<'_>, key: &str, keys: &[&str]) -> PyErr {
-    raise(
-        py,
-        "ConfigError",
-        format!(
-            "unknown option {key:?}; the options are: {}",
-            keys.join(", ")
-        ),
-    )
+/// A segmentation config from flat keywords (as `Segmenter` takes them), missing ones at
+/// their defaults. With `prefix` (the Tracker's `segment.`), the nested tables of the TOML
+/// form are accepted too; a flat keyword wins over the same option in a table.
+pub fn segment_config(
+    d: Option<&Bound<'_, PyDict>>,
+    prefix: Option<&str>,
+) -> PyResult<SegmentConfig> {
+    let given = match d {
+        Some(d) => config::dict_to_table(d, prefix.unwrap_or_default().trim_end_matches('.'))?,
+        None => toml::Table::new(),
+    };
+    let keys = segment_keys()?;
+    let mut nested = toml::Table::new();
+    let (tables, flat): (Vec<_>, Vec<_>) = given.into_iter().partition(|(k, v)| {
+        prefix.is_some() && v.is_table() && SEGMENT_TABLES.contains(&k.as_str())
+    });
+    for (k, v) in tables {
+        nested.insert(k, v);
+    }
+    for (k, v) in flat {
+        let Some((_, table, field)) = keys.iter().find(|(kw, _, _)| *kw == k) else {
+            let mut names: Vec<&str> = keys.iter().map(|(kw, _, _)| kw.as_str()).collect();
+            if prefix.is_some() {
+                names.extend(SEGMENT_TABLES);
+            }
+            return Err(unknown_key(
+                &format!("{}{k}", prefix.unwrap_or_default()),
+                &names,
+            ));
+        };
+        let entry = nested
+            .entry(table.clone())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(t) = entry {
+            t.insert(field.clone(), v);
+        }
+    }
+    config::deserialize(nested, |path| match path {
+        [table, field] => format!("{}{}", prefix.unwrap_or_default(), keyword(table, field)),
+        _ => format!("{}{}", prefix.unwrap_or_default(), path.join(".")),
+    })
+}
+
+/// The segmentation config as a flat dict with the keywords of [`segment_keys`].
+pub fn segment_config_dict<'py>(py: Python<'py>, c: &SegmentConfig) -> PyResult<Bound<'py, PyAny>> {
+    let mut flat = serde_json::Map::new();
+    if let serde_json::Value::Object(tables) = config::serialize(c)? {
+        for (table, fields) in tables {
+            if let serde_json::Value::Object(fields) = fields {
+                for (field, v) in fields {
+                    flat.insert(keyword(&table, &field), v);
+                }
+            }
+        }
+    }
+    config::to_python(py, &serde_json::Value::Object(flat))
+}
+
+/// The ConfigError of an unknown option `key`, listing the options `keys`.
+pub fn unknown_key(key: &str, keys: &[&str]) -> PyErr {
+    ConfigError::new_err(format!(
+        "unknown option {key:?}; the options are: {}",
+        keys.join(", ")
+    ))
 }
 
 /// A motion mask: bool (H, W), or uint8 where nonzero is motion (0/255 masks from disk).
@@ -233,7 +223,6 @@ pub enum MaskArray<'py> {
 impl<'py> MaskArray<'py> {
     /// Accepts a bool or uint8 (H, W) array; `what` names it in errors.
     pub fn extract(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Self> {
-        let py = obj.py();
         if let Ok(a) = obj.downcast::<numpy::PyArray2<bool>>() {
             return Ok(MaskArray::Bool(a.readonly()));
         }
@@ -252,15 +241,11 @@ impl<'py> MaskArray<'py> {
                 .map(|n| n.to_string())
                 .unwrap_or_default(),
         };
-        let class = match obj.downcast::<numpy::PyUntypedArray>() {
-            Ok(u) if u.ndim() != 2 => "ShapeError",
-            _ => "DtypeError",
-        };
-        Err(raise(
-            py,
-            class,
-            format!("{what} must be a bool or uint8 array of shape (H, W), got {desc}"),
-        ))
+        let msg = format!("{what} must be a bool or uint8 array of shape (H, W), got {desc}");
+        Err(match obj.downcast::<numpy::PyUntypedArray>() {
+            Ok(u) if u.ndim() != 2 => ShapeError::new_err(msg),
+            _ => DtypeError::new_err(msg),
+        })
     }
 
     /// The mask as a view.
@@ -291,31 +276,29 @@ pub struct PySegmenter {
 
 #[pymethods]
 impl PySegmenter {
+    /// Options left out (or None) take the defaults of `default_config()`; unknown ones
+    /// and values of the wrong type raise ConfigError naming the option.
     #[new]
     #[pyo3(signature = (**config))]
-    fn new(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let mut cfg = SegmentConfig::default();
-        if let Some(d) = config {
-            for (k, v) in d.iter() {
-                let key: String = k.extract()?;
-                if !set_segment_option(&mut cfg, &key, &v)? {
-                    return Err(unknown_key(py, &key, SEGMENT_KEYS));
-                }
-            }
-        }
-        let inner = Segmenter::new(cfg).map_err(|e| to_py(py, e))?;
+    fn new(config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let cfg = segment_config(config, None)?;
+        let inner = Segmenter::new(cfg).map_err(from_core)?;
         Ok(PySegmenter {
             inner,
             last: SegmentStats::default(),
         })
     }
 
+    /// The default configuration as a dict: every keyword the constructor takes.
+    #[staticmethod]
+    fn default_config(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+        segment_config_dict(py, &SegmentConfig::default())
+    }
+
     /// The configuration as a dict (the keywords of the constructor).
     #[getter]
-    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        segment_config_dict(py, self.inner.config(), &d)?;
-        Ok(d)
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        segment_config_dict(py, self.inner.config())
     }
 
     /// Counters of the last `segment` call: blobs, regions, iterations, converged, splits.
@@ -342,8 +325,8 @@ impl PySegmenter {
             views.map(|(ir, rgb)| threads::run(|| inner.segment(ir, rgb, mview)))
         });
         match result {
-            None => Err(raise(py, "ShapeError", "ir must be 2-D and rgb 3-D".into())),
-            Some(Err(e)) => Err(to_py(py, e)),
+            None => Err(ShapeError::new_err("ir must be 2-D and rgb 3-D")),
+            Some(Err(e)) => Err(from_core(e)),
             Some(Ok((labels, stats))) => {
                 self.last = stats;
                 Ok(labels.into_pyarray(py))
@@ -352,10 +335,9 @@ impl PySegmenter {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let d = PyDict::new(py);
-        segment_config_dict(py, self.inner.config(), &d)?;
+        let d = segment_config_dict(py, self.inner.config())?;
         let mut parts = Vec::new();
-        for (k, v) in d.iter() {
+        for (k, v) in d.downcast::<PyDict>()?.iter() {
             parts.push(format!("{}={}", k, v.repr()?));
         }
         Ok(format!("Segmenter({})", parts.join(", ")))
@@ -450,29 +432,36 @@ pub fn levelset_step<'py>(
 
 /// Shape-based split (Algorithm 2) of one 8-connected region: uint32 part labels (H, W),
 /// 0 outside and on the separators.
+///
+/// Options left out (or None) take the defaults of `Segmenter`.
 #[pyfunction]
-#[pyo3(signature = (region, se1_radius=3, se2_radius=2, min_part_area=60,
-    min_part_fraction=0.15, max_separator_fraction=0.25, max_column_overlap=0.5))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (region, se1_radius=None, se2_radius=None, min_part_area=None,
+    min_part_fraction=None, max_separator_fraction=None, max_column_overlap=None))]
+#[allow(clippy::too_many_arguments)] // the Python keyword arguments
 pub fn shape_split<'py>(
     py: Python<'py>,
     region: &Bound<'py, PyAny>,
-    se1_radius: usize,
-    se2_radius: usize,
-    min_part_area: usize,
-    min_part_fraction: f32,
-    max_separator_fraction: f32,
-    max_column_overlap: f32,
+    se1_radius: Option<&Bound<'py, PyAny>>,
+    se2_radius: Option<&Bound<'py, PyAny>>,
+    min_part_area: Option<&Bound<'py, PyAny>>,
+    min_part_fraction: Option<&Bound<'py, PyAny>>,
+    max_separator_fraction: Option<&Bound<'py, PyAny>>,
+    max_column_overlap: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray2<u32>>> {
-    let cfg = shape::SplitConfig {
-        max_column_overlap,
-        enabled: true,
-        se1_radius,
-        se2_radius,
-        min_part_area,
-        min_part_fraction,
-        max_separator_fraction,
-    };
+    // Asked for explicitly, the split runs whatever the default.
+    let mut on = toml::Table::new();
+    on.insert("enabled".into(), toml::Value::Boolean(true));
+    let cfg: shape::SplitConfig = options_config(
+        on,
+        &[
+            ("se1_radius", se1_radius),
+            ("se2_radius", se2_radius),
+            ("min_part_area", min_part_area),
+            ("min_part_fraction", min_part_fraction),
+            ("max_separator_fraction", max_separator_fraction),
+            ("max_column_overlap", max_column_overlap),
+        ],
+    )?;
     cfg.validate().map_err(|e| to_py(py, e))?;
     let m = MaskArray::extract(region, "region")?;
     let v = m.view();

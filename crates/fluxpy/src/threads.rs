@@ -11,6 +11,8 @@
 //! sleeping until it is done.
 
 use pyo3::prelude::*;
+
+use crate::errors::FluxError;
 use std::cell::{Cell, RefCell};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -76,15 +78,13 @@ pub fn run<R: Send>(f: impl FnOnce() -> R + Send) -> R {
 /// Sets the number of worker threads used by every fluxpy call (per calling Python
 /// thread); 0 restores the default (one per core, or RAYON_NUM_THREADS).
 #[pyfunction]
-pub fn set_num_threads(py: Python<'_>, n: usize) -> PyResult<()> {
+pub fn set_num_threads(n: usize) -> PyResult<()> {
     if n > 0 {
         // Fail here, not on the next call, if the threads cannot be started.
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
-            .map_err(|e| {
-                crate::errors::raise(py, "FluxError", format!("cannot start {n} threads: {e}"))
-            })?;
+            .map_err(|e| FluxError::new_err(format!("cannot start {n} threads: {e}")))?;
     }
     THREADS.store(n, Ordering::Relaxed);
     Ok(())

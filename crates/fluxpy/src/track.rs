@@ -1,240 +1,212 @@
 //! Bindings of `fluxcore::pipeline`: the streaming `_Tracker` that `fluxpy.Tracker` wraps.
 //!
-//! Results cross as plain tuples and numpy arrays; `python/fluxpy/tracking.py` turns them
-//! into `FrameResult` and `TrackingResult`.
+//! Results cross as objects with named fields (`_Frame`, `_Object`, `_Trajectory`,
+//! `_Event`, `_Finished`) and numpy arrays; `python/fluxpy/tracking.py` turns them into
+//! `FrameResult` and `TrackingResult`.
 
 use fluxcore::{
-    FluxConfig, OwnedFrameOutput, Pipeline, PipelineConfig, SegmentConfig, TrackConfig,
-    TrackedObject, TrackingSummary,
+    FluxConfig, OwnedFrameOutput, Pipeline, PipelineConfig, TrackConfig, TrackedObject,
+    TrackingSummary,
 };
-use ndarray::Array2;
-use numpy::IntoPyArray;
+use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::types::PyDict;
 
-use crate::errors::{raise, to_py};
-use crate::segment::{set_segment_option, unknown_key, Inputs, SEGMENT_KEYS};
+use crate::config;
+use crate::errors::{from_core, ConfigError, FormatError, ShapeError};
+use crate::segment::{segment_config, Inputs};
 use crate::threads;
 
 const SECTIONS: &[&str] = &["flux", "segment", "track"];
-const SEGMENT_TABLES: &[&str] = &["edges", "contour", "split", "stage"];
 
-/// A Python value (bool, int, float, str, or a dict of those) as a TOML value.
-fn to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
-    let py = v.py();
-    if v.is_instance_of::<PyBool>() {
-        return Ok(toml::Value::Boolean(v.extract()?));
-    }
-    if v.is_instance_of::<PyInt>() {
-        return Ok(toml::Value::Integer(v.extract()?));
-    }
-    if v.is_instance_of::<PyFloat>() {
-        return Ok(toml::Value::Float(v.extract()?));
-    }
-    if v.is_instance_of::<PyString>() {
-        return Ok(toml::Value::String(v.extract()?));
-    }
-    if let Ok(d) = v.downcast::<PyDict>() {
-        let mut t = toml::Table::new();
-        for (k, item) in d.iter() {
-            let k: String = k.extract()?;
-            let value = to_toml(&item, &k)?;
-            t.insert(k, value);
-        }
-        return Ok(toml::Value::Table(t));
-    }
-    // numpy scalars and the like: try float.
-    if let Ok(f) = v.extract::<f64>() {
-        return Ok(toml::Value::Float(f));
-    }
-    Err(raise(
-        py,
-        "ConfigError",
-        format!(
-            "option {key:?} must be a bool, number, string or dict, got {}",
-            v.get_type().name()?
-        ),
-    ))
-}
-
-/// A TOML value as Python; floats that are f32 values show by their shortest f32 form.
-fn from_toml<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
-    Ok(match v {
-        toml::Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
-        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
-        toml::Value::Float(f) => {
-            let g = *f as f32;
-            let shown = if f64::from(g) == *f {
-                g.to_string().parse().unwrap_or(*f)
-            } else {
-                *f
-            };
-            PyFloat::new(py, shown).into_any()
-        }
-        toml::Value::String(s) => PyString::new(py, s).into_any(),
-        toml::Value::Table(t) => {
-            let d = PyDict::new(py);
-            for (k, item) in t {
-                d.set_item(k, from_toml(py, item)?)?;
-            }
-            d.into_any()
-        }
-        toml::Value::Array(a) => {
-            let items: PyResult<Vec<_>> = a.iter().map(|x| from_toml(py, x)).collect();
-            PyList::new(py, items?)?.into_any()
-        }
-        toml::Value::Datetime(d) => PyString::new(py, &d.to_string()).into_any(),
-    })
-}
-
-fn section<T: serde::de::DeserializeOwned>(
-    py: Python<'_>,
-    name: &str,
-    v: &Bound<'_, PyAny>,
-) -> PyResult<T> {
-    let value = to_toml(v, name)?;
-    if !value.is_table() {
-        return Err(raise(
-            py,
-            "ConfigError",
-            format!("option {name:?} must be a dict of {name} options"),
-        ));
-    }
-    let table = value.as_table().cloned().unwrap_or_default();
-    value.try_into().map_err(|e: toml::de::Error| {
-        // serde names unknown keys but not the key of a value of the wrong type: find it.
-        let culprit = table.iter().find(|(k, v)| {
-            let mut one = toml::Table::new();
-            one.insert((*k).clone(), (*v).clone());
-            toml::Value::Table(one).try_into::<T>().is_err()
-        });
-        let msg = match culprit {
-            Some((k, v)) if !e.message().contains(k.as_str()) => {
-                format!("{name}.{k} = {v}: {}", e.message())
-            }
-            _ => format!("{name}: {}", e.message()),
-        };
-        raise(py, "ConfigError", msg)
-    })
-}
-
-/// The segment section: flat keywords as `Segmenter` takes them, or the nested
-/// `edges` / `contour` / `split` / `stage` tables of the TOML form.
-fn segment_section(py: Python<'_>, v: &Bound<'_, PyAny>) -> PyResult<SegmentConfig> {
+/// One stage's config from the dict given for its section `name`.
+fn section<T: serde::de::DeserializeOwned>(name: &str, v: &Bound<'_, PyAny>) -> PyResult<T> {
     let Ok(d) = v.downcast::<PyDict>() else {
-        return Err(raise(
-            py,
-            "ConfigError",
-            "option \"segment\" must be a dict of segmentation options".into(),
-        ));
+        return Err(ConfigError::new_err(format!(
+            "option {name:?} must be a dict of {name} options"
+        )));
     };
-    let nested = PyDict::new(py);
-    let mut flat = Vec::new();
-    for (k, item) in d.iter() {
-        let key: String = k.extract()?;
-        if SEGMENT_TABLES.contains(&key.as_str()) && item.is_instance_of::<PyDict>() {
-            nested.set_item(&key, item)?;
-        } else {
-            flat.push((key, item));
-        }
-    }
-    let mut cfg: SegmentConfig = section(py, "segment", nested.as_any())?;
-    for (key, item) in flat {
-        if !set_segment_option(&mut cfg, &key, &item)? {
-            let mut keys: Vec<&str> = SEGMENT_KEYS.to_vec();
-            keys.extend(SEGMENT_TABLES);
-            return Err(unknown_key(py, &key, &keys));
-        }
-    }
-    Ok(cfg)
+    let table = config::dict_to_table(d, name)?;
+    config::deserialize(table, |path| format!("{name}.{}", path.join(".")))
 }
 
-fn config_from_kwargs(py: Python<'_>, d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig> {
+fn config_from_kwargs(d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig> {
     let mut cfg = PipelineConfig::default();
     if let Some(d) = d {
         for (k, v) in d.iter() {
             let key: String = k.extract()?;
+            if v.is_none() {
+                continue;
+            }
             match key.as_str() {
-                "flux" => cfg.flux = section::<FluxConfig>(py, "flux", &v)?,
-                "segment" => cfg.segment = segment_section(py, &v)?,
-                "track" => cfg.track = section::<TrackConfig>(py, "track", &v)?,
+                "flux" => cfg.flux = section::<FluxConfig>("flux", &v)?,
+                "segment" => {
+                    let Ok(seg) = v.downcast::<PyDict>() else {
+                        return Err(ConfigError::new_err(
+                            "option \"segment\" must be a dict of segmentation options",
+                        ));
+                    };
+                    cfg.segment = segment_config(Some(seg), Some("segment."))?;
+                }
+                "track" => cfg.track = section::<TrackConfig>("track", &v)?,
                 _ => {
-                    return Err(raise(
-                        py,
-                        "ConfigError",
-                        format!(
-                            "unknown option {key:?}; Tracker takes the sections {} (each a \
-                             dict of that stage's options)",
-                            SECTIONS.join(", ")
-                        ),
-                    ))
+                    return Err(ConfigError::new_err(format!(
+                        "unknown option {key:?}; Tracker takes the sections {} (each a dict \
+                         of that stage's options)",
+                        SECTIONS.join(", ")
+                    )))
                 }
             }
         }
     }
-    cfg.validate().map_err(|e| to_py(py, e))?;
+    cfg.validate().map_err(from_core)?;
     Ok(cfg)
 }
 
-type ObjectRow = (u64, usize, usize, usize, usize, f64, f64, usize, bool);
-
-fn object_row(o: &TrackedObject) -> ObjectRow {
-    let b = o.bbox;
-    (
-        o.id,
-        b.x0,
-        b.y0,
-        b.width(),
-        b.height(),
-        o.centroid.0,
-        o.centroid.1,
-        o.area,
-        o.in_group,
-    )
+/// One object in one frame (the fields of `fluxpy.TrackedObject`).
+#[pyclass(name = "_Object", module = "fluxpy._fluxpy", frozen, get_all)]
+pub struct PyObjectRow {
+    /// Persistent id (1-based).
+    id: u64,
+    /// Box of its pixels: x (left column), y (top row), width, height.
+    bbox: (usize, usize, usize, usize),
+    /// Centroid (x, y) of its pixels.
+    centroid: (f64, f64),
+    /// Pixels.
+    area: usize,
+    /// Whether it is a member of a merged group in this frame.
+    in_group: bool,
 }
 
-fn frame_tuple<'py>(py: Python<'py>, f: OwnedFrameOutput) -> PyResult<Bound<'py, PyTuple>> {
-    let objects: Vec<ObjectRow> = f.objects.iter().map(object_row).collect();
-    (
-        f.index,
-        f.motion.into_pyarray(py),
-        f.ids.into_pyarray(py),
-        f.regions.into_pyarray(py),
-        objects,
-    )
-        .into_pyobject(py)
-}
-
-fn summary_tuple<'py>(py: Python<'py>, s: TrackingSummary) -> PyResult<Bound<'py, PyTuple>> {
-    let trajectories = PyDict::new(py);
-    for t in &s.trajectories {
-        // frame, cx, cy, x, y, w, h, area, in_group
-        let mut a = Array2::<f64>::zeros((t.observations.len(), 9));
-        for (row, o) in t.observations.iter().enumerate() {
-            let b = o.object.bbox;
-            let vals = [
-                o.frame as f64,
-                o.object.centroid.0,
-                o.object.centroid.1,
-                b.x0 as f64,
-                b.y0 as f64,
-                b.width() as f64,
-                b.height() as f64,
-                o.object.area as f64,
-                f64::from(u8::from(o.object.in_group)),
-            ];
-            for (c, v) in vals.into_iter().enumerate() {
-                a[(row, c)] = v;
-            }
-        }
-        trajectories.set_item(t.id, a.into_pyarray(py))?;
+impl PyObjectRow {
+    fn new(py: Python<'_>, o: &TrackedObject) -> PyResult<Py<Self>> {
+        let b = o.bbox;
+        Py::new(
+            py,
+            PyObjectRow {
+                id: o.id,
+                bbox: (b.x0, b.y0, b.width(), b.height()),
+                centroid: o.centroid,
+                area: o.area,
+                in_group: o.in_group,
+            },
+        )
     }
-    let events: Vec<(u64, &str, Vec<u64>)> = s
-        .events
-        .iter()
-        .map(|e| (e.frame, e.kind.as_str(), e.ids.clone()))
-        .collect();
-    (trajectories, events, s.pruned).into_pyobject(py)
+}
+
+/// The result of one frame (the fields of `fluxpy.FrameResult`).
+#[pyclass(name = "_Frame", module = "fluxpy._fluxpy", frozen, get_all)]
+pub struct PyFrameRow {
+    /// 0-based index of the input frame.
+    index: u64,
+    /// FGM, bool (H, W).
+    motion_mask: Py<PyArray2<bool>>,
+    /// Object id per pixel, uint32 (H, W), 0 background.
+    labels: Py<PyArray2<u32>>,
+    /// FGR, uint32 (H, W).
+    regions: Py<PyArray2<u32>>,
+    /// The objects seen in the frame.
+    objects: Vec<Py<PyObjectRow>>,
+}
+
+impl PyFrameRow {
+    fn new(py: Python<'_>, f: OwnedFrameOutput) -> PyResult<Py<Self>> {
+        let objects: PyResult<Vec<_>> = f.objects.iter().map(|o| PyObjectRow::new(py, o)).collect();
+        Py::new(
+            py,
+            PyFrameRow {
+                index: f.index,
+                motion_mask: f.motion.into_pyarray(py).unbind(),
+                labels: f.ids.into_pyarray(py).unbind(),
+                regions: f.regions.into_pyarray(py).unbind(),
+                objects: objects?,
+            },
+        )
+    }
+}
+
+/// The observations of one kept trajectory.
+#[pyclass(name = "_Trajectory", module = "fluxpy._fluxpy", frozen, get_all)]
+pub struct PyTrajectoryRow {
+    /// The trajectory's id.
+    id: u64,
+    /// 0-based frame of each observation.
+    frames: Vec<u64>,
+    /// The object seen in each of those frames.
+    objects: Vec<Py<PyObjectRow>>,
+}
+
+/// A tracking event.
+#[pyclass(name = "_Event", module = "fluxpy._fluxpy", frozen, get_all)]
+pub struct PyEventRow {
+    /// 0-based frame.
+    frame: u64,
+    /// "appearance", "disappearance", "merge" or "split".
+    kind: String,
+    /// The ids involved.
+    ids: Vec<u64>,
+}
+
+/// What `_Tracker.finish` returns.
+#[pyclass(name = "_Finished", module = "fluxpy._fluxpy", frozen, get_all)]
+pub struct PyFinished {
+    /// The frames still in flight at the end of the stream.
+    frames: Vec<Py<PyFrameRow>>,
+    /// The trajectories kept by the segment filter.
+    trajectories: Vec<Py<PyTrajectoryRow>>,
+    /// The events, in frame order.
+    events: Vec<Py<PyEventRow>>,
+    /// Ids dropped by the segment filter.
+    pruned: Vec<u64>,
+}
+
+impl PyFinished {
+    fn new(
+        py: Python<'_>,
+        frames: Vec<OwnedFrameOutput>,
+        s: TrackingSummary,
+    ) -> PyResult<Py<Self>> {
+        let frames: PyResult<Vec<_>> = frames.into_iter().map(|f| PyFrameRow::new(py, f)).collect();
+        let mut trajectories = Vec::with_capacity(s.trajectories.len());
+        for t in &s.trajectories {
+            let objects: PyResult<Vec<_>> = t
+                .observations
+                .iter()
+                .map(|o| PyObjectRow::new(py, &o.object))
+                .collect();
+            trajectories.push(Py::new(
+                py,
+                PyTrajectoryRow {
+                    id: t.id,
+                    frames: t.observations.iter().map(|o| o.frame).collect(),
+                    objects: objects?,
+                },
+            )?);
+        }
+        let events: PyResult<Vec<_>> = s
+            .events
+            .iter()
+            .map(|e| {
+                Py::new(
+                    py,
+                    PyEventRow {
+                        frame: e.frame,
+                        kind: e.kind.as_str().to_string(),
+                        ids: e.ids.clone(),
+                    },
+                )
+            })
+            .collect();
+        Py::new(
+            py,
+            PyFinished {
+                frames: frames?,
+                trajectories,
+                events: events?,
+                pruned: s.pruned,
+            },
+        )
+    }
 }
 
 /// The whole pipeline, streaming; `fluxpy.Tracker` wraps it.
@@ -247,46 +219,39 @@ pub struct PyTracker {
 impl PyTracker {
     #[new]
     #[pyo3(signature = (**config))]
-    fn new(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let cfg = config_from_kwargs(py, config)?;
+    fn new(config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let cfg = config_from_kwargs(config)?;
         Ok(PyTracker {
-            inner: Pipeline::new(cfg).map_err(|e| to_py(py, e))?,
+            inner: Pipeline::new(cfg).map_err(from_core)?,
         })
     }
 
     /// A tracker configured by a TOML file (tables [flux], [segment.edges],
     /// [segment.contour], [segment.split], [segment.stage], [track]).
     #[staticmethod]
-    fn from_toml(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+    fn from_toml(path: std::path::PathBuf) -> PyResult<Self> {
         let text = std::fs::read_to_string(&path).map_err(|e| {
-            raise(
-                py,
-                "FormatError",
-                format!("cannot read the config file {}: {e}", path.display()),
-            )
+            FormatError::new_err(format!(
+                "cannot read the config file {}: {e}",
+                path.display()
+            ))
         })?;
         let cfg = PipelineConfig::from_toml_str(&text).map_err(|e| {
-            raise(
-                py,
-                "ConfigError",
-                format!(
-                    "{}: {}",
-                    path.display(),
-                    e.to_string().trim_start_matches("invalid configuration: ")
-                ),
-            )
+            ConfigError::new_err(format!(
+                "{}: {}",
+                path.display(),
+                e.to_string().trim_start_matches("invalid configuration: ")
+            ))
         })?;
         Ok(PyTracker {
-            inner: Pipeline::new(cfg).map_err(|e| to_py(py, e))?,
+            inner: Pipeline::new(cfg).map_err(from_core)?,
         })
     }
 
     /// The configuration, nested by stage (the TOML form).
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v = toml::Value::try_from(self.inner.config())
-            .map_err(|e| raise(py, "ConfigError", e.to_string()))?;
-        from_toml(py, &v)
+        config::to_python(py, &config::serialize(self.inner.config())?)
     }
 
     /// The configuration as a TOML document.
@@ -317,40 +282,36 @@ impl PyTracker {
         )
     }
 
-    /// One frame in; `None` or `(index, motion, ids, regions, objects)` out.
+    /// One frame in; `None` or the `_Frame` of frame `frames_in - 1 - latency` out.
     #[pyo3(signature = (ir, rgb=None))]
     fn update<'py>(
         &mut self,
         py: Python<'py>,
         ir: &Bound<'py, PyAny>,
         rgb: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Option<Bound<'py, PyTuple>>> {
+    ) -> PyResult<Option<Py<PyFrameRow>>> {
         let inputs = Inputs::extract(ir, rgb)?;
         let Some((ir_v, rgb_v)) = inputs.views() else {
-            return Err(raise(py, "ShapeError", "ir must be 2-D and rgb 3-D".into()));
+            return Err(ShapeError::new_err("ir must be 2-D and rgb 3-D"));
         };
         let inner = &mut self.inner;
         let out = py.allow_threads(|| {
             threads::run(|| inner.update(ir_v, rgb_v).map(|o| o.map(|f| f.to_owned())))
         });
         match out {
-            Err(e) => Err(to_py(py, e)),
+            Err(e) => Err(from_core(e)),
             Ok(None) => Ok(None),
-            Ok(Some(f)) => Ok(Some(frame_tuple(py, f)?)),
+            Ok(Some(f)) => Ok(Some(PyFrameRow::new(py, f)?)),
         }
     }
 
-    /// Ends the stream: `(frames, trajectories, events, pruned)`.
-    fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+    /// Ends the stream: the frames still in flight, the trajectories and the events.
+    fn finish(&mut self, py: Python<'_>) -> PyResult<Py<PyFinished>> {
         let inner = &mut self.inner;
         let (frames, summary) = py
             .allow_threads(|| threads::run(|| inner.finish()))
-            .map_err(|e| to_py(py, e))?;
-        let frames: PyResult<Vec<_>> = frames.into_iter().map(|f| frame_tuple(py, f)).collect();
-        let (traj, events, pruned) =
-            summary_tuple(py, summary)?
-                .extract::<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)>()?;
-        (frames?, traj, events, pruned).into_pyobject(py)
+            .map_err(from_core)?;
+        PyFinished::new(py, frames, summary)
     }
 
     /// Starts a new stream.
