@@ -9,6 +9,27 @@ import numpy.typing as npt
 
 __version__: str
 
+class FluxError(Exception):
+    """Base class of every error raised by fluxpy."""
+
+class ConfigError(FluxError, ValueError):
+    """A parameter is unknown, of the wrong type, or out of its allowed range."""
+
+class ShapeError(FluxError, ValueError):
+    """An array has the wrong number of dimensions, no pixels, or another size than expected."""
+
+class DtypeError(FluxError, TypeError):
+    """An array has an unsupported dtype, or another dtype than the stream started with."""
+
+class NonFiniteError(FluxError, ValueError):
+    """A float frame holds NaN or an infinity."""
+
+class ModalityError(FluxError, ValueError):
+    """RGB frames were given for some frames of a stream and not for others."""
+
+class FormatError(FluxError, ValueError):
+    """A file does not hold what its format requires (a MOTChallenge text file, a mask image)."""
+
 class FluxFrame:
     """One result of the flux tensor detector."""
 
@@ -27,15 +48,16 @@ class FluxTensor:
 
     def __init__(
         self,
-        n_ds: int = 5,
-        n_dt: int = 5,
-        n_as: int = 9,
-        n_at: int = 7,
-        threshold: float = 4.0,
-        closing_radius: int = 2,
-        fill_holes: bool = True,
-        min_area: int = 20,
-    ) -> None: ...
+        n_ds: int | None = None,
+        n_dt: int | None = None,
+        n_as: int | None = None,
+        n_at: int | None = None,
+        threshold: float | None = None,
+        closing_radius: int | None = None,
+        fill_holes: bool | None = None,
+        min_area: int | None = None,
+    ) -> None:
+        """Options left out (or None) take the paper's defaults, which `config` shows."""
     @property
     def latency(self) -> int:
         """Frames between an input and its result: (n_dt - 1)/2 + (n_at - 1)/2."""
@@ -60,14 +82,14 @@ class FluxTensor:
 
 def flux_video(
     video: npt.NDArray[np.uint8 | np.uint16 | np.float32],
-    n_ds: int = 5,
-    n_dt: int = 5,
-    n_as: int = 9,
-    n_at: int = 7,
-    threshold: float = 4.0,
-    closing_radius: int = 2,
-    fill_holes: bool = True,
-    min_area: int = 20,
+    n_ds: int | None = None,
+    n_dt: int | None = None,
+    n_as: int | None = None,
+    n_at: int | None = None,
+    threshold: float | None = None,
+    closing_radius: int | None = None,
+    fill_holes: bool | None = None,
+    min_area: int | None = None,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
     """Runs the detector over a (T, H, W) video; returns (trace, mask), both (T, H, W)."""
 
@@ -103,16 +125,14 @@ def get_num_threads() -> int:
 class Segmenter:
     """Motion-constrained segmentation (Algorithm 1): FGM blobs to FGR object labels.
 
-    Keyword options (defaults): sigma=1.0, ir_contrast=2.5, rgb_contrast=25.0,
-    color_edge="beltrami" ("cumani", "harris", "shi_tomasi"), harris_k=0.5, fusion="min"
-    ("ir", "rgb", "tensor"), ir_weight=3.0, c=1.0, max_iterations=110, band=3.0, cfl=0.5,
-    margin=3, convergence=0.05, split=True, se1_radius=3, se2_radius=2, min_part_area=60,
-    min_part_fraction=0.15, max_separator_fraction=0.25, max_column_overlap=0.5,
-    fill_holes=True,
-    active_contours=True, min_area=20.
+    Keyword options: those of `default_config()`, with its defaults for those left out
+    (or None); unknown options and values of the wrong type raise ConfigError.
     """
 
     def __init__(self, **config: object) -> None: ...
+    @staticmethod
+    def default_config() -> dict[str, object]:
+        """The default configuration: every keyword the constructor takes."""
     @property
     def config(self) -> dict[str, object]:
         """The configuration (the constructor's keywords)."""
@@ -131,13 +151,13 @@ def edge_indicators(
     ir: npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32],
     rgb: npt.NDArray[np.uint8] | npt.NDArray[np.uint16] | npt.NDArray[np.float32] | None = None,
     *,
-    sigma: float = 1.0,
-    ir_contrast: float = 2.5,
-    rgb_contrast: float = 25.0,
-    color_edge: str = "beltrami",
-    harris_k: float = 0.5,
-    fusion: str = "min",
-    ir_weight: float = 3.0,
+    sigma: float | None = None,
+    ir_contrast: float | None = None,
+    rgb_contrast: float | None = None,
+    color_edge: str | None = None,
+    harris_k: float | None = None,
+    fusion: str | None = None,
+    ir_weight: float | None = None,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]:
     """(g_IR, g_RGB, g_F), each float32 (H, W) in (0, 1] (eqs. 17-27)."""
 
@@ -154,23 +174,74 @@ def levelset_step(
 
 def shape_split(
     region: npt.NDArray[np.bool_] | npt.NDArray[np.uint8],
-    se1_radius: int = 3,
-    se2_radius: int = 2,
-    min_part_area: int = 60,
-    min_part_fraction: float = 0.15,
-    max_separator_fraction: float = 0.25,
-    max_column_overlap: float = 0.5,
+    se1_radius: int | None = None,
+    se2_radius: int | None = None,
+    min_part_area: int | None = None,
+    min_part_fraction: float | None = None,
+    max_separator_fraction: float | None = None,
+    max_column_overlap: float | None = None,
 ) -> npt.NDArray[np.uint32]:
     """Shape-based split (Algorithm 2) of one region: uint32 part labels, 0 on separators."""
 
-_ObjectRow = tuple[int, int, int, int, int, float, float, int, bool]
-_FrameTuple = tuple[
-    int,
-    npt.NDArray[np.bool_],
-    npt.NDArray[np.uint32],
-    npt.NDArray[np.uint32],
-    list[_ObjectRow],
-]
+class _Object:
+    """One object in one frame (the fields of fluxpy.TrackedObject)."""
+
+    @property
+    def id(self) -> int: ...
+    @property
+    def bbox(self) -> tuple[int, int, int, int]: ...
+    @property
+    def centroid(self) -> tuple[float, float]: ...
+    @property
+    def area(self) -> int: ...
+    @property
+    def in_group(self) -> bool: ...
+
+class _Frame:
+    """The result of one frame (the fields of fluxpy.FrameResult)."""
+
+    @property
+    def index(self) -> int: ...
+    @property
+    def motion_mask(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def labels(self) -> npt.NDArray[np.uint32]: ...
+    @property
+    def regions(self) -> npt.NDArray[np.uint32]: ...
+    @property
+    def objects(self) -> list[_Object]: ...
+
+class _Trajectory:
+    """The observations of one kept trajectory."""
+
+    @property
+    def id(self) -> int: ...
+    @property
+    def frames(self) -> list[int]: ...
+    @property
+    def objects(self) -> list[_Object]: ...
+
+class _Event:
+    """A tracking event."""
+
+    @property
+    def frame(self) -> int: ...
+    @property
+    def kind(self) -> str: ...
+    @property
+    def ids(self) -> list[int]: ...
+
+class _Finished:
+    """What _Tracker.finish returns."""
+
+    @property
+    def frames(self) -> list[_Frame]: ...
+    @property
+    def trajectories(self) -> list[_Trajectory]: ...
+    @property
+    def events(self) -> list[_Event]: ...
+    @property
+    def pruned(self) -> list[int]: ...
 
 class _Tracker:
     """The compiled pipeline that :class:`fluxpy.Tracker` wraps."""
@@ -187,13 +258,6 @@ class _Tracker:
     def frames_in(self) -> int: ...
     @property
     def stage_seconds(self) -> tuple[float, float, float]: ...
-    def update(self, ir: npt.ArrayLike, rgb: npt.ArrayLike | None = None) -> _FrameTuple | None: ...
-    def finish(
-        self,
-    ) -> tuple[
-        list[_FrameTuple],
-        dict[int, npt.NDArray[np.float64]],
-        list[tuple[int, str, list[int]]],
-        list[int],
-    ]: ...
+    def update(self, ir: npt.ArrayLike, rgb: npt.ArrayLike | None = None) -> _Frame | None: ...
+    def finish(self) -> _Finished: ...
     def reset(self) -> None: ...

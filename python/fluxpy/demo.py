@@ -25,6 +25,7 @@ from . import flux_video, synth
 from ._errors import FluxError
 from .eval import cdnet
 from .tracking import FrameResult, TrackingResult, track_video
+from .viz import _grey_to_rgb
 
 
 @dataclass(frozen=True)
@@ -104,10 +105,6 @@ def run_methods(scene: synth.SynthScene, tracking: TrackingRun | None = None) ->
     except ImportError as e:  # OpenCV is an anchor for comparisons, not a dependency
         print(f"note: MOG2 baselines skipped ({e})", file=sys.stderr)
     return results
-
-
-def _grey_to_rgb(a: np.ndarray) -> np.ndarray:
-    return np.repeat(a[..., None], 3, axis=2)
 
 
 def contact_sheet(

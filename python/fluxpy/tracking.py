@@ -13,15 +13,16 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any, Union
+from typing import Any, NamedTuple, Union
 
 import numpy as np
 import numpy.typing as npt
 
-from ._fluxpy import _Tracker
+from ._fluxpy import _Frame, _Object, _Tracker
 
 __all__ = [
     "TRAJECTORY_COLUMNS",
+    "Event",
     "FrameResult",
     "TrackedObject",
     "Tracker",
@@ -72,6 +73,17 @@ class TrackedObject:
     in_group: bool
 
 
+class Event(NamedTuple):
+    """A tracking event: a tuple ``(frame, kind, ids)`` with named fields."""
+
+    frame: int
+    """0-based frame of the event."""
+    kind: str
+    """``"appearance"``, ``"disappearance"``, ``"merge"`` or ``"split"``."""
+    ids: tuple[int, ...]
+    """The ids involved (the merged or split members)."""
+
+
 @dataclass(frozen=True)
 class FrameResult:
     """The result for one input frame.
@@ -109,8 +121,8 @@ class TrackingResult:
     observations : dict of int to ndarray of float64, shape (N, 9)
         Per id, one row per frame it was seen in, columns :data:`TRAJECTORY_COLUMNS`.
         Only objects that passed the trajectory segment filter are here.
-    events : list of (int, str, tuple of int)
-        ``(frame, kind, ids)`` with kind ``"appearance"``, ``"disappearance"``,
+    events : list of Event
+        ``(frame, kind, ids)`` named tuples with kind ``"appearance"``, ``"disappearance"``,
         ``"merge"`` or ``"split"``, in frame order.
     pruned : list of int
         Ids dropped by the segment filter (too short, too small or too static).
@@ -118,7 +130,7 @@ class TrackingResult:
 
     frames: list[FrameResult]
     observations: dict[int, npt.NDArray[np.float64]]
-    events: list[tuple[int, str, tuple[int, ...]]]
+    events: list[Event]
     pruned: list[int] = field(default_factory=list)
 
     @property
@@ -154,24 +166,40 @@ class TrackingResult:
         write_mot(path, self.mot_rows())
 
 
-def _frame(raw: tuple[Any, ...]) -> FrameResult:
-    index, motion, ids, regions, objects = raw
-    return FrameResult(
-        index=int(index),
-        motion_mask=motion,
-        labels=ids,
-        regions=regions,
-        objects=[
-            TrackedObject(
-                id=int(o[0]),
-                bbox=(int(o[1]), int(o[2]), int(o[3]), int(o[4])),
-                centroid=(float(o[5]), float(o[6])),
-                area=int(o[7]),
-                in_group=bool(o[8]),
-            )
-            for o in objects
-        ],
+def _object(o: _Object) -> TrackedObject:
+    return TrackedObject(
+        id=int(o.id),
+        bbox=(int(o.bbox[0]), int(o.bbox[1]), int(o.bbox[2]), int(o.bbox[3])),
+        centroid=(float(o.centroid[0]), float(o.centroid[1])),
+        area=int(o.area),
+        in_group=bool(o.in_group),
     )
+
+
+def _frame(raw: _Frame) -> FrameResult:
+    return FrameResult(
+        index=int(raw.index),
+        motion_mask=raw.motion_mask,
+        labels=raw.labels,
+        regions=raw.regions,
+        objects=[_object(o) for o in raw.objects],
+    )
+
+
+def _observation_row(frame: int, o: _Object) -> tuple[float, ...]:
+    """One row of an observations array, in the order of :data:`TRAJECTORY_COLUMNS`."""
+    row = {
+        "frame": frame,
+        "x": o.centroid[0],
+        "y": o.centroid[1],
+        "bb_left": o.bbox[0],
+        "bb_top": o.bbox[1],
+        "bb_width": o.bbox[2],
+        "bb_height": o.bbox[3],
+        "area": o.area,
+        "in_group": o.in_group,
+    }
+    return tuple(float(row[c]) for c in TRAJECTORY_COLUMNS)
 
 
 class Tracker:
@@ -261,12 +289,20 @@ class Tracker:
     def finish(self) -> TrackingResult:
         """Ends the stream: the remaining frames, the trajectories and the events, after the
         trajectory segment filter. The tracker is then ready for a new stream."""
-        frames, observations, events, pruned = self._inner.finish()
+        done = self._inner.finish()
+        observations = {}
+        for t in done.trajectories:
+            rows = [_observation_row(f, o) for f, o in zip(t.frames, t.objects)]
+            obs = np.array(rows, np.float64).reshape(len(rows), len(TRAJECTORY_COLUMNS))
+            observations[int(t.id)] = obs
         return TrackingResult(
-            frames=[_frame(f) for f in frames],
-            observations={int(k): v for k, v in observations.items()},
-            events=[(int(f), str(k), tuple(int(i) for i in ids)) for f, k, ids in events],
-            pruned=[int(i) for i in pruned],
+            frames=[_frame(f) for f in done.frames],
+            observations=observations,
+            events=[
+                Event(int(e.frame), str(e.kind), tuple(int(i) for i in e.ids))
+                for e in done.events
+            ],
+            pruned=[int(i) for i in done.pruned],
         )
 
     def reset(self) -> None:

@@ -33,7 +33,6 @@ import numpy.typing as npt
 from PIL import Image, ImageDraw, ImageFont
 
 from ._errors import ConfigError, DtypeError, NonFiniteError, ShapeError
-from .demo import _grey_to_rgb
 
 __all__ = [
     "FGM_COLOR",
@@ -59,6 +58,11 @@ _TEXT = (255, 255, 255)
 
 # --------------------------------------------------------------------------------------------
 # validation and conversions
+
+
+def _grey_to_rgb(a: np.ndarray) -> np.ndarray:
+    """(H, W) to (H, W, 3): the grey value in every channel."""
+    return np.repeat(a[..., None], 3, axis=2)
 
 
 def _plane(name: str, a: npt.ArrayLike) -> np.ndarray:
