@@ -2,10 +2,39 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "ConfigError",
+    "DtypeError",
+    "FluxError",
+    "FluxFrame",
+    "FluxTensor",
+    "FormatError",
+    "ModalityError",
+    "NonFiniteError",
+    "Segmenter",
+    "ShapeError",
+    "_Event",
+    "_Finished",
+    "_Frame",
+    "_Object",
+    "_Tracker",
+    "_Trajectory",
+    "__version__",
+    "edge_indicators",
+    "flux_video",
+    "get_num_threads",
+    "levelset_step",
+    "set_num_threads",
+    "shape_split",
+    "signed_distance",
+    "synth_scene",
+    "synth_scene_names",
+]
 
 __version__: str
 
@@ -30,6 +59,7 @@ class ModalityError(FluxError, ValueError):
 class FormatError(FluxError, ValueError):
     """A file does not hold what its format requires (a MOTChallenge text file, a mask image)."""
 
+@final
 class FluxFrame:
     """One result of the flux tensor detector."""
 
@@ -43,11 +73,12 @@ class FluxFrame:
     def mask(self) -> npt.NDArray[np.bool_]:
         """Motion mask FGM, shape (H, W)."""
 
+@final
 class FluxTensor:
     """Streaming flux tensor motion detector (paper Section II)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         n_ds: int | None = None,
         n_dt: int | None = None,
         n_as: int | None = None,
@@ -56,7 +87,7 @@ class FluxTensor:
         closing_radius: int | None = None,
         fill_holes: bool | None = None,
         min_area: int | None = None,
-    ) -> None:
+    ) -> FluxTensor:
         """Options left out (or None) take the paper's defaults, which `config` shows."""
     @property
     def latency(self) -> int:
@@ -122,6 +153,7 @@ def set_num_threads(n: int) -> None:
 def get_num_threads() -> int:
     """Number of worker threads fluxpy calls use now."""
 
+@final
 class Segmenter:
     """Motion-constrained segmentation (Algorithm 1): FGM blobs to FGR object labels.
 
@@ -129,7 +161,7 @@ class Segmenter:
     (or None); unknown options and values of the wrong type raise ConfigError.
     """
 
-    def __init__(self, **config: object) -> None: ...
+    def __new__(cls, **config: object) -> Segmenter: ...
     @staticmethod
     def default_config() -> dict[str, object]:
         """The default configuration: every keyword the constructor takes."""
@@ -183,6 +215,7 @@ def shape_split(
 ) -> npt.NDArray[np.uint32]:
     """Shape-based split (Algorithm 2) of one region: uint32 part labels, 0 on separators."""
 
+@final
 class _Object:
     """One object in one frame (the fields of fluxpy.TrackedObject)."""
 
@@ -197,6 +230,7 @@ class _Object:
     @property
     def in_group(self) -> bool: ...
 
+@final
 class _Frame:
     """The result of one frame (the fields of fluxpy.FrameResult)."""
 
@@ -211,6 +245,7 @@ class _Frame:
     @property
     def objects(self) -> list[_Object]: ...
 
+@final
 class _Trajectory:
     """The observations of one kept trajectory."""
 
@@ -221,6 +256,7 @@ class _Trajectory:
     @property
     def objects(self) -> list[_Object]: ...
 
+@final
 class _Event:
     """A tracking event."""
 
@@ -231,6 +267,7 @@ class _Event:
     @property
     def ids(self) -> list[int]: ...
 
+@final
 class _Finished:
     """What _Tracker.finish returns."""
 
@@ -243,10 +280,11 @@ class _Finished:
     @property
     def pruned(self) -> list[int]: ...
 
+@final
 class _Tracker:
     """The compiled pipeline that :class:`fluxpy.Tracker` wraps."""
 
-    def __init__(self, **config: Any) -> None: ...
+    def __new__(cls, **config: Any) -> _Tracker: ...
     @staticmethod
     def from_toml(path: str) -> _Tracker: ...
     @property

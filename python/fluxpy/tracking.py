@@ -213,7 +213,8 @@ class Tracker:
 
         - ``flux``: the options of :class:`fluxpy.FluxTensor` (n_ds, n_dt, n_as, n_at,
           threshold, closing_radius, fill_holes, min_area);
-        - ``segment``: the keywords of :class:`fluxpy.Segmenter` (or the nested
+        - ``segment``: the keywords of :class:`fluxpy.Segmenter` (listed with their
+          defaults by :meth:`fluxpy.Segmenter.default_config`), or the nested
           ``edges`` / ``contour`` / ``split`` / ``stage`` tables of :attr:`config`);
         - ``track``: the tracker's options (see :attr:`config` for names and defaults):
           the D_MOD thresholds ``min_support_overlap``, ``box_margin``, ``gate``; the
@@ -299,8 +300,7 @@ class Tracker:
             frames=[_frame(f) for f in done.frames],
             observations=observations,
             events=[
-                Event(int(e.frame), str(e.kind), tuple(int(i) for i in e.ids))
-                for e in done.events
+                Event(int(e.frame), str(e.kind), tuple(int(i) for i in e.ids)) for e in done.events
             ],
             pruned=[int(i) for i in done.pruned],
         )
