@@ -117,9 +117,6 @@ fn options_config<T: serde::de::DeserializeOwned>(
     config::deserialize(table, |path| path.join("."))
 }
 
-/// The tables of a segmentation config (`edges`, `contour`, `split`, `stage`).
-pub const SEGMENT_TABLES: &[&str] = &["edges", "contour", "split", "stage"];
-
 /// The flat keyword of `field` of the table `table`: the field's name, except that a
 /// table's `enabled` switch is named after the table (`split`).
 fn keyword(table: &str, field: &str) -> String {
@@ -159,9 +156,10 @@ pub fn segment_config(
     };
     let keys = segment_keys()?;
     let mut nested = toml::Table::new();
-    let (tables, flat): (Vec<_>, Vec<_>) = given.into_iter().partition(|(k, v)| {
-        prefix.is_some() && v.is_table() && SEGMENT_TABLES.contains(&k.as_str())
-    });
+    let is_table = |k: &str| keys.iter().any(|(_, table, _)| table == k);
+    let (tables, flat): (Vec<_>, Vec<_>) = given
+        .into_iter()
+        .partition(|(k, v)| prefix.is_some() && v.is_table() && is_table(k));
     for (k, v) in tables {
         nested.insert(k, v);
     }
@@ -169,7 +167,11 @@ pub fn segment_config(
         let Some((_, table, field)) = keys.iter().find(|(kw, _, _)| *kw == k) else {
             let mut names: Vec<&str> = keys.iter().map(|(kw, _, _)| kw.as_str()).collect();
             if prefix.is_some() {
-                names.extend(SEGMENT_TABLES);
+                for (_, table, _) in &keys {
+                    if !names.contains(&table.as_str()) {
+                        names.push(table);
+                    }
+                }
             }
             return Err(unknown_key(
                 &format!("{}{k}", prefix.unwrap_or_default()),
