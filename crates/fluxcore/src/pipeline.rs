@@ -1,4 +1,4 @@
-//! The whole system, streaming (Fig. 1 of the paper, ARCHITECTURE.md): flux tensor motion
+//! The whole system, streaming (Fig. 1 of the paper; docs/design.md): flux tensor motion
 //! detection on IR, fused-edge segmentation of the motion blobs on IR + RGB, tracking.
 //!
 //! The motion result for frame `t` exists once frame `t + latency` has arrived, so
@@ -195,9 +195,14 @@ impl Back<'_> {
             *self.regions = Array2::zeros(ir.dim());
         }
         let t0 = Instant::now();
-        let stats = self.segmenter.segment_into(ir, rgb, r.mask, self.regions)?;
+        // The inputs were checked once, at `Pipeline::update`.
+        let stats = self
+            .segmenter
+            .segment_into_unchecked(ir, rgb, r.mask, self.regions)?;
         let t1 = Instant::now();
-        self.tracker.update(r.index, self.regions.view(), ir, rgb)?;
+        let edges = self.segmenter.fused_edges(ir, rgb);
+        self.tracker
+            .update_unchecked(r.index, self.regions.view(), edges)?;
         self.times.segment += t1 - t0;
         self.times.track += t1.elapsed();
         Ok(stats)
@@ -205,6 +210,29 @@ impl Back<'_> {
 }
 
 /// The streaming tracker: IR (and optionally RGB) frames in, tracked objects out.
+///
+/// ```rust
+/// use fluxcore::{FrameView, Pipeline, PipelineConfig};
+/// use ndarray::{s, Array2};
+///
+/// let mut pipeline = Pipeline::new(PipelineConfig::default())?;
+/// let mut results = 0;
+/// for t in 0..40 {
+///     // A warm 12x12 square moving right over a cool background.
+///     let mut ir = Array2::<u8>::from_elem((60, 100), 40);
+///     let x = 5 + 2 * t;
+///     ir.slice_mut(s![24..36, x..x + 12]).fill(200);
+///     if let Some(out) = pipeline.update(FrameView::U8(ir.view()), None)? {
+///         assert_eq!(out.index, results);
+///         results += 1;
+///     }
+/// }
+/// // The frames still in flight, then the trajectories.
+/// let (tail, summary) = pipeline.finish()?;
+/// assert_eq!(results as usize + tail.len(), 40);
+/// assert_eq!(summary.trajectories.len(), 1);
+/// # Ok::<(), fluxcore::Error>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct Pipeline {
     cfg: PipelineConfig,
@@ -230,7 +258,7 @@ impl Pipeline {
         Ok(Pipeline {
             flux: FluxTensor::new(cfg.flux.clone())?,
             segmenter: Segmenter::new(cfg.segment)?,
-            tracker: ObjectTracker::new(cfg.track, cfg.segment.edges)?,
+            tracker: ObjectTracker::new(cfg.track)?,
             ring_ir: vec![None; ring],
             ring_rgb: vec![None; ring],
             with_rgb: None,

@@ -200,6 +200,62 @@ impl BlobJob {
     }
 }
 
+/// The fused edge map `g_F` of one frame, for a later stage that needs it on boxes inside
+/// the segmented blobs (the tracker's merged groups): copied from the blob the segmenter
+/// computed it on, computed with the same edge stage where none holds the box. Both give
+/// the same values, since `g_F` at a pixel does not depend on the box it is computed on.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FusedEdges<'a, 'i, 'c> {
+    edges: &'a EdgeIndicators,
+    blobs: &'a [BlobJob],
+    ir: FrameView<'i>,
+    rgb: Option<ColorView<'c>>,
+}
+
+impl<'a, 'i, 'c> FusedEdges<'a, 'i, 'c> {
+    /// Computes every box with `edges` (no segmented blobs to read from).
+    pub(crate) fn compute(
+        edges: &'a EdgeIndicators,
+        ir: FrameView<'i>,
+        rgb: Option<ColorView<'c>>,
+    ) -> Self {
+        FusedEdges {
+            edges,
+            blobs: &[],
+            ir,
+            rgb,
+        }
+    }
+
+    /// The IR frame.
+    pub(crate) fn ir(&self) -> FrameView<'i> {
+        self.ir
+    }
+
+    /// The colour frame, if any.
+    pub(crate) fn rgb(&self) -> Option<ColorView<'c>> {
+        self.rgb
+    }
+
+    /// `g_F` on `rect` (row-major, `rect.area()` values), as
+    /// [`EdgeIndicators::fused_rect`] gives it.
+    pub(crate) fn fill(&self, rect: Rect, scratch: &mut EdgeScratch, g_f: &mut [f32]) {
+        let holds = |b: &&BlobJob| {
+            let r = b.rect;
+            r.y0 <= rect.y0 && r.x0 <= rect.x0 && rect.y1 <= r.y1 && rect.x1 <= r.x1
+        };
+        let Some(blob) = self.blobs.iter().find(holds) else {
+            self.edges.fused_rect(self.ir, self.rgb, rect, scratch, g_f);
+            return;
+        };
+        let (r, rw, bw) = (blob.rect, rect.width(), blob.rect.width());
+        for (y, out) in (rect.y0..rect.y1).zip(g_f.chunks_exact_mut(rw.max(1))) {
+            let start = (y - r.y0) * bw + rect.x0 - r.x0;
+            out.copy_from_slice(&blob.g[start..start + rw]);
+        }
+    }
+}
+
 /// The segmentation stage: a validated config and buffers reused from frame to frame.
 #[derive(Debug, Clone)]
 pub struct Segmenter {
@@ -209,6 +265,8 @@ pub struct Segmenter {
     fgm: Vec<bool>,
     fgm_labels: Vec<u32>,
     morph: MorphScratch,
+    /// Blobs of the last frame, whose `g` maps are that frame's.
+    n_blobs: usize,
 }
 
 impl Segmenter {
@@ -225,6 +283,7 @@ impl Segmenter {
             fgm: Vec::new(),
             fgm_labels: Vec::new(),
             morph: MorphScratch::default(),
+            n_blobs: 0,
         })
     }
 
@@ -236,6 +295,25 @@ impl Segmenter {
     /// The edge indicator stage this segmenter uses.
     pub fn edge_indicators(&self) -> &EdgeIndicators {
         &self.edges
+    }
+
+    /// `g_F` of the frame last segmented, as the segmenter computed it around each blob.
+    pub(crate) fn fused_edges<'i, 'c>(
+        &self,
+        ir: FrameView<'i>,
+        rgb: Option<ColorView<'c>>,
+    ) -> FusedEdges<'_, 'i, 'c> {
+        let blobs: &[BlobJob] = if self.cfg.stage.active_contours {
+            &self.jobs[..self.n_blobs]
+        } else {
+            &[]
+        };
+        FusedEdges {
+            edges: &self.edges,
+            blobs,
+            ir,
+            rgb,
+        }
     }
 
     /// Segments one frame: `FGR` as a new label image.
@@ -268,6 +346,18 @@ impl Segmenter {
         labels: &mut Array2<u32>,
     ) -> Result<SegmentStats> {
         check_inputs(ir, rgb)?;
+        self.segment_into_unchecked(ir, rgb, motion, labels)
+    }
+
+    /// [`Segmenter::segment_into`] for inputs already checked with [`check_inputs`].
+    pub(crate) fn segment_into_unchecked(
+        &mut self,
+        ir: FrameView<'_>,
+        rgb: Option<ColorView<'_>>,
+        motion: ArrayView2<'_, bool>,
+        labels: &mut Array2<u32>,
+    ) -> Result<SegmentStats> {
+        self.n_blobs = 0;
         let (h, w) = ir.dim();
         for (what, dim) in [
             ("the motion mask", motion.dim()),
@@ -341,6 +431,7 @@ impl Segmenter {
             .par_iter_mut()
             .with_max_len(1)
             .for_each(|job| job.run(&ctx));
+        self.n_blobs = n_blobs;
         // Paste the blobs' regions with consecutive labels (blobs are disjoint, and so are
         // their results, which stay inside them).
         let out = labels

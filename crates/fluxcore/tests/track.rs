@@ -2,7 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use fluxcore::track::{EventKind, ObjectTracker, TrackConfig, TrackingSummary};
-use fluxcore::{ColorView, EdgeConfig, Error, FrameView, Pipeline, PipelineConfig};
+use fluxcore::{ColorView, EdgeConfig, EdgeIndicators, Error, FrameView, Pipeline, PipelineConfig};
 use ndarray::{Array2, Array3};
 
 const H: usize = 60;
@@ -24,7 +24,8 @@ fn run(
     cfg: TrackConfig,
     script: impl Fn(usize) -> Vec<(i64, i64, i64, i64)>,
 ) -> (Vec<Vec<(u64, f64)>>, TrackingSummary) {
-    let mut tracker = ObjectTracker::new(cfg, EdgeConfig::default()).unwrap();
+    let mut tracker = ObjectTracker::new(cfg).unwrap();
+    let edges = EdgeIndicators::new(EdgeConfig::default()).unwrap();
     let ir = Array2::<u8>::from_elem((H, W), 100);
     let mut per_frame = Vec::new();
     for t in 0..n {
@@ -44,7 +45,13 @@ fn run(
         );
         let labels = Array2::from_shape_vec((H, W), labels).unwrap();
         let objects = tracker
-            .update(t as u64, labels.view(), FrameView::U8(ir.view()), None)
+            .update(
+                t as u64,
+                labels.view(),
+                FrameView::U8(ir.view()),
+                None,
+                &edges,
+            )
             .unwrap();
         let mut row: Vec<(u64, f64)> = objects.iter().map(|o| (o.id, o.centroid.0)).collect();
         row.sort_by(|a, b| a.1.total_cmp(&b.1));
@@ -196,26 +203,27 @@ fn objects_entering_as_one_region_are_separated_back_to_their_first_frame() {
 
 #[test]
 fn tracker_inputs_are_checked() {
-    let mut tracker = ObjectTracker::new(TrackConfig::default(), EdgeConfig::default()).unwrap();
+    let mut tracker = ObjectTracker::new(TrackConfig::default()).unwrap();
+    let edges = EdgeIndicators::new(EdgeConfig::default()).unwrap();
     let ir = Array2::<u8>::zeros((H, W));
     let small = Array2::<u32>::zeros((H, W - 1));
     let err = tracker
-        .update(0, small.view(), FrameView::U8(ir.view()), None)
+        .update(0, small.view(), FrameView::U8(ir.view()), None, &edges)
         .unwrap_err();
     assert!(matches!(err, Error::SizeMismatch { .. }), "{err}");
     let labels = Array2::<u32>::zeros((H, W));
     tracker
-        .update(0, labels.view(), FrameView::U8(ir.view()), None)
+        .update(0, labels.view(), FrameView::U8(ir.view()), None, &edges)
         .unwrap();
     let err = tracker
-        .update(2, labels.view(), FrameView::U8(ir.view()), None)
+        .update(2, labels.view(), FrameView::U8(ir.view()), None, &edges)
         .unwrap_err();
     assert!(err.to_string().contains("without gaps"), "{err}");
     let bad = TrackConfig {
         min_member_fraction: 2.0,
         ..TrackConfig::default()
     };
-    let err = ObjectTracker::new(bad, EdgeConfig::default()).unwrap_err();
+    let err = ObjectTracker::new(bad).unwrap_err();
     assert!(err.to_string().contains("min_member_fraction"), "{err}");
 }
 

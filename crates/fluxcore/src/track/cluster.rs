@@ -12,6 +12,7 @@ use super::region::{Region, SupportMap};
 use super::watershed::{watershed, WatershedScratch};
 use crate::edges::{EdgeIndicators, EdgeScratch};
 use crate::frame::{ColorView, FrameView};
+use crate::segment::FusedEdges;
 
 /// Buffers of the cluster segmentation, reused from frame to frame.
 #[derive(Debug, Clone, Default)]
@@ -49,10 +50,23 @@ pub fn split_cluster(
     s: &mut ClusterScratch,
     labels: &mut Vec<u32>,
 ) -> Vec<usize> {
+    let edges = FusedEdges::compute(edges, ir, rgb);
+    split_cluster_on(region, members, &edges, min_fraction, s, labels)
+}
+
+/// [`split_cluster`] on a frame's fused edge map as an earlier stage computed it.
+pub(crate) fn split_cluster_on(
+    region: &Region,
+    members: &[Projection<'_>],
+    edges: &FusedEdges<'_, '_, '_>,
+    min_fraction: f32,
+    s: &mut ClusterScratch,
+    labels: &mut Vec<u32>,
+) -> Vec<usize> {
     let rect = region.bbox;
     let n = rect.area();
     s.g.resize(n, 1.0);
-    edges.fused_rect(ir, rgb, rect, &mut s.edge, &mut s.g);
+    edges.fill(rect, &mut s.edge, &mut s.g);
     let mut elevation = std::mem::take(&mut s.elevation);
     elevation.clear();
     elevation.extend(
@@ -196,6 +210,65 @@ mod tests {
         assert_eq!(counts, vec![12 * 11, 12 * 11]);
         assert_eq!(labels[0], 1);
         assert_eq!(labels[21], 2);
+    }
+
+    /// The segmenter's per-blob `g_F`, read back on boxes inside the blobs (and computed
+    /// elsewhere), is bit for bit what the edge stage computes on those boxes.
+    #[test]
+    fn the_segmenters_edge_map_is_the_edge_stages() {
+        use crate::edges::EdgeScratch;
+        use crate::segment::{SegmentConfig, Segmenter};
+        use ndarray::{s, Array2, Array3};
+        let (h, w) = (40, 60);
+        let mut state = 11u32;
+        let mut next = move || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            state >> 8
+        };
+        let ir = Array2::from_shape_fn((h, w), |_| (next() % 256) as u8);
+        let rgb = Array3::from_shape_fn((h, w, 3), |_| (next() % 256) as u8);
+        let mut motion = Array2::from_elem((h, w), false);
+        motion.slice_mut(s![5..20, 4..18]).fill(true);
+        motion.slice_mut(s![22..38, 30..55]).fill(true);
+        let (ir, rgb) = (FrameView::U8(ir.view()), Some(ColorView::U8(rgb.view())));
+        let mut seg = Segmenter::new(SegmentConfig::default()).unwrap();
+        seg.segment(ir, rgb, motion.view()).unwrap();
+        let edges = seg.fused_edges(ir, rgb);
+        let rects = [
+            Rect {
+                y0: 6,
+                x0: 5,
+                y1: 19,
+                x1: 17,
+            },
+            Rect {
+                y0: 23,
+                x0: 31,
+                y1: 30,
+                x1: 54,
+            },
+            Rect {
+                y0: 22,
+                x0: 30,
+                y1: 38,
+                x1: 55,
+            },
+            Rect {
+                y0: 0,
+                x0: 0,
+                y1: h,
+                x1: w,
+            },
+        ];
+        let mut scratch = EdgeScratch::default();
+        for rect in rects {
+            let (mut got, mut want) = (vec![0.0; rect.area()], vec![0.0; rect.area()]);
+            edges.fill(rect, &mut scratch, &mut got);
+            seg.edge_indicators()
+                .fused_rect(ir, rgb, rect, &mut scratch, &mut want);
+            let bits = |v: &[f32]| v.iter().map(|g| g.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{rect:?}");
+        }
     }
 
     #[test]

@@ -1,0 +1,518 @@
+//! The online part of the tracker, run on every frame (Alg. 3; the module docs' steps 1–4):
+//! the correspondence graph, the association of tracks to regions, the cut of merged
+//! groups, the observations and events, the end of lost tracks.
+
+use std::collections::VecDeque;
+
+use super::cluster::{split_cluster_on, Projection};
+use super::distance::{multi_stage_distance, Match, MatchStage};
+use super::graph::GraphNode;
+use super::kalman::Kalman;
+use super::region::SupportMap;
+use super::types::{Event, EventKind, Observation, Track, TrackedObject};
+use super::ObjectTracker;
+use crate::frame::Rect;
+use crate::segment::FusedEdges;
+
+/// Track-region pairs that `D_MOD` matches, best first.
+type Pairs = Vec<(usize, usize, Match)>;
+
+/// How each track was seen this frame, by track index.
+struct Seen {
+    /// Whether it has pixels this frame.
+    seen: Vec<bool>,
+    /// The region of the merged group it is a member of (`usize::MAX` when none).
+    group_of: Vec<usize>,
+}
+
+impl ObjectTracker {
+    /// Adds this frame's regions to the graph and links them to the previous frame's by
+    /// `D_MOD` (frame to frame, no motion compensation, as in the paper): every pair whose
+    /// support maps overlap, then the closest box/centroid matches one to one among the
+    /// regions left without a link.
+    pub(super) fn link_graph(&mut self, frame: u64) -> Vec<usize> {
+        self.graph.begin_frame();
+        let nodes: Vec<usize> = self
+            .regions
+            .iter()
+            .map(|r| {
+                self.graph.add_node(GraphNode {
+                    frame,
+                    centroid: r.centroid,
+                    area: r.area,
+                    bbox: r.bbox,
+                    tracks: Vec::new(),
+                    parents: Vec::new(),
+                    children: Vec::new(),
+                })
+            })
+            .collect();
+        if self.prev_nodes.len() != self.prev_regions.len() {
+            return nodes;
+        }
+        let p = self.cfg.distance_params();
+        let mut linked_prev = vec![false; self.prev_regions.len()];
+        let mut linked_cur = vec![false; self.regions.len()];
+        let mut loose = Vec::new();
+        for (i, a) in self.prev_regions.iter().enumerate() {
+            for (j, b) in self.regions.iter().enumerate() {
+                if let Some(m) =
+                    multi_stage_distance(&a.support, a.centroid, (0, 0), &b.support, b.centroid, &p)
+                {
+                    if m.stage == MatchStage::Support {
+                        self.graph.link(self.prev_nodes[i], nodes[j], &m);
+                        linked_prev[i] = true;
+                        linked_cur[j] = true;
+                    } else {
+                        loose.push((i, j, m));
+                    }
+                }
+            }
+        }
+        loose.sort_by(|a, b| a.2.distance.total_cmp(&b.2.distance));
+        for (i, j, m) in loose {
+            if !linked_prev[i] && !linked_cur[j] {
+                self.graph.link(self.prev_nodes[i], nodes[j], &m);
+                linked_prev[i] = true;
+                linked_cur[j] = true;
+            }
+        }
+        nodes
+    }
+
+    /// Gives every region the tracks that continue in it (see the module docs, step 2);
+    /// regions left without one get new tracks. Returns the track indices per region.
+    pub(super) fn associate(&mut self) -> Vec<Vec<usize>> {
+        let n_regions = self.regions.len();
+        for t in &mut self.tracks {
+            t.kalman.predict();
+            t.prev_region = t.region;
+            t.region = usize::MAX;
+        }
+        let pairs = self.ranked_pairs();
+        let mut assigned: Vec<Vec<usize>> = vec![Vec::new(); n_regions];
+        let mut track_done = vec![false; self.tracks.len()];
+        // One to one, best first.
+        for &(k, j, _) in &pairs {
+            if !track_done[k] && assigned[j].is_empty() {
+                assigned[j].push(k);
+                track_done[k] = true;
+            }
+        }
+        // Tracks left over whose prediction overlaps a claimed region join it (merge).
+        for &(k, j, m) in &pairs {
+            if !track_done[k] && m.stage == MatchStage::Support {
+                assigned[j].push(k);
+                track_done[k] = true;
+            }
+        }
+        self.absorb_pieces(&mut assigned);
+        self.attach_fragments(&pairs, &track_done, &mut assigned);
+        self.start_tracks(&pairs, &track_done, &mut assigned);
+        assigned
+    }
+
+    /// `D_MOD` between each predicted track and each region, best first; support matches
+    /// rank by their overlap relative to the larger map, so a small piece inside a
+    /// prediction does not take the track from the whole object.
+    fn ranked_pairs(&self) -> Pairs {
+        let p = self.cfg.distance_params();
+        let mut keyed: Vec<(f32, usize, usize, Match)> = Vec::new();
+        for (k, t) in self.tracks.iter().enumerate() {
+            let shift = t.shift();
+            for (j, r) in self.regions.iter().enumerate() {
+                if let Some(m) = multi_stage_distance(
+                    &t.template,
+                    t.template_centroid,
+                    shift,
+                    &r.support,
+                    r.centroid,
+                    &p,
+                ) {
+                    let key = if m.stage == MatchStage::Support {
+                        let larger = t.template.area.max(r.area).max(1);
+                        1.0 - m.overlap as f32 / larger as f32
+                    } else {
+                        m.distance
+                    };
+                    keyed.push((key, k, j, m));
+                }
+            }
+        }
+        keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+        keyed.into_iter().map(|(_, k, j, m)| (k, j, m)).collect()
+    }
+
+    /// Tracks younger than `fragment_age` that meet older ones in one region were pieces
+    /// of them (an object entering in parts): they are absorbed, not grouped.
+    fn absorb_pieces(&mut self, assigned: &mut [Vec<usize>]) {
+        for a in assigned.iter_mut().filter(|a| a.len() > 1) {
+            let keep = a
+                .iter()
+                .copied()
+                .max_by_key(|&k| {
+                    let t = &self.tracks[k];
+                    (
+                        t.observations.len().min(self.cfg.fragment_age),
+                        t.template.area,
+                    )
+                })
+                .unwrap_or(a[0]);
+            let keep_area = self.tracks[keep].template.area as f32;
+            a.retain(|&k| {
+                // Young and clearly smaller: two people entering side by side are not pieces
+                // of each other.
+                let t = &self.tracks[k];
+                let young = t.observations.len() < self.cfg.fragment_age
+                    && (t.template.area as f32) < 2.0 * self.cfg.max_fragment_fraction * keep_area;
+                if k != keep && young {
+                    self.tracks[k].absorbed = true;
+                }
+                k == keep || !young
+            });
+        }
+    }
+
+    /// Unclaimed small pieces inside or touching a track's prediction join it (fragments).
+    fn attach_fragments(&self, pairs: &Pairs, track_done: &[bool], assigned: &mut [Vec<usize>]) {
+        let touching = 1.0 + 2.0 / (self.cfg.box_margin + 1) as f32 + 1e-4;
+        let mut fragments: Vec<(usize, usize)> = Vec::new();
+        for &(k, j, m) in pairs {
+            let r = &self.regions[j];
+            let t = &self.tracks[k];
+            if assigned[j].is_empty()
+                && !fragments.iter().any(|f| f.1 == j)
+                && m.distance <= touching
+                && (r.area as f32) < self.cfg.max_fragment_fraction * t.template.area as f32
+                && track_done[k]
+                && !t.absorbed
+            {
+                fragments.push((k, j));
+            }
+        }
+        for (k, j) in fragments {
+            assigned[j].push(k);
+        }
+    }
+
+    /// New tracks for the regions left without one; one whose region was part of an
+    /// assigned track's prediction was born by a split of that track's region.
+    fn start_tracks(&mut self, pairs: &Pairs, track_done: &[bool], assigned: &mut [Vec<usize>]) {
+        for (j, a) in assigned.iter_mut().enumerate() {
+            if a.is_empty() {
+                let born_from = pairs
+                    .iter()
+                    .filter(|(k, jj, m)| {
+                        *jj == j && m.stage == MatchStage::Support && track_done[*k]
+                    })
+                    .max_by_key(|(_, _, m)| m.overlap)
+                    .map(|(k, _, _)| self.tracks[*k].id);
+                let r = &self.regions[j];
+                let id = self.next_id;
+                self.next_id += 1;
+                let c = &self.cfg;
+                self.tracks.push(Track {
+                    id,
+                    kalman: Kalman::new(
+                        r.centroid,
+                        (0.0, 0.0),
+                        c.measurement_sigma,
+                        c.initial_velocity_sigma,
+                        c.accel_sigma,
+                    ),
+                    template: r.support.clone(),
+                    template_centroid: r.centroid,
+                    support: SupportMap::default(),
+                    missed: 0,
+                    region: usize::MAX,
+                    prev_region: usize::MAX,
+                    prev_group: false,
+                    observations: Vec::new(),
+                    masks: VecDeque::new(),
+                    born_from,
+                    absorbed: false,
+                });
+                a.push(self.tracks.len() - 1);
+            }
+        }
+    }
+
+    /// Measures every track in the regions it was given, updates the filters, records
+    /// the observations and events, and ends tracks unseen for too long.
+    pub(super) fn measure(
+        &mut self,
+        frame: u64,
+        assigned: &[Vec<usize>],
+        edges: &FusedEdges<'_, '_, '_>,
+        width: usize,
+    ) {
+        self.id_labels.fill(0);
+        self.objects.clear();
+        let mut seen = Seen {
+            seen: vec![false; self.tracks.len()],
+            group_of: vec![usize::MAX; self.tracks.len()],
+        };
+        // Which tracks each region holds, and the regions of each track (a track may hold
+        // a region plus fragments).
+        let mut track_regions: Vec<Vec<usize>> = vec![Vec::new(); self.tracks.len()];
+        for (j, ks) in assigned.iter().enumerate() {
+            for &k in ks {
+                track_regions[k].push(j);
+            }
+        }
+        if self.id_labels.as_slice_mut().is_none() {
+            return; // unreachable: the tracker allocates it in standard layout
+        }
+        self.cut_groups(assigned, edges, width, &mut seen);
+        self.take_regions(&track_regions, width, &mut seen);
+        self.observe(frame, &seen, width);
+        self.record_events(frame, assigned, &seen.group_of);
+        self.end_lost_tracks();
+    }
+
+    /// Cuts every merged group among its members (Alg. 4), or gives each member the whole
+    /// group without cluster analysis.
+    fn cut_groups(
+        &mut self,
+        assigned: &[Vec<usize>],
+        edges: &FusedEdges<'_, '_, '_>,
+        width: usize,
+        seen: &mut Seen,
+    ) {
+        for (j, ks) in assigned.iter().enumerate() {
+            let r = &self.regions[j];
+            if ks.len() == 1 {
+                continue;
+            }
+            for &k in ks {
+                seen.group_of[k] = j;
+                self.tracks[k].region = j;
+            }
+            if !self.cfg.cluster_analysis {
+                for &k in ks {
+                    let t = &mut self.tracks[k];
+                    t.support.clone_from(&r.support);
+                    seen.seen[k] = true;
+                }
+                continue;
+            }
+            let projections: Vec<Projection<'_>> = ks
+                .iter()
+                .map(|&k| Projection {
+                    template: &self.tracks[k].template,
+                    shift: self.tracks[k].shift(),
+                })
+                .collect();
+            let counts = split_cluster_on(
+                r,
+                &projections,
+                edges,
+                self.cfg.min_member_fraction,
+                &mut self.cluster,
+                &mut self.cut,
+            );
+            let rect = r.bbox;
+            for (m, &k) in ks.iter().enumerate() {
+                let t = &mut self.tracks[k];
+                if counts[m] == 0 {
+                    t.support.fill_from(rect, width, |_| false);
+                    t.support.tighten();
+                    continue;
+                }
+                let cut = &self.cut;
+                let rw = rect.width();
+                t.support.fill_from(rect, width, |i| {
+                    let (y, x) = (i / width, i % width);
+                    cut[(y - rect.y0) * rw + (x - rect.x0)] == m as u32 + 1
+                });
+                t.support.tighten();
+                seen.seen[k] = true;
+            }
+        }
+    }
+
+    /// Tracks outside groups take their region's pixels (with their fragments').
+    fn take_regions(&mut self, track_regions: &[Vec<usize>], width: usize, seen: &mut Seen) {
+        for (k, regions) in track_regions.iter().enumerate() {
+            if regions.is_empty() || seen.group_of[k] != usize::MAX {
+                continue;
+            }
+            let t = &mut self.tracks[k];
+            t.region = regions[0];
+            seen.seen[k] = true;
+            if let [j] = regions[..] {
+                t.support.clone_from(&self.regions[j].support);
+            } else {
+                // The union of a region and its fragments.
+                let mut rect = self.regions[regions[0]].bbox;
+                for &j in &regions[1..] {
+                    let b = self.regions[j].bbox;
+                    rect = Rect {
+                        y0: rect.y0.min(b.y0),
+                        x0: rect.x0.min(b.x0),
+                        y1: rect.y1.max(b.y1),
+                        x1: rect.x1.max(b.x1),
+                    };
+                }
+                let regs = &self.regions;
+                t.support.fill_from(rect, width, |i| {
+                    let (y, x) = ((i / width) as i64, (i % width) as i64);
+                    regions.iter().any(|&j| regs[j].support.contains(y, x))
+                });
+            }
+        }
+    }
+
+    /// Filters, templates, observations, stored masks and the id image of the tracks seen.
+    fn observe(&mut self, frame: u64, seen: &Seen, width: usize) {
+        let Some(ids) = self.id_labels.as_slice_mut() else {
+            return; // unreachable: checked by `measure`
+        };
+        let c = self.cfg;
+        for (k, t) in self.tracks.iter_mut().enumerate() {
+            // Occluded members of a group are not missed: the group shows where they are.
+            let in_group = seen.group_of[k] != usize::MAX;
+            let centroid = if seen.seen[k] {
+                t.support.centroid()
+            } else {
+                None
+            };
+            let Some(centroid) = centroid else {
+                if !in_group {
+                    t.missed += 1;
+                }
+                continue;
+            };
+            let first = t.observations.is_empty();
+            if !first {
+                let sigma = if in_group {
+                    c.group_measurement_sigma
+                } else {
+                    c.measurement_sigma
+                };
+                t.kalman.update(centroid, sigma);
+            }
+            // The template is the shape seen alone (or at birth, for a track born in a group).
+            if !in_group || first {
+                t.template.clone_from(&t.support);
+                t.template_centroid = centroid;
+            }
+            t.missed = 0;
+            let object = TrackedObject {
+                id: t.id,
+                bbox: t.support.rect,
+                centroid,
+                area: t.support.area,
+                in_group,
+            };
+            t.observations.push(Observation { frame, object });
+            if !in_group && c.revise_window > 0 {
+                let old = t
+                    .masks
+                    .front()
+                    .is_some_and(|(f, _)| f + c.revise_window as u64 <= frame);
+                let mut slot = if old {
+                    t.masks.pop_front().map(|m| m.1).unwrap_or_default()
+                } else {
+                    SupportMap::default()
+                };
+                slot.clone_from(&t.support);
+                t.masks.push_back((frame, slot));
+            }
+            self.objects.push(object);
+            let r = t.support.rect;
+            let rw = r.width();
+            for y in r.y0..r.y1 {
+                for x in r.x0..r.x1 {
+                    if t.support.pixels[(y - r.y0) * rw + (x - r.x0)] {
+                        ids[y * width + x] = t.id as u32;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Appearances, merges, and splits of the previous frame's groups.
+    fn record_events(&mut self, frame: u64, assigned: &[Vec<usize>], group_of: &[usize]) {
+        let mut new_ids = Vec::new();
+        for t in &self.tracks {
+            if t.observations.len() == 1 && t.observations[0].frame == frame && t.missed == 0 {
+                new_ids.push(t.id);
+            }
+        }
+        for id in new_ids {
+            self.events.push(Event {
+                frame,
+                kind: EventKind::Appearance,
+                ids: vec![id],
+            });
+        }
+        for ks in assigned.iter().filter(|ks| ks.len() > 1) {
+            let same = ks.iter().all(|&k| {
+                let t = &self.tracks[k];
+                t.prev_group && t.prev_region == self.tracks[ks[0]].prev_region
+            });
+            if !same {
+                let mut ids: Vec<u64> = ks.iter().map(|&k| self.tracks[k].id).collect();
+                ids.sort_unstable();
+                self.events.push(Event {
+                    frame,
+                    kind: EventKind::Merge,
+                    ids,
+                });
+            }
+        }
+        self.record_splits(frame, group_of);
+        for (k, t) in self.tracks.iter_mut().enumerate() {
+            t.prev_group = group_of[k] != usize::MAX;
+        }
+    }
+
+    /// Groups of the previous frame whose members are no longer all together.
+    fn record_splits(&mut self, frame: u64, group_of: &[usize]) {
+        let mut prev_groups: Vec<(usize, Vec<usize>)> = Vec::new();
+        for (k, t) in self.tracks.iter().enumerate() {
+            if t.prev_group && t.prev_region != usize::MAX {
+                match prev_groups.iter_mut().find(|g| g.0 == t.prev_region) {
+                    Some(g) => g.1.push(k),
+                    None => prev_groups.push((t.prev_region, vec![k])),
+                }
+            }
+        }
+        for (_, ks) in prev_groups {
+            let together = ks
+                .iter()
+                .all(|&k| group_of[k] != usize::MAX && group_of[k] == group_of[ks[0]]);
+            if !together && ks.len() > 1 {
+                let mut ids: Vec<u64> = ks.iter().map(|&k| self.tracks[k].id).collect();
+                ids.sort_unstable();
+                self.events.push(Event {
+                    frame,
+                    kind: EventKind::Split,
+                    ids,
+                });
+            }
+        }
+    }
+
+    /// Tracks unseen for too long, and absorbed ones, end.
+    fn end_lost_tracks(&mut self) {
+        let max_coast = self.cfg.max_coast;
+        let mut k = 0;
+        while k < self.tracks.len() {
+            if self.tracks[k].missed > max_coast || self.tracks[k].absorbed {
+                let t = self.tracks.swap_remove(k);
+                if let Some(last) = t.observations.last().filter(|_| !t.absorbed) {
+                    self.events.push(Event {
+                        frame: last.frame,
+                        kind: EventKind::Disappearance,
+                        ids: vec![t.id],
+                    });
+                }
+                self.finished.push(t);
+            } else {
+                k += 1;
+            }
+        }
+    }
+}

@@ -1,0 +1,153 @@
+//! The tracker's parameters and their ranges.
+
+use serde::{Deserialize, Serialize};
+
+use super::distance::DistanceParams;
+use crate::error::{Error, Result};
+
+/// Parameters of the tracker; the defaults suit people and vehicles at 320x240 and 30 fps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackConfig {
+    /// `D_MOD` support stage: least overlap of the support maps, as a fraction of the
+    /// smaller one.
+    pub min_support_overlap: f32,
+    /// `D_MOD` box stage: largest gap between the boxes, pixels.
+    pub box_margin: usize,
+    /// `D_MOD` centroid stage: largest distance between the prediction and a region's
+    /// centroid, pixels.
+    pub gate: f32,
+    /// Kalman process noise: standard deviation of the acceleration, pixels per frame^2.
+    pub accel_sigma: f64,
+    /// Standard deviation of a position measured on an object seen on its own, pixels.
+    pub measurement_sigma: f64,
+    /// Standard deviation of a position measured on a member of a merged group, pixels:
+    /// larger, since the member's visible part moves with the occlusion.
+    pub group_measurement_sigma: f64,
+    /// Standard deviation of a new track's velocity, pixels per frame.
+    pub initial_velocity_sigma: f64,
+    /// Resolve merged groups by Kalman prediction + watershed (Alg. 4); off, every member
+    /// of a group is reported with the group's pixels (an ablation).
+    pub cluster_analysis: bool,
+    /// A group member whose watershed share is less than this fraction of its own area is
+    /// occluded: not reported, its filter coasts.
+    pub min_member_fraction: f32,
+    /// A region no track claims joins a track instead of starting one when it is smaller
+    /// than this fraction of the track's area and mostly inside its prediction (an object
+    /// that fell apart into pieces).
+    pub max_fragment_fraction: f32,
+    /// A track seen in fewer frames that meets an older (or larger) track in one region, and
+    /// is less than `2 * max_fragment_fraction` of its size, is taken as a piece of it (an
+    /// object that entered in parts) and absorbed instead of grouped.
+    pub fragment_age: usize,
+    /// Frames a track may go unseen (coasting on its prediction) before it ends.
+    pub max_coast: usize,
+    /// Frames of masks each track keeps so that `finish` can revise a group that appeared
+    /// as one region (see [`ObjectTracker::finish`]); 0 turns the revision off.
+    pub revise_window: usize,
+    /// `finish` revises a track's frames before a split into it and a new track only when
+    /// its area there was at least this many times the larger of the two after the split.
+    pub group_area_ratio: f32,
+    /// Segment filter: tracks seen in fewer frames are dropped by `finish`.
+    pub min_duration: usize,
+    /// Segment filter: tracks whose centroid never moves this far (pixels) from where it
+    /// started are dropped by `finish` (flicker of static clutter).
+    pub min_displacement: f32,
+    /// Segment filter: tracks whose mean area is smaller (pixels) are dropped by `finish`.
+    pub min_mean_area: f32,
+}
+
+impl Default for TrackConfig {
+    fn default() -> Self {
+        TrackConfig {
+            min_support_overlap: 0.1,
+            box_margin: 4,
+            gate: 25.0,
+            accel_sigma: 0.15,
+            measurement_sigma: 1.0,
+            group_measurement_sigma: 6.0,
+            initial_velocity_sigma: 2.0,
+            cluster_analysis: true,
+            min_member_fraction: 0.15,
+            max_fragment_fraction: 0.35,
+            fragment_age: 5,
+            max_coast: 15,
+            revise_window: 300,
+            group_area_ratio: 1.4,
+            min_duration: 8,
+            min_displacement: 3.0,
+            min_mean_area: 30.0,
+        }
+    }
+}
+
+impl TrackConfig {
+    /// Checks every value's range.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the offending field.
+    pub fn validate(&self) -> Result<()> {
+        let unit = [
+            ("min_support_overlap", self.min_support_overlap),
+            ("min_member_fraction", self.min_member_fraction),
+            ("max_fragment_fraction", self.max_fragment_fraction),
+        ];
+        for (name, v) in unit {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(Error::Config(format!("{name} must be in [0, 1], got {v}")));
+            }
+        }
+        let nonneg = [
+            ("gate", f64::from(self.gate)),
+            ("accel_sigma", self.accel_sigma),
+            ("initial_velocity_sigma", self.initial_velocity_sigma),
+            ("min_displacement", f64::from(self.min_displacement)),
+            ("min_mean_area", f64::from(self.min_mean_area)),
+            ("group_area_ratio", f64::from(self.group_area_ratio)),
+        ];
+        for (name, v) in nonneg {
+            if !v.is_finite() || v < 0.0 {
+                return Err(Error::Config(format!(
+                    "{name} must be finite and >= 0, got {v}"
+                )));
+            }
+        }
+        for (name, v) in [
+            ("measurement_sigma", self.measurement_sigma),
+            ("group_measurement_sigma", self.group_measurement_sigma),
+        ] {
+            if !v.is_finite() || v <= 0.0 {
+                return Err(Error::Config(format!(
+                    "{name} must be finite and > 0, got {v}"
+                )));
+            }
+        }
+        if self.revise_window > 100_000 {
+            return Err(Error::Config(format!(
+                "revise_window must be at most 100000 frames, got {}",
+                self.revise_window
+            )));
+        }
+        for (name, v, max) in [
+            ("box_margin", self.box_margin, 1000),
+            ("max_coast", self.max_coast, 100_000),
+            ("min_duration", self.min_duration, 100_000),
+            ("fragment_age", self.fragment_age, 100_000),
+        ] {
+            if v > max {
+                return Err(Error::Config(format!(
+                    "{name} must be at most {max}, got {v}"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    pub(super) fn distance_params(&self) -> DistanceParams {
+        DistanceParams {
+            min_support_overlap: self.min_support_overlap,
+            box_margin: self.box_margin,
+            gate: self.gate,
+        }
+    }
+}

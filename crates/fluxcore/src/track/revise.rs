@@ -1,0 +1,336 @@
+//! The offline part of the tracker, at [`ObjectTracker::finish`]: the backward pass that
+//! re-reads a group that appeared as one region, and the trajectory segment filter.
+
+use std::collections::HashMap;
+
+use super::cluster::{cut_cluster, Projection};
+use super::kalman::Kalman;
+use super::region::{Region, SupportMap};
+use super::types::{
+    Event, EventKind, Observation, Track, TrackedObject, TrackingSummary, Trajectory,
+};
+use super::ObjectTracker;
+
+/// A track `b` born at frame `s` by a split of track `a`'s region, whose earlier frames
+/// are to be re-read as a group of both.
+struct GroupBirth {
+    a: usize,
+    b: usize,
+    /// `b`'s id.
+    id_b: u64,
+    s: u64,
+    /// The first frames of each after the split.
+    after_a: Vec<Observation>,
+    after_b: Vec<Observation>,
+    /// Their masks at the split, and the masks' centroids.
+    ta: SupportMap,
+    tb: SupportMap,
+    ca: (f64, f64),
+    cb: (f64, f64),
+}
+
+/// What the backward pass found, latest frame first: `a`'s revised objects and `b`'s new
+/// observations.
+#[derive(Default)]
+struct BackwardCut {
+    revised: Vec<(u64, TrackedObject)>,
+    added: Vec<Observation>,
+}
+
+/// The middle value (the upper one of an even count), 0 for none.
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// `t`'s mask of the first stored frame at or after `from`.
+fn template(t: &Track, from: u64) -> Option<SupportMap> {
+    t.masks
+        .iter()
+        .find(|(f, _)| *f >= from)
+        .map(|(_, m)| m.clone())
+}
+
+/// Shift `(dy, dx)` from a mask with centroid `c0` to the filter's position.
+fn shift(k: &Kalman, c0: (f64, f64)) -> (i64, i64) {
+    let (x, y) = k.position();
+    ((y - c0.1).round() as i64, (x - c0.0).round() as i64)
+}
+
+impl ObjectTracker {
+    /// The first revision of [`ObjectTracker::finish`]: groups that appeared as one region.
+    pub(super) fn revise_group_births(&mut self, all: &mut [Track]) {
+        if self.cfg.revise_window == 0 {
+            return;
+        }
+        let index: HashMap<u64, usize> = all.iter().enumerate().map(|(i, t)| (t.id, i)).collect();
+        for b in 0..all.len() {
+            let Some(birth) = self.group_birth(all, &index, b) else {
+                continue;
+            };
+            let cut = self.cut_backwards(&all[birth.a], &birth);
+            self.apply_revision(all, &birth, cut);
+        }
+    }
+
+    /// Whether track `b` was born by a split of a group that entered as one region.
+    fn group_birth(
+        &self,
+        all: &[Track],
+        index: &HashMap<u64, usize>,
+        b: usize,
+    ) -> Option<GroupBirth> {
+        let c = self.cfg;
+        let probe = c.min_duration.clamp(2, 10);
+        let &a = all[b].born_from.and_then(|id| index.get(&id))?;
+        let s = all[b].observations.first().map(|o| o.frame)?;
+        let after_a: Vec<Observation> = all[a]
+            .observations
+            .iter()
+            .filter(|o| o.frame >= s)
+            .take(probe)
+            .copied()
+            .collect();
+        let after_b: Vec<Observation> = all[b].observations.iter().take(probe).copied().collect();
+        let lives = |t: &Track| t.observations.iter().filter(|o| o.frame >= s).count();
+        if a == b
+            || after_a.len() < 2
+            || after_b.len() < 2
+            || lives(&all[a]) < c.min_duration
+            || lives(&all[b]) < c.min_duration
+        {
+            return None;
+        }
+        let before: Vec<f64> = all[a]
+            .observations
+            .iter()
+            .rev()
+            .filter(|o| o.frame < s)
+            .take(probe)
+            .map(|o| o.object.area as f64)
+            .collect();
+        let larger = median(after_a.iter().map(|o| o.object.area as f64).collect()).max(median(
+            after_b.iter().map(|o| o.object.area as f64).collect(),
+        ));
+        if before.is_empty() || median(before) < f64::from(c.group_area_ratio) * larger {
+            return None;
+        }
+        let (Some(ta), Some(tb)) = (template(&all[a], s), template(&all[b], s)) else {
+            return None;
+        };
+        let (Some(ca), Some(cb)) = (ta.centroid(), tb.centroid()) else {
+            return None;
+        };
+        Some(GroupBirth {
+            a,
+            b,
+            id_b: all[b].id,
+            s,
+            after_a,
+            after_b,
+            ta,
+            tb,
+            ca,
+            cb,
+        })
+    }
+
+    /// A reverse-time filter: starts at the split with the velocity after it, negated.
+    fn backward_filter(&self, obs: &[Observation], at: (f64, f64)) -> Kalman {
+        let c = self.cfg;
+        let (first, last) = (obs[0], obs[obs.len() - 1]);
+        let dt = (last.frame - first.frame).max(1) as f64;
+        let v = (
+            (last.object.centroid.0 - first.object.centroid.0) / dt,
+            (last.object.centroid.1 - first.object.centroid.1) / dt,
+        );
+        Kalman::new(at, (-v.0, -v.1), c.measurement_sigma, 0.5, c.accel_sigma)
+    }
+
+    /// Going backwards from the split over `a`'s stored masks (consecutive frames seen
+    /// alone), cuts each between the two reverse-time predictions; stops at the first frame
+    /// where either member gets no pixels.
+    fn cut_backwards(&mut self, a: &Track, birth: &GroupBirth) -> BackwardCut {
+        let c = self.cfg;
+        let mut ka = self.backward_filter(&birth.after_a, birth.after_a[0].object.centroid);
+        let mut kb = self.backward_filter(&birth.after_b, birth.after_b[0].object.centroid);
+        let mut expected = birth.s;
+        let mut out = BackwardCut::default();
+        let masks: Vec<(u64, SupportMap)> = a
+            .masks
+            .iter()
+            .rev()
+            .filter(|(f, _)| *f < birth.s)
+            .cloned()
+            .collect();
+        let in_group: HashMap<u64, bool> = a
+            .observations
+            .iter()
+            .map(|o| (o.frame, o.object.in_group))
+            .collect();
+        let mut region = Region::default();
+        let mut elevation: Vec<u8> = Vec::new();
+        for (f, mask) in masks {
+            if f + 1 != expected || in_group.get(&f).copied().unwrap_or(true) {
+                break;
+            }
+            expected = f;
+            // Missed frames on the way back are predicted over.
+            ka.predict();
+            kb.predict();
+            let members = [
+                Projection {
+                    template: &birth.ta,
+                    shift: shift(&ka, birth.ca),
+                },
+                Projection {
+                    template: &birth.tb,
+                    shift: shift(&kb, birth.cb),
+                },
+            ];
+            region.bbox = mask.rect;
+            region.area = mask.area;
+            region.support = mask;
+            elevation.clear();
+            elevation.resize(region.bbox.area(), 0);
+            let Some(parts) = self.cut_in_two(&region, &members, &elevation) else {
+                break;
+            };
+            let (Some(ma), Some(mb)) = (parts[0].centroid(), parts[1].centroid()) else {
+                break;
+            };
+            ka.update(ma, c.group_measurement_sigma);
+            kb.update(mb, c.group_measurement_sigma);
+            let object = |id: u64, p: &SupportMap, centroid: (f64, f64)| TrackedObject {
+                id,
+                bbox: p.rect,
+                centroid,
+                area: p.area,
+                in_group: true,
+            };
+            out.revised.push((f, object(a.id, &parts[0], ma)));
+            out.added.push(Observation {
+                frame: f,
+                object: object(birth.id_b, &parts[1], mb),
+            });
+        }
+        out
+    }
+
+    /// The two members' parts of `region` on flat ground; `None` when either gets none.
+    fn cut_in_two(
+        &mut self,
+        region: &Region,
+        members: &[Projection<'_>; 2],
+        elevation: &[u8],
+    ) -> Option<[SupportMap; 2]> {
+        let counts = cut_cluster(
+            region,
+            members,
+            elevation,
+            self.cfg.min_member_fraction,
+            &mut self.cluster,
+            &mut self.cut,
+        );
+        if counts.contains(&0) {
+            return None;
+        }
+        let rect = region.bbox;
+        let mut parts = [SupportMap::default(), SupportMap::default()];
+        for (m, part) in parts.iter_mut().enumerate() {
+            let cut = &self.cut;
+            part.fill_from(rect, rect.x1, |i| {
+                let (y, x) = (i / rect.x1, i % rect.x1);
+                cut[(y - rect.y0) * rect.width() + (x - rect.x0)] == m as u32 + 1
+            });
+            part.tighten();
+        }
+        Some(parts)
+    }
+
+    /// Gives `b` the frames the backward pass found and `a` its share of them; moves `b`'s
+    /// appearance to the start of the group and records the split.
+    fn apply_revision(&mut self, all: &mut [Track], birth: &GroupBirth, cut: BackwardCut) {
+        let (a, b) = (birth.a, birth.b);
+        let BackwardCut { revised, mut added } = cut;
+        let Some(start) = added.last().map(|o| o.frame) else {
+            return;
+        };
+        let revised: HashMap<u64, TrackedObject> = revised.into_iter().collect();
+        for o in &mut all[a].observations {
+            if let Some(r) = revised.get(&o.frame) {
+                o.object = *r;
+            }
+        }
+        let (id_a, id_b) = (all[a].id, all[b].id);
+        added.reverse();
+        added.append(&mut all[b].observations);
+        all[b].observations = added;
+        all[b].born_from = None;
+        for e in &mut self.events {
+            if e.kind == EventKind::Appearance && e.ids == [id_b] {
+                e.frame = start;
+            }
+        }
+        self.events.push(Event {
+            frame: birth.s,
+            kind: EventKind::Split,
+            ids: vec![id_a.min(id_b), id_a.max(id_b)],
+        });
+    }
+
+    /// The second revision of [`ObjectTracker::finish`]: the trajectory segment filter,
+    /// and the events of the tracks it keeps.
+    pub(super) fn segment_filter(&mut self, all: Vec<Track>) -> TrackingSummary {
+        let c = self.cfg;
+        let mut trajectories = Vec::new();
+        let mut pruned = Vec::new();
+        for t in all {
+            let obs = &t.observations;
+            let Some(first) = obs.first() else {
+                pruned.push(t.id);
+                continue;
+            };
+            let (x0, y0) = first.object.centroid;
+            let displacement = obs
+                .iter()
+                .map(|o| {
+                    let (x, y) = o.object.centroid;
+                    ((x - x0).powi(2) + (y - y0).powi(2)).sqrt()
+                })
+                .fold(0.0f64, f64::max);
+            let mean_area =
+                obs.iter().map(|o| o.object.area as f64).sum::<f64>() / obs.len() as f64;
+            if obs.len() < c.min_duration
+                || displacement < f64::from(c.min_displacement)
+                || mean_area < f64::from(c.min_mean_area)
+            {
+                pruned.push(t.id);
+                continue;
+            }
+            let mut observations = t.observations;
+            observations.sort_by_key(|o| o.frame);
+            trajectories.push(Trajectory {
+                id: t.id,
+                observations,
+            });
+        }
+        let mut events = Vec::new();
+        for mut e in std::mem::take(&mut self.events) {
+            e.ids.retain(|id| pruned.binary_search(id).is_err());
+            let keep = match e.kind {
+                EventKind::Merge | EventKind::Split => e.ids.len() > 1,
+                _ => !e.ids.is_empty(),
+            };
+            if keep {
+                events.push(e);
+            }
+        }
+        events.sort_by_key(|e| e.frame);
+        TrackingSummary {
+            trajectories,
+            events,
+            pruned,
+        }
+    }
+}
