@@ -43,7 +43,7 @@ pub struct TrackConfig {
     /// Frames a track may go unseen (coasting on its prediction) before it ends.
     pub max_coast: usize,
     /// Frames of masks each track keeps so that `finish` can revise a group that appeared
-    /// as one region (see [`ObjectTracker::finish`]); 0 turns the revision off.
+    /// as one region (see [`ObjectTracker::finish`](super::ObjectTracker::finish)); 0 turns the revision off.
     pub revise_window: usize,
     /// `finish` revises a track's frames before a split into it and a new track only when
     /// its area there was at least this many times the larger of the two after the split.

@@ -78,7 +78,7 @@ pub struct Event {
     pub ids: Vec<u64>,
 }
 
-/// What [`ObjectTracker::finish`] returns.
+/// What [`ObjectTracker::finish`](super::ObjectTracker::finish) returns.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TrackingSummary {
     /// Trajectories that passed the segment filter, by id.
