@@ -8,8 +8,8 @@
 //! `[segment.*]` sections are used. RAYON_NUM_THREADS sets the workers.
 
 use fluxcore::flux::VideoView;
-use fluxcore::synth::{scene, SceneName};
 use fluxcore::{ColorView, FluxTensor, FrameView, PipelineConfig, Segmenter};
+use fluxsynth::{scene, SceneName};
 use ndarray::{ArrayView2, Axis};
 
 /// True positives, false positives and false negatives of `pred` against CDnet codes.

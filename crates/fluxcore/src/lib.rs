@@ -20,7 +20,6 @@ pub mod morphology;
 pub mod pipeline;
 pub mod segment;
 pub mod shape;
-pub mod synth;
 pub mod track;
 
 pub use edges::{ColorEdge, EdgeConfig, EdgeIndicators, EdgeMaps, Fusion};

@@ -1,12 +1,20 @@
-//! Bindings of `fluxcore::synth`: the registered IR + RGB scene generator.
+//! Bindings of `fluxsynth`: the registered IR + RGB scene generator.
+//!
+//! Its errors are raised as `ConfigError`, with the message they had when the generator
+//! was part of `fluxcore`.
 
-use fluxcore::synth::{self, SceneName};
+use fluxsynth::{self as synth, SceneName};
 use ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4};
 use pyo3::prelude::*;
 
 use crate::errors::to_py;
 use crate::threads;
+
+/// The generator's error as the `ConfigError` of a bad argument.
+fn synth_error(py: Python<'_>, e: synth::Error) -> PyErr {
+    to_py(py, fluxcore::Error::Config(e.to_string()))
+}
 
 /// Columns of the box table returned by `synth_scene`.
 const BOX_COLUMNS: usize = 7;
@@ -37,7 +45,7 @@ pub fn synth_scene<'py>(
     seed: u64,
     objects: bool,
 ) -> PyResult<SceneArrays<'py>> {
-    let scene_name: SceneName = name.parse().map_err(|e| to_py(py, e))?;
+    let scene_name: SceneName = name.parse().map_err(|e| synth_error(py, e))?;
     let rendered = py.allow_threads(|| {
         threads::run(|| {
             if objects {
@@ -47,7 +55,7 @@ pub fn synth_scene<'py>(
             }
         })
     });
-    let s = rendered.map_err(|e| to_py(py, e))?;
+    let s = rendered.map_err(|e| synth_error(py, e))?;
     let mut table = Array2::<i64>::zeros((s.boxes.len(), BOX_COLUMNS));
     for (mut row, b) in table.rows_mut().into_iter().zip(&s.boxes) {
         let values = [
@@ -75,7 +83,7 @@ pub fn synth_scene<'py>(
     ))
 }
 
-/// The scene names, in `fluxcore`'s order.
+/// The scene names, in `fluxsynth`'s order.
 #[pyfunction]
 pub fn synth_scene_names() -> Vec<&'static str> {
     SceneName::ALL.iter().map(|n| n.as_str()).collect()

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use fluxcore::{synth, FluxConfig, FluxFrameRef, FluxTensor, FrameView};
+use fluxcore::{FluxConfig, FluxFrameRef, FluxTensor, FrameView};
+use fluxsynth as synth;
 use ndarray::{Array2, Array3, ArrayView2, Axis};
 use rayon::prelude::*;
 
@@ -51,9 +52,10 @@ pub struct DemoArgs {
 }
 
 /// A frame size.
-/// Parses a scene name of `fluxcore::synth` (the error lists the valid names).
+/// Parses a scene name of `fluxsynth` (the error lists the valid names).
 pub fn parse_scene(s: &str) -> std::result::Result<synth::SceneName, String> {
-    s.parse().map_err(|e: fluxcore::Error| e.to_string())
+    s.parse()
+        .map_err(|e| crate::synth::synth_error(e).to_string())
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -171,7 +173,8 @@ pub fn run(args: &DemoArgs) -> Result<DemoSummary> {
              pixels in all)"
         )));
     }
-    let scene = synth::scene(args.scene, n, height, width, args.seed)?;
+    let scene =
+        synth::scene(args.scene, n, height, width, args.seed).map_err(crate::synth::synth_error)?;
     let (video, truth) = (scene.ir, scene.cdnet);
     let picks = pick_frames(n, SHEET_ROWS);
 
@@ -379,7 +382,7 @@ img {{ max-width: 100%; image-rendering: pixelated; }}
 <body>
 <h1>fluxtrack demo: flux tensor motion detection</h1>
 <p>The IR channel of the generated registered IR + RGB scene <code>{scene}</code>
-(<code>fluxcore::synth</code>): {description}. Scored against the ground truth with the
+(<code>fluxsynth</code>): {description}. Scored against the ground truth with the
 CDnet rules: 255 object, 0 background and 50 cast shadow negative, the 170 boundary band
 not scored. MOG2 baselines on RGB and IR are in the Python demo
 (<code>python -m fluxpy demo</code>), since OpenCV is not a dependency of this tool.</p>

@@ -1,4 +1,4 @@
-//! `fluxtrack synth`: a generated scene (`fluxcore::synth`) written as a MOTChallenge-style
+//! `fluxtrack synth`: a generated scene (`fluxsynth`) written as a MOTChallenge-style
 //! sequence folder with CDnet-coded masks.
 //!
 //! Layout of `DIR` (frame files numbered from `000001.png`, as MOTChallenge does):
@@ -20,13 +20,19 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::Args;
-use fluxcore::synth::{self, SceneName};
+use fluxsynth::{self as synth, SceneName};
 use ndarray::Axis;
 use rayon::prelude::*;
 
 use crate::demo::{parse_size, Size};
 use crate::error::{CliError, Result};
 use crate::io::{self, Staging};
+
+/// The generator's error as a configuration error, reported as it was when the generator
+/// was part of `fluxcore` ("invalid configuration: ...").
+pub fn synth_error(e: synth::Error) -> CliError {
+    CliError::Flux(fluxcore::Error::Config(e.to_string()))
+}
 
 /// Options of `fluxtrack synth`.
 #[derive(Args, Debug, Clone)]
@@ -119,13 +125,13 @@ fn seqinfo(name: SceneName, frames: usize, size: Size) -> String {
 
 /// Runs `fluxtrack synth`.
 pub fn run(args: &SynthArgs) -> Result<SynthSummary> {
-    let name: SceneName = args.name.parse()?;
+    let name: SceneName = args.name.parse().map_err(synth_error)?;
     let Size { width, height } = args.size;
     let n = args.frames;
     if n == 0 {
         return Err(CliError::Usage("--frames must be at least 1".into()));
     }
-    let scene = synth::scene(name, n, height, width, args.seed)?;
+    let scene = synth::scene(name, n, height, width, args.seed).map_err(synth_error)?;
 
     // Declared in this order so that they are dropped (cleaned up on error) in reverse:
     // the first one, which may have created OUT, removes it last.
@@ -171,7 +177,7 @@ pub fn run(args: &SynthArgs) -> Result<SynthSummary> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fluxcore::synth::{GtBox, ObjectClass};
+    use fluxsynth::{GtBox, ObjectClass};
 
     #[test]
     fn mot_lines_are_one_based_with_mot17_classes() {
