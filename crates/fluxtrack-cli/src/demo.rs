@@ -1,39 +1,56 @@
-//! `fluxtrack demo`: the detector on the IR channel of a generated scene with ground truth
-//! (default "crossing"), with a contact sheet and an HTML report of the mask scores.
+//! `fluxtrack demo`: the whole system on a generated registered IR + RGB scene with ground
+//! truth (default "crossing"): motion detection, segmentation and tracking by
+//! [`Pipeline`], the masks FGM and FGR scored the CDnet way, the tracks scored the CLEAR
+//! MOT way against the scene's boxes, with frames, masks, track overlays, a contact sheet
+//! and an HTML report.
 
-use std::fmt::Write as _;
-use std::path::PathBuf;
-use std::time::{Duration, Instant};
+mod mot;
+mod report;
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use clap::Args;
-use fluxcore::{FluxConfig, FluxFrameRef, FluxTensor, FrameView};
-use fluxsynth as synth;
+use fluxcore::{
+    ColorView, FluxConfig, FluxFrameRef, FluxTensor, FrameOutput, FrameView, Pipeline,
+    PipelineConfig, StageTimes, TrackingSummary,
+};
+use fluxsynth::{self as synth, Scene};
 use ndarray::{Array2, Array3, ArrayView2, Axis};
 use rayon::prelude::*;
 
 use crate::config::FluxArgs;
 use crate::error::{CliError, Result};
 use crate::io::{self, Staging};
+use crate::track::{draw_overlay, events_json, extend_trails, mot_text, Trails};
+pub use mot::MotScores;
+use mot::Obs;
 
 /// Frames shown in the contact sheet (fewer when the sequence is shorter).
 const SHEET_ROWS: usize = 6;
 /// Gap between the contact sheet's cells, in pixels, and its grey level.
 const SHEET_GAP: usize = 4;
 const SHEET_GAP_LEVEL: u8 = 96;
+/// Columns of the contact sheet: IR, trace, FGM, FGR, ground truth.
+const SHEET_COLUMNS: usize = 5;
 /// Largest sequence the demo generates (frames x height x width).
 const MAX_PIXELS: usize = 1 << 30;
+/// Smallest IoU of a track's box with a ground-truth box for a match.
+const MIN_IOU: f64 = 0.5;
 
 /// Options of `fluxtrack demo`.
 #[derive(Args, Debug, Clone)]
 pub struct DemoArgs {
-    /// Output folder (created if needed): ir/, motion/ and gt_masks/ (NNNNNN.png from
-    /// 000000), contact_sheet.png and report.html
+    /// Output folder (created if needed): ir/, rgb/, motion/ (FGM), masks/ (FGR),
+    /// overlays/ and gt_masks/ (NNNNNN.png from 000000), tracks.txt, events.json,
+    /// contact_sheet.png and report.html
     #[arg(long, short, value_name = "DIR", default_value = "fluxtrack_demo")]
     pub out: PathBuf,
-    /// Number of frames to generate
-    /// Generated scene (crossing, side_by_side, shadows, camouflage, traffic).
+    /// Generated scene (crossing, side_by_side, shadows, camouflage, traffic)
     #[arg(long, value_name = "NAME", default_value = "crossing", value_parser = parse_scene)]
     pub scene: synth::SceneName,
+    /// Number of frames to generate
     #[arg(long, value_name = "N", default_value_t = 120)]
     pub frames: usize,
     /// Frame size, WIDTHxHEIGHT (object sizes scale with it)
@@ -51,13 +68,13 @@ pub struct DemoArgs {
     pub flux: FluxArgs,
 }
 
-/// A frame size.
 /// Parses a scene name of `fluxsynth` (the error lists the valid names).
 pub fn parse_scene(s: &str) -> std::result::Result<synth::SceneName, String> {
     s.parse()
         .map_err(|e| crate::synth::synth_error(e).to_string())
 }
 
+/// A frame size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Size {
     /// Columns.
@@ -140,10 +157,6 @@ impl Scores {
     }
 }
 
-fn fmt_score(v: Option<f64>) -> String {
-    v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.4}"))
-}
-
 /// What `fluxtrack demo` produced.
 #[derive(Debug, Clone)]
 pub struct DemoSummary {
@@ -151,17 +164,138 @@ pub struct DemoSummary {
     pub frames: usize,
     /// Frame size.
     pub size: Size,
-    /// Scores over all frames.
-    pub scores: Scores,
-    /// Time spent inside the detector.
-    pub detector: Duration,
+    /// Scores of the motion masks FGM over all frames.
+    pub fgm: Scores,
+    /// Scores of the object masks FGR over all frames.
+    pub fgr: Scores,
+    /// Tracking scores against the scene's ground-truth boxes.
+    pub mot: MotScores,
+    /// Time spent inside the pipeline (all stages).
+    pub pipeline: Duration,
     /// The HTML report.
     pub report: PathBuf,
 }
 
-/// Runs `fluxtrack demo`.
-pub fn run(args: &DemoArgs) -> Result<DemoSummary> {
-    let config = args.flux.resolve()?;
+/// The pipeline's results on the whole scene.
+struct PipelineRun {
+    /// Motion masks FGM, `frames x height x width`.
+    motion: Array3<bool>,
+    /// Object masks FGR (pixels of a kept region).
+    objects: Array3<bool>,
+    /// Track overlays, RGB row-major, one per frame.
+    overlays: Vec<Vec<u8>>,
+    summary: TrackingSummary,
+    times: StageTimes,
+}
+
+/// Runs the whole system on IR + RGB, keeping every mask and drawing every overlay.
+fn run_pipeline(scene: &Scene, config: PipelineConfig) -> Result<PipelineRun> {
+    let (n, h, w) = scene.ir.dim();
+    let mut pipeline = Pipeline::new(config)?;
+    let mut motion = Array3::from_elem((n, h, w), false);
+    let mut objects = Array3::from_elem((n, h, w), false);
+    let mut overlays = vec![Vec::new(); n];
+    let mut trails = Trails::new();
+    let mut keep = |f: &FrameOutput<'_>| -> Result<()> {
+        let t = f.index as usize;
+        if t >= n {
+            return Err(CliError::Internal(format!("result for unknown frame {t}")));
+        }
+        motion.index_axis_mut(Axis(0), t).assign(&f.motion);
+        objects
+            .index_axis_mut(Axis(0), t)
+            .zip_mut_with(&f.regions, |m, &r| *m = r != 0);
+        extend_trails(&mut trails, f.objects);
+        overlays[t] = draw_overlay(scene.rgb.index_axis(Axis(0), t), f.ids, f.objects, &trails);
+        Ok(())
+    };
+    for t in 0..n {
+        let ir = FrameView::U8(scene.ir.index_axis(Axis(0), t));
+        let rgb = ColorView::U8(scene.rgb.index_axis(Axis(0), t));
+        if let Some(f) = pipeline.update(ir, Some(rgb))? {
+            keep(&f)?;
+        }
+    }
+    let (tail, summary) = pipeline.finish()?;
+    for f in &tail {
+        keep(&FrameOutput {
+            index: f.index,
+            motion: f.motion.view(),
+            regions: f.regions.view(),
+            ids: f.ids.view(),
+            objects: &f.objects,
+            segment_stats: f.segment_stats,
+        })?;
+    }
+    Ok(PipelineRun {
+        motion,
+        objects,
+        overlays,
+        summary,
+        times: pipeline.stage_times(),
+    })
+}
+
+/// The traces `trace(J_F)` of the frames `picks`, and the largest trace of the sequence.
+/// The pipeline keeps no traces, so the contact sheet gets them from a detector of its own
+/// with the same settings.
+fn traces(
+    video: &Array3<u8>,
+    config: &FluxConfig,
+    picks: &[usize],
+) -> Result<(Vec<(usize, Array2<f32>)>, f32)> {
+    let mut ft = FluxTensor::new(config.clone())?;
+    let mut traces: Vec<(usize, Array2<f32>)> = Vec::with_capacity(picks.len());
+    let mut trace_max = 0f32;
+    let mut store = |r: FluxFrameRef<'_>| {
+        trace_max = r.trace.iter().fold(trace_max, |m, &v| m.max(v));
+        if picks.contains(&(r.index as usize)) {
+            traces.push((r.index as usize, r.trace.to_owned()));
+        }
+    };
+    for frame in video.axis_iter(Axis(0)) {
+        if let Some(r) = ft.push(FrameView::U8(frame))? {
+            store(r);
+        }
+    }
+    ft.flush_each(&mut store);
+    traces.sort_by_key(|(i, _)| *i);
+    Ok((traces, trace_max))
+}
+
+/// The scene's ground-truth boxes and the tracks, as boxes for the CLEAR MOT scores.
+fn mot_scores(scene: &Scene, summary: &TrackingSummary) -> MotScores {
+    let truth: Vec<Obs> = scene
+        .boxes
+        .iter()
+        .map(|b| Obs {
+            frame: b.frame,
+            id: u64::from(b.id),
+            x0: b.x,
+            y0: b.y,
+            x1: b.x + b.w,
+            y1: b.y + b.h,
+        })
+        .collect();
+    let tracks: Vec<Obs> = summary
+        .trajectories
+        .iter()
+        .flat_map(|t| {
+            t.observations.iter().map(|o| Obs {
+                frame: o.frame as usize,
+                id: t.id,
+                x0: o.object.bbox.x0,
+                y0: o.object.bbox.y0,
+                x1: o.object.bbox.x1,
+                y1: o.object.bbox.y1,
+            })
+        })
+        .collect();
+    mot::score(&truth, &tracks, MIN_IOU)
+}
+
+/// Checks the arguments and generates the scene.
+fn generate(args: &DemoArgs) -> Result<Scene> {
     let Size { width, height } = args.size;
     let n = args.frames;
     if n == 0 {
@@ -173,84 +307,120 @@ pub fn run(args: &DemoArgs) -> Result<DemoSummary> {
              pixels in all)"
         )));
     }
-    let scene =
-        synth::scene(args.scene, n, height, width, args.seed).map_err(crate::synth::synth_error)?;
-    let (video, truth) = (scene.ir, scene.cdnet);
-    let picks = pick_frames(n, SHEET_ROWS);
+    synth::scene(args.scene, n, height, width, args.seed).map_err(crate::synth::synth_error)
+}
 
-    // Detect, keeping every mask and the traces of the contact sheet's frames.
-    let mut ft = FluxTensor::new(config.clone())?;
-    let mut masks = Array3::<bool>::from_elem((n, height, width), false);
-    let mut traces: Vec<(usize, Array2<f32>)> = Vec::with_capacity(picks.len());
-    let mut trace_max = 0f32;
-    let mut store = |r: FluxFrameRef<'_>| {
-        let i = r.index as usize;
-        if i < n {
-            masks.index_axis_mut(Axis(0), i).assign(&r.mask);
-        }
-        trace_max = r.trace.iter().fold(trace_max, |m, &v| m.max(v));
-        if picks.contains(&i) {
-            traces.push((i, r.trace.to_owned()));
-        }
-    };
-    let t0 = Instant::now();
-    for frame in video.axis_iter(Axis(0)) {
-        if let Some(r) = ft.push(FrameView::U8(frame))? {
-            store(r);
-        }
-    }
-    ft.flush_each(&mut store);
-    let detector = t0.elapsed();
-
-    let mut scores = Scores::default();
-    for (m, g) in masks.axis_iter(Axis(0)).zip(truth.axis_iter(Axis(0))) {
-        scores.add(m, g);
-    }
-
-    // Frames, masks and ground truth, each in a folder that appears only when complete.
-    let out = &args.out;
+/// Writes the frame folders (each appears only when complete) and the contact sheet.
+fn write_frames(out: &Path, scene: &Scene, run: &PipelineRun, sheet: &Array2<u8>) -> Result<()> {
+    let (n, height, width) = scene.ir.dim();
+    let [ir, rgb, motion, masks, overlays, gt] =
+        ["ir", "rgb", "motion", "masks", "overlays", "gt_masks"];
     let dirs = [
-        Staging::create(out, "ir")?,
-        Staging::create(out, "motion")?,
-        Staging::create(out, "gt_masks")?,
+        Staging::create(out, ir)?,
+        Staging::create(out, rgb)?,
+        Staging::create(out, motion)?,
+        Staging::create(out, masks)?,
+        Staging::create(out, overlays)?,
+        Staging::create(out, gt)?,
     ];
-    let to_bytes = |m: ArrayView2<'_, bool>| -> Vec<u8> {
+    let mask_bytes = |m: ArrayView2<'_, bool>| -> Vec<u8> {
         m.iter().map(|&v| if v { 255 } else { 0 }).collect()
     };
+    let plane = |a: ArrayView2<'_, u8>| -> Vec<u8> { a.iter().copied().collect() };
     (0..n).into_par_iter().try_for_each(|t| -> Result<()> {
-        let name = format!("{t:06}.png");
-        let frame: Vec<u8> = video.index_axis(Axis(0), t).iter().copied().collect();
-        io::write_gray8(&dirs[0].path().join(&name), width, height, &frame)?;
-        let mask = to_bytes(masks.index_axis(Axis(0), t));
-        io::write_gray8(&dirs[1].path().join(&name), width, height, &mask)?;
-        let gt: Vec<u8> = truth.index_axis(Axis(0), t).iter().copied().collect();
-        io::write_gray8(&dirs[2].path().join(&name), width, height, &gt)?;
+        let name = frame_name(t);
+        let at = |k: usize| dirs[k].path().join(&name);
+        io::write_gray8(
+            &at(0),
+            width,
+            height,
+            &plane(scene.ir.index_axis(Axis(0), t)),
+        )?;
+        let colour: Vec<u8> = scene.rgb.index_axis(Axis(0), t).iter().copied().collect();
+        io::write_rgb8(&at(1), width, height, &colour)?;
+        let fgm = mask_bytes(run.motion.index_axis(Axis(0), t));
+        io::write_gray8(&at(2), width, height, &fgm)?;
+        let fgr = mask_bytes(run.objects.index_axis(Axis(0), t));
+        io::write_gray8(&at(3), width, height, &fgr)?;
+        io::write_rgb8(&at(4), width, height, &run.overlays[t])?;
+        io::write_gray8(
+            &at(5),
+            width,
+            height,
+            &plane(scene.cdnet.index_axis(Axis(0), t)),
+        )?;
         Ok(())
     })?;
-
-    traces.sort_by_key(|(i, _)| *i);
-    let sheet = contact_sheet(&video, &masks, &truth, &traces, trace_max);
-    let (sheet_w, sheet_h) = (sheet.ncols(), sheet.nrows());
     let sheet_pixels: Vec<u8> = sheet.iter().copied().collect();
     io::write_gray8_atomic(
         &out.join("contact_sheet.png"),
-        sheet_w,
-        sheet_h,
+        sheet.ncols(),
+        sheet.nrows(),
         &sheet_pixels,
     )?;
     for dir in dirs {
         dir.commit()?;
     }
+    Ok(())
+}
+
+/// File name of frame `t` in every folder of the demo.
+fn frame_name(t: usize) -> String {
+    format!("{t:06}.png")
+}
+
+/// Runs `fluxtrack demo`.
+pub fn run(args: &DemoArgs) -> Result<DemoSummary> {
+    let flux = args.flux.resolve()?;
+    let scene = generate(args)?;
+    let n = args.frames;
+    let picks = pick_frames(n, SHEET_ROWS);
+    let config = PipelineConfig {
+        flux: flux.clone(),
+        ..PipelineConfig::default()
+    };
+    let run = run_pipeline(&scene, config)?;
+    let (traces, trace_max) = traces(&scene.ir, &flux, &picks)?;
+
+    let score = |masks: &Array3<bool>| {
+        let mut s = Scores::default();
+        for (m, g) in masks.axis_iter(Axis(0)).zip(scene.cdnet.axis_iter(Axis(0))) {
+            s.add(m, g);
+        }
+        s
+    };
+    let (fgm, fgr) = (score(&run.motion), score(&run.objects));
+    let mot = mot_scores(&scene, &run.summary);
+
+    let out = &args.out;
+    let sheet = contact_sheet(&scene, &run, &traces, trace_max);
+    write_frames(out, &scene, &run, &sheet)?;
+    io::write_text_atomic(&out.join("tracks.txt"), &mot_text(&run.summary))?;
+    let names: Vec<OsString> = (0..n).map(|t| frame_name(t).into()).collect();
+    io::write_text_atomic(&out.join("events.json"), &events_json(&run.summary, &names))?;
 
     let report = out.join("report.html");
     let picked: Vec<usize> = traces.iter().map(|(i, _)| *i).collect();
-    let html = report_html(args, &config, &scores, &picked, trace_max, detector);
+    let html = report::html(&report::Report {
+        args,
+        config: &flux,
+        fgm: &fgm,
+        fgr: &fgr,
+        mot: &mot,
+        summary: &run.summary,
+        times: run.times,
+        picked: &picked,
+        trace_max,
+    });
     io::write_text_atomic(&report, &html)?;
+    let t = run.times;
     Ok(DemoSummary {
         frames: n,
         size: args.size,
-        scores,
-        detector,
+        fgm,
+        fgr,
+        mot,
+        pipeline: t.motion + t.segment + t.track,
         report,
     })
 }
@@ -274,20 +444,22 @@ fn trace_to_u8(trace: f32, max: f32) -> u8 {
     v.round().clamp(0.0, 255.0) as u8
 }
 
-/// One row per picked frame: input, trace (log scale), motion mask, ground truth.
+/// One row per picked frame: IR input, trace (log scale), motion mask FGM, object mask FGR,
+/// ground truth.
 fn contact_sheet(
-    video: &Array3<u8>,
-    masks: &Array3<bool>,
-    truth: &Array3<u8>,
+    scene: &Scene,
+    run: &PipelineRun,
     traces: &[(usize, Array2<f32>)],
     trace_max: f32,
 ) -> Array2<u8> {
-    let (_, h, w) = video.dim();
+    let (_, h, w) = scene.ir.dim();
     let g = SHEET_GAP;
-    let cols = 4;
     let rows = traces.len();
     let mut sheet = Array2::from_elem(
-        (rows * h + (rows + 1) * g, cols * w + (cols + 1) * g),
+        (
+            rows * h + (rows + 1) * g,
+            SHEET_COLUMNS * w + (SHEET_COLUMNS + 1) * g,
+        ),
         SHEET_GAP_LEVEL,
     );
     let mask_level = |v: bool| if v { 255u8 } else { 0 };
@@ -295,11 +467,12 @@ fn contact_sheet(
         let y0 = g + row * (h + g);
         for y in 0..h {
             for x in 0..w {
-                let cells = [
-                    video[[*t, y, x]],
+                let cells: [u8; SHEET_COLUMNS] = [
+                    scene.ir[[*t, y, x]],
                     trace_to_u8(trace[[y, x]], trace_max),
-                    mask_level(masks[[*t, y, x]]),
-                    truth[[*t, y, x]],
+                    mask_level(run.motion[[*t, y, x]]),
+                    mask_level(run.objects[[*t, y, x]]),
+                    scene.cdnet[[*t, y, x]],
                 ];
                 for (c, v) in cells.into_iter().enumerate() {
                     sheet[[y0 + y, g + c * (w + g) + x]] = v;
@@ -308,116 +481,6 @@ fn contact_sheet(
         }
     }
     sheet
-}
-
-/// Escapes text for HTML.
-fn escape(s: &str) -> String {
-    s.chars()
-        .map(|c| match c {
-            '&' => "&amp;".to_string(),
-            '<' => "&lt;".to_string(),
-            '>' => "&gt;".to_string(),
-            '"' => "&quot;".to_string(),
-            c => c.to_string(),
-        })
-        .collect()
-}
-
-fn report_html(
-    args: &DemoArgs,
-    config: &FluxConfig,
-    scores: &Scores,
-    picked: &[usize],
-    trace_max: f32,
-    detector: Duration,
-) -> String {
-    let Size { width, height } = args.size;
-    let mut rows = String::new();
-    let mut row = |k: &str, v: String| {
-        let _ = writeln!(
-            rows,
-            "<tr><th>{}</th><td>{}</td></tr>",
-            escape(k),
-            escape(&v)
-        );
-    };
-    row("frames", args.frames.to_string());
-    row("size (width x height)", format!("{width} x {height}"));
-    row("seed", args.seed.to_string());
-    row("n_ds (spatial filter length)", config.n_ds.to_string());
-    row("n_dt (temporal filter length)", config.n_dt.to_string());
-    row(
-        "W = n_as (spatial averaging window)",
-        config.n_as.to_string(),
-    );
-    row("n_at (temporal averaging window)", config.n_at.to_string());
-    row("T (trace threshold)", config.threshold.to_string());
-    row("closing radius", config.closing_radius.to_string());
-    row("fill holes", config.fill_holes.to_string());
-    row("minimum blob area (pixels)", config.min_area.to_string());
-    row("latency (frames)", config.latency().to_string());
-    row(
-        "detector time",
-        format!(
-            "{:.3} s ({:.1} fps)",
-            detector.as_secs_f64(),
-            args.frames as f64 / detector.as_secs_f64().max(1e-9)
-        ),
-    );
-    let picked: Vec<String> = picked.iter().map(|i| i.to_string()).collect();
-    format!(
-        r#"<!doctype html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<title>fluxtrack demo</title>
-<style>
-body {{ font-family: sans-serif; max-width: 60em; margin: 2em auto; padding: 0 1em; }}
-table {{ border-collapse: collapse; margin: 1em 0; }}
-th, td {{ border: 1px solid #aaa; padding: 0.25em 0.75em; text-align: left; }}
-td.num {{ text-align: right; font-family: monospace; }}
-img {{ max-width: 100%; image-rendering: pixelated; }}
-</style>
-</head>
-<body>
-<h1>fluxtrack demo: flux tensor motion detection</h1>
-<p>The IR channel of the generated registered IR + RGB scene <code>{scene}</code>
-(<code>fluxsynth</code>): {description}. Scored against the ground truth with the
-CDnet rules: 255 object, 0 background and 50 cast shadow negative, the 170 boundary band
-not scored. MOG2 baselines on RGB and IR are in the Python demo
-(<code>python -m fluxpy demo</code>), since OpenCV is not a dependency of this tool.</p>
-<h2>Parameters</h2>
-<table>
-{rows}</table>
-<h2>Mask scores against ground truth</h2>
-<p>Pixel counts over all {frames} frames.</p>
-<table>
-<tr><th>TP</th><th>FP</th><th>FN</th><th>Recall</th><th>Precision</th><th>F-measure</th></tr>
-<tr><td class="num">{tp}</td><td class="num">{fp}</td><td class="num">{fn_}</td><td class="num">{recall}</td><td class="num">{precision}</td><td class="num">{f}</td></tr>
-</table>
-<h2>Contact sheet</h2>
-<p>Rows: frames {picked}. Columns: input; trace(J<sub>F</sub>) on a log scale,
-255&middot;ln(1&nbsp;+&nbsp;trace)&nbsp;/&nbsp;ln(1&nbsp;+&nbsp;{trace_max:.1}), the largest
-trace of the sequence; motion mask; ground truth (CDnet codes: 255 object, 170 boundary,
-50 cast shadow).</p>
-<p><img src="contact_sheet.png" alt="contact sheet: input, trace, motion mask and ground truth of frames {picked}"></p>
-<p>All frames: <code>ir/</code> (input), <code>motion/</code> (motion masks),
-<code>gt_masks/</code> (ground truth, CDnet codes), named <code>NNNNNN.png</code> from
-000000, motion masks 0/255.</p>
-</body>
-</html>
-"#,
-        frames = args.frames,
-        tp = scores.tp,
-        fp = scores.fp,
-        fn_ = scores.fn_,
-        recall = fmt_score(scores.recall()),
-        precision = fmt_score(scores.precision()),
-        f = fmt_score(scores.f_measure()),
-        picked = picked.join(", "),
-        scene = args.scene,
-        description = escape(args.scene.description()),
-    )
 }
 
 #[cfg(test)]

@@ -56,11 +56,17 @@ enum Command {
     /// once all are written (replacing an earlier OUT/motion), and nothing is left on error.
     /// Prints a summary line (frames, time, fps) on stdout.
     Motion(motion::MotionArgs),
-    /// Runs the detector on a generated sequence with ground truth and writes a report.
+    /// Runs the whole system on a generated IR + RGB scene with ground truth and writes a
+    /// report.
     ///
-    /// Writes DIR/ir/, DIR/motion/, DIR/gt_masks/ (NNNNNN.png), DIR/contact_sheet.png and
-    /// DIR/report.html with the parameters and the mask scores (TP, FP, FN, recall,
-    /// precision, F-measure), and prints the report's path.
+    /// Generates the scene (--scene, default crossing), runs motion detection,
+    /// segmentation and tracking on IR + RGB, and writes DIR/ir/, DIR/rgb/, DIR/motion/
+    /// (FGM), DIR/masks/ (FGR), DIR/overlays/ (track overlays), DIR/gt_masks/ (NNNNNN.png
+    /// from 000000), DIR/tracks.txt (MOTChallenge), DIR/events.json, DIR/contact_sheet.png
+    /// and DIR/report.html with the parameters, the mask scores of FGM and FGR (TP, FP, FN,
+    /// recall, precision, F-measure), the tracking scores (MOTA, MOTP, ID switches, FP, FN,
+    /// matches), the events and the stage times. Prints the F-measures, MOTA and the
+    /// report's path.
     Demo(demo::DemoArgs),
     /// Writes a generated registered IR + RGB scene with its ground truth.
     ///
@@ -103,16 +109,17 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Demo(args) => {
             let s = in_pool(args.threads, || demo::run(&args))?;
-            let f = s
-                .scores
-                .f_measure()
-                .map_or_else(|| "n/a".to_string(), |f| format!("{f:.3}"));
+            let score = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.3}"));
             println!(
-                "fluxtrack demo: {} frames of {}x{}, detector {:.1} fps, F-measure {f}",
+                "fluxtrack demo: {} frames of {}x{}, pipeline {:.1} fps; F-measure FGM {}, \
+                 FGR {}; MOTA {}",
                 s.frames,
                 s.size.width,
                 s.size.height,
-                s.frames as f64 / s.detector.as_secs_f64().max(1e-9),
+                s.frames as f64 / s.pipeline.as_secs_f64().max(1e-9),
+                score(s.fgm.f_measure()),
+                score(s.fgr.f_measure()),
+                score(s.mot.mota()),
             );
             println!("report: {}", s.report.display());
         }

@@ -15,7 +15,7 @@ use clap::Args;
 use fluxcore::{
     ColorView, FrameOutput, OwnedFrameOutput, Pipeline, PipelineConfig, TrackingSummary,
 };
-use ndarray::{Array3, ArrayView2};
+use ndarray::{Array3, ArrayView2, ArrayView3};
 use rayon::prelude::*;
 
 use crate::config::load_pipeline_config;
@@ -110,7 +110,7 @@ struct Outputs {
     names: Vec<OsString>,
     width: usize,
     height: usize,
-    trails: HashMap<u64, VecDeque<(f64, f64)>>,
+    trails: Trails,
 }
 
 impl Outputs {
@@ -135,17 +135,11 @@ impl Outputs {
         );
         let overlay = match &self.overlays {
             Some(stage) => {
-                for o in f.objects {
-                    let trail = self.trails.entry(o.id).or_default();
-                    trail.push_back(o.centroid);
-                    if trail.len() > TRAIL {
-                        trail.pop_front();
-                    }
-                }
+                extend_trails(&mut self.trails, f.objects);
                 let path = self.png(stage, f.index)?;
                 Some((
                     path,
-                    draw_overlay(background, f.ids, f.objects, &self.trails),
+                    draw_overlay(background.view(), f.ids, f.objects, &self.trails),
                 ))
             }
             None => None,
@@ -164,6 +158,20 @@ impl Outputs {
             },
         );
         a.and(b).and(c)
+    }
+}
+
+/// Past centroids of each object, for the trails of the overlays.
+pub(crate) type Trails = HashMap<u64, VecDeque<(f64, f64)>>;
+
+/// Appends this frame's centroids to the trails, keeping the last [`TRAIL`] of each.
+pub(crate) fn extend_trails(trails: &mut Trails, objects: &[fluxcore::TrackedObject]) {
+    for o in objects {
+        let trail = trails.entry(o.id).or_default();
+        trail.push_back(o.centroid);
+        if trail.len() > TRAIL {
+            trail.pop_front();
+        }
     }
 }
 
@@ -204,12 +212,12 @@ fn put(px: &mut [u8], w: usize, h: usize, x: i64, y: i64, c: [u8; 3]) {
 }
 
 /// Contours (pixels whose 4-neighbour has another id), the id above each box, and the trail
-/// of past centroids, over the background frame.
-fn draw_overlay(
-    background: &Array3<u8>,
+/// of past centroids, over the background frame (`height x width x 3`); RGB, row-major.
+pub(crate) fn draw_overlay(
+    background: ArrayView3<'_, u8>,
     ids: ArrayView2<'_, u32>,
     objects: &[fluxcore::TrackedObject],
-    trails: &HashMap<u64, VecDeque<(f64, f64)>>,
+    trails: &Trails,
 ) -> Vec<u8> {
     let (h, w) = ids.dim();
     let mut px: Vec<u8> = background.iter().copied().collect();
@@ -299,7 +307,9 @@ fn json_string(s: &str) -> String {
     out
 }
 
-fn events_json(s: &TrackingSummary, names: &[OsString]) -> String {
+/// The events as a JSON array, each with its frame, the name of its image (`names[frame]`
+/// without `.png`), kind and ids.
+pub(crate) fn events_json(s: &TrackingSummary, names: &[OsString]) -> String {
     let mut out = String::from("[\n");
     for (k, e) in s.events.iter().enumerate() {
         let image = names
@@ -324,7 +334,8 @@ fn events_json(s: &TrackingSummary, names: &[OsString]) -> String {
     out
 }
 
-fn mot_text(s: &TrackingSummary) -> String {
+/// The trajectories as MOTChallenge rows (1-based frames), by frame then id.
+pub(crate) fn mot_text(s: &TrackingSummary) -> String {
     let mut rows: Vec<(u64, u64, [usize; 4])> = Vec::new();
     for t in &s.trajectories {
         for o in &t.observations {
