@@ -176,6 +176,9 @@ pub struct DemoSummary {
     pub report: PathBuf,
 }
 
+/// A frame index and the trace `trace(J_F)` of that frame.
+type Trace = (usize, Array2<f32>);
+
 /// The pipeline's results on the whole scene.
 struct PipelineRun {
     /// Motion masks FGM, `frames x height x width`.
@@ -239,13 +242,9 @@ fn run_pipeline(scene: &Scene, config: PipelineConfig) -> Result<PipelineRun> {
 /// The traces `trace(J_F)` of the frames `picks`, and the largest trace of the sequence.
 /// The pipeline keeps no traces, so the contact sheet gets them from a detector of its own
 /// with the same settings.
-fn traces(
-    video: &Array3<u8>,
-    config: &FluxConfig,
-    picks: &[usize],
-) -> Result<(Vec<(usize, Array2<f32>)>, f32)> {
+fn traces(video: &Array3<u8>, config: &FluxConfig, picks: &[usize]) -> Result<(Vec<Trace>, f32)> {
     let mut ft = FluxTensor::new(config.clone())?;
-    let mut traces: Vec<(usize, Array2<f32>)> = Vec::with_capacity(picks.len());
+    let mut traces: Vec<Trace> = Vec::with_capacity(picks.len());
     let mut trace_max = 0f32;
     let mut store = |r: FluxFrameRef<'_>| {
         trace_max = r.trace.iter().fold(trace_max, |m, &v| m.max(v));
@@ -446,12 +445,7 @@ fn trace_to_u8(trace: f32, max: f32) -> u8 {
 
 /// One row per picked frame: IR input, trace (log scale), motion mask FGM, object mask FGR,
 /// ground truth.
-fn contact_sheet(
-    scene: &Scene,
-    run: &PipelineRun,
-    traces: &[(usize, Array2<f32>)],
-    trace_max: f32,
-) -> Array2<u8> {
+fn contact_sheet(scene: &Scene, run: &PipelineRun, traces: &[Trace], trace_max: f32) -> Array2<u8> {
     let (_, h, w) = scene.ir.dim();
     let g = SHEET_GAP;
     let rows = traces.len();
