@@ -213,6 +213,7 @@ fn run_pipeline(scene: &Scene, config: PipelineConfig) -> Result<PipelineRun> {
         Ok(())
     };
     for t in 0..n {
+        io::check_interrupted()?;
         let ir = FrameView::U8(scene.ir.index_axis(Axis(0), t));
         let rgb = ColorView::U8(scene.rgb.index_axis(Axis(0), t));
         if let Some(f) = pipeline.update(ir, Some(rgb))? {

@@ -141,6 +141,7 @@ pub fn run(args: &SynthArgs) -> Result<SynthSummary> {
     let mask_dir = Staging::create(out, "gt_masks")?;
     let gt_dir = Staging::create(out, "gt")?;
     (0..n).into_par_iter().try_for_each(|t| -> Result<()> {
+        io::check_interrupted()?;
         let file = format!("{:06}.png", t + 1);
         let plane = |a: ndarray::ArrayView2<'_, u8>| a.iter().copied().collect::<Vec<u8>>();
         let ir = plane(scene.ir.index_axis(Axis(0), t));
