@@ -43,6 +43,7 @@
 use ndarray::{Array2, ArrayView2, Axis};
 use serde::{Deserialize, Serialize};
 
+use crate::dispatch;
 use crate::error::{Error, Result};
 use crate::frame::{ColorView, FrameView, Pixel, Rect};
 
@@ -364,11 +365,7 @@ impl EdgeIndicators {
             resize(&mut s.ir_gx, n);
             resize(&mut s.ir_gy, n);
             let (g, gx, gy) = (&mut s.grad, &mut s.ir_gx, &mut s.ir_gy);
-            match ir {
-                FrameView::U8(a) => self.gradient(a, rect, g, gx, gy),
-                FrameView::U16(a) => self.gradient(a, rect, g, gx, gy),
-                FrameView::F32(a) => self.gradient(a, rect, g, gx, gy),
-            }
+            dispatch!(ir, a => self.gradient(a, rect, g, gx, gy));
         }
         if let (true, Some(rgb)) = (use_rgb, rgb) {
             for v in [&mut s.j11, &mut s.j12, &mut s.j22, &mut s.cgx, &mut s.cgy] {
@@ -380,11 +377,7 @@ impl EdgeIndicators {
             let inv = 1.0 / (cfg.rgb_contrast * cfg.rgb_contrast);
             for c in 0..3 {
                 let (g, gx, gy) = (&mut s.grad, &mut s.cgx, &mut s.cgy);
-                match rgb {
-                    ColorView::U8(a) => self.gradient(a.index_axis(Axis(2), c), rect, g, gx, gy),
-                    ColorView::U16(a) => self.gradient(a.index_axis(Axis(2), c), rect, g, gx, gy),
-                    ColorView::F32(a) => self.gradient(a.index_axis(Axis(2), c), rect, g, gx, gy),
-                }
+                dispatch!(rgb, a => self.gradient(a.index_axis(Axis(2), c), rect, g, gx, gy));
                 for i in 0..n {
                     let (x, y) = (s.cgx[i], s.cgy[i]);
                     s.j11[i] += x * x * inv;

@@ -26,7 +26,7 @@ pub mod track;
 pub use edges::{ColorEdge, EdgeConfig, EdgeIndicators, EdgeMaps, Fusion};
 pub use error::{Error, Result};
 pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor};
-pub use frame::{ColorView, FrameView, PixelType, Rect};
+pub use frame::{ColorView, FrameView, OwnedColor, OwnedFrame, Pixel, PixelType, Pixels, Rect};
 pub use levelset::ContourConfig;
 pub use pipeline::{FrameOutput, OwnedFrameOutput, Pipeline, PipelineConfig, StageTimes};
 pub use segment::{SegmentConfig, SegmentStats, Segmenter, StageConfig};

@@ -1,4 +1,4 @@
-//! The whole system, streaming (Fig. 1 of the paper, ARCHITECTURE.md): flux tensor motion
+//! The whole system, streaming (Fig. 1 of the paper, docs/design.md): flux tensor motion
 //! detection on IR, fused-edge segmentation of the motion blobs on IR + RGB, tracking.
 //!
 //! The motion result for frame `t` exists once frame `t + latency` has arrived, so
@@ -8,13 +8,13 @@
 
 use std::time::{Duration, Instant};
 
-use ndarray::{Array2, Array3, ArrayView2};
+use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
 use crate::edges::check_inputs;
 use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
-use crate::frame::{ColorView, FrameView};
+use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
 use crate::segment::{SegmentConfig, SegmentStats, Segmenter};
 use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
 
@@ -115,63 +115,6 @@ impl FrameOutput<'_> {
             ids: self.ids.to_owned(),
             objects: self.objects.to_vec(),
             segment_stats: self.segment_stats,
-        }
-    }
-}
-
-#[derive(Debug, Clone)]
-enum OwnedFrame {
-    U8(Array2<u8>),
-    U16(Array2<u16>),
-    F32(Array2<f32>),
-}
-
-impl OwnedFrame {
-    fn view(&self) -> FrameView<'_> {
-        match self {
-            OwnedFrame::U8(a) => FrameView::U8(a.view()),
-            OwnedFrame::U16(a) => FrameView::U16(a.view()),
-            OwnedFrame::F32(a) => FrameView::F32(a.view()),
-        }
-    }
-
-    /// Copies `v` in, reusing the buffer when type and size agree.
-    fn store(slot: &mut Option<OwnedFrame>, v: FrameView<'_>) {
-        match (slot.as_mut(), v) {
-            (Some(OwnedFrame::U8(a)), FrameView::U8(b)) if a.dim() == b.dim() => a.assign(&b),
-            (Some(OwnedFrame::U16(a)), FrameView::U16(b)) if a.dim() == b.dim() => a.assign(&b),
-            (Some(OwnedFrame::F32(a)), FrameView::F32(b)) if a.dim() == b.dim() => a.assign(&b),
-            (_, FrameView::U8(b)) => *slot = Some(OwnedFrame::U8(b.to_owned())),
-            (_, FrameView::U16(b)) => *slot = Some(OwnedFrame::U16(b.to_owned())),
-            (_, FrameView::F32(b)) => *slot = Some(OwnedFrame::F32(b.to_owned())),
-        }
-    }
-}
-
-#[derive(Debug, Clone)]
-enum OwnedColor {
-    U8(Array3<u8>),
-    U16(Array3<u16>),
-    F32(Array3<f32>),
-}
-
-impl OwnedColor {
-    fn view(&self) -> ColorView<'_> {
-        match self {
-            OwnedColor::U8(a) => ColorView::U8(a.view()),
-            OwnedColor::U16(a) => ColorView::U16(a.view()),
-            OwnedColor::F32(a) => ColorView::F32(a.view()),
-        }
-    }
-
-    fn store(slot: &mut Option<OwnedColor>, v: ColorView<'_>) {
-        match (slot.as_mut(), v) {
-            (Some(OwnedColor::U8(a)), ColorView::U8(b)) if a.dim() == b.dim() => a.assign(&b),
-            (Some(OwnedColor::U16(a)), ColorView::U16(b)) if a.dim() == b.dim() => a.assign(&b),
-            (Some(OwnedColor::F32(a)), ColorView::F32(b)) if a.dim() == b.dim() => a.assign(&b),
-            (_, ColorView::U8(b)) => *slot = Some(OwnedColor::U8(b.to_owned())),
-            (_, ColorView::U16(b)) => *slot = Some(OwnedColor::U16(b.to_owned())),
-            (_, ColorView::F32(b)) => *slot = Some(OwnedColor::F32(b.to_owned())),
         }
     }
 }

@@ -1,6 +1,9 @@
 //! numpy arrays in: dtype and dimension checks with clear errors, zero-copy views.
 
-use fluxcore::flux::VideoView;
+use std::marker::PhantomData;
+
+use fluxcore::dispatch;
+use fluxcore::frame::{Pixels, StorageOf, VideoView};
 use fluxcore::{ColorView, FrameView};
 use ndarray::{Ix2, Ix3};
 use numpy::{
@@ -10,15 +13,23 @@ use pyo3::prelude::*;
 
 use crate::errors::raise;
 
-/// A borrowed numpy array of an accepted pixel type (uint8, uint16, float32).
-pub enum PixelArray<'py> {
-    /// uint8.
-    U8(PyReadonlyArrayDyn<'py, u8>),
-    /// uint16.
-    U16(PyReadonlyArrayDyn<'py, u16>),
-    /// float32.
-    F32(PyReadonlyArrayDyn<'py, f32>),
+/// Storage family of borrowed numpy arrays of any dimension: `PyReadonlyArrayDyn<'py, T>`.
+pub struct Numpy<'py>(PhantomData<&'py ()>);
+
+impl<'py> StorageOf<u8> for Numpy<'py> {
+    type Of = PyReadonlyArrayDyn<'py, u8>;
 }
+
+impl<'py> StorageOf<u16> for Numpy<'py> {
+    type Of = PyReadonlyArrayDyn<'py, u16>;
+}
+
+impl<'py> StorageOf<f32> for Numpy<'py> {
+    type Of = PyReadonlyArrayDyn<'py, f32>;
+}
+
+/// A borrowed numpy array of an accepted pixel type (uint8, uint16, float32).
+pub struct PixelArray<'py>(Pixels<Numpy<'py>>);
 
 impl<'py> PixelArray<'py> {
     /// Accepts a numpy array of `ndim` dimensions; `what` names it in errors.
@@ -57,13 +68,13 @@ impl<'py> PixelArray<'py> {
             ));
         }
         if let Ok(a) = obj.downcast::<PyArrayDyn<u8>>() {
-            return Ok(PixelArray::U8(a.readonly()));
+            return Ok(PixelArray(Pixels::U8(a.readonly())));
         }
         if let Ok(a) = obj.downcast::<PyArrayDyn<u16>>() {
-            return Ok(PixelArray::U16(a.readonly()));
+            return Ok(PixelArray(Pixels::U16(a.readonly())));
         }
         if let Ok(a) = obj.downcast::<PyArrayDyn<f32>>() {
-            return Ok(PixelArray::F32(a.readonly()));
+            return Ok(PixelArray(Pixels::F32(a.readonly())));
         }
         let dtype = untyped
             .dtype()
@@ -79,37 +90,21 @@ impl<'py> PixelArray<'py> {
 
     /// The array as a 2-D frame view (None when it is not 2-D; checked in `extract`).
     pub fn frame_view(&self) -> Option<FrameView<'_>> {
-        Some(match self {
-            PixelArray::U8(a) => FrameView::U8(a.as_array().into_dimensionality::<Ix2>().ok()?),
-            PixelArray::U16(a) => FrameView::U16(a.as_array().into_dimensionality::<Ix2>().ok()?),
-            PixelArray::F32(a) => FrameView::F32(a.as_array().into_dimensionality::<Ix2>().ok()?),
-        })
+        Some(dispatch!(map &self.0, a => a.as_array().into_dimensionality::<Ix2>().ok()?))
     }
 
     /// The array as an `(H, W, 3)` colour view (None when it is not 3-D).
     pub fn color_view(&self) -> Option<ColorView<'_>> {
-        Some(match self {
-            PixelArray::U8(a) => ColorView::U8(a.as_array().into_dimensionality::<Ix3>().ok()?),
-            PixelArray::U16(a) => ColorView::U16(a.as_array().into_dimensionality::<Ix3>().ok()?),
-            PixelArray::F32(a) => ColorView::F32(a.as_array().into_dimensionality::<Ix3>().ok()?),
-        })
+        Some(dispatch!(map &self.0, a => a.as_array().into_dimensionality::<Ix3>().ok()?))
     }
 
     /// Shape of the array.
     pub fn shape(&self) -> Vec<usize> {
-        match self {
-            PixelArray::U8(a) => a.shape().to_vec(),
-            PixelArray::U16(a) => a.shape().to_vec(),
-            PixelArray::F32(a) => a.shape().to_vec(),
-        }
+        dispatch!(&self.0, a => a.shape().to_vec())
     }
 
     /// The array as a 3-D video view (None when it is not 3-D; checked in `extract`).
     pub fn video_view(&self) -> Option<VideoView<'_>> {
-        Some(match self {
-            PixelArray::U8(a) => VideoView::U8(a.as_array().into_dimensionality::<Ix3>().ok()?),
-            PixelArray::U16(a) => VideoView::U16(a.as_array().into_dimensionality::<Ix3>().ok()?),
-            PixelArray::F32(a) => VideoView::F32(a.as_array().into_dimensionality::<Ix3>().ok()?),
-        })
+        Some(dispatch!(map &self.0, a => a.as_array().into_dimensionality::<Ix3>().ok()?))
     }
 }

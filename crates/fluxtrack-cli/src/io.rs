@@ -7,7 +7,6 @@ use std::fs::{self, File};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use fluxcore::FrameView;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{DynamicImage, ExtendedColorType, ImageDecoder, ImageEncoder, ImageReader};
 use ndarray::Array2;
@@ -216,24 +215,8 @@ pub fn check_headers(paths: &[PathBuf]) -> Result<Header> {
         .ok_or_else(|| CliError::Internal("no headers to check".into()))
 }
 
-/// An owned grey frame.
-#[derive(Debug, Clone)]
-pub enum Frame {
-    /// 8-bit grey.
-    U8(Array2<u8>),
-    /// 16-bit grey.
-    U16(Array2<u16>),
-}
-
-impl Frame {
-    /// Borrows the frame for the detector.
-    pub fn view(&self) -> FrameView<'_> {
-        match self {
-            Frame::U8(a) => FrameView::U8(a.view()),
-            Frame::U16(a) => FrameView::U16(a.view()),
-        }
-    }
-}
+/// An owned grey frame (decoding gives 8- or 16-bit frames only).
+pub type Frame = fluxcore::OwnedFrame;
 
 /// Decodes one image to grey (colour is converted with the Rec. 709 luma weights), checking
 /// that it has the size and depth its header promised.

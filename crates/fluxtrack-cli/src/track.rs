@@ -267,6 +267,11 @@ fn grey_to_rgb(f: &Frame) -> Array3<u8> {
             let (h, w) = a.dim();
             Array3::from_shape_fn((h, w, 3), |(y, x, _)| (a[(y, x)] >> 8) as u8)
         }
+        // Not produced by `io::decode`; grey levels in 8-bit units, saturated.
+        Frame::F32(a) => {
+            let (h, w) = a.dim();
+            Array3::from_shape_fn((h, w, 3), |(y, x, _)| a[(y, x)].clamp(0.0, 255.0) as u8)
+        }
     }
 }
 

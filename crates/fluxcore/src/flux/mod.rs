@@ -1,0 +1,656 @@
+//! The flux tensor motion detector (Section II-B/C): streaming `trace(J_F)` and the motion
+//! mask `FGM`.
+//!
+//! # The equations
+//!
+//! With `I(x, y, t)` the input video, the flux tensor (eq. 11) is the local average, over a
+//! `W x W` spatial window and `n_at` frames, of the outer product of the temporal derivative
+//! of the spatio-temporal gradient:
+//!
+//! ```text
+//!            | I_xt^2      I_xt I_yt   I_xt I_tt |
+//! J_F = avg  | I_xt I_yt   I_yt^2      I_yt I_tt |        (eq. 11)
+//!            | I_xt I_tt   I_yt I_tt   I_tt^2    |
+//! ```
+//!
+//! Only its trace is needed: it is large where the image changes in time, and zero on a
+//! static scene whatever its texture (eq. 13):
+//!
+//! ```text
+//! trace(J_F) = avg over W x W x n_at of  I_xt^2 + I_yt^2 + I_tt^2        (eq. 13)
+//! FGM        = trace(J_F) > T,  then a closing, hole filling and small-blob removal
+//! ```
+//!
+//! The derivatives are separable filters ([`crate::filters`]): `p` smoothing and `d`
+//! derivative of `n_ds` taps in space, `d` and `d2` (second derivative) of `n_dt` taps in
+//! time:
+//!
+//! ```text
+//! I_xt = d_t  * d_x * p_y * I
+//! I_yt = d_t  * p_x * d_y * I
+//! I_tt = d2_t * p_x * p_y * I
+//! ```
+//!
+//! and the average is a `W x W` box (`W = n_as`) in space and a mean over `n_at` frames.
+//!
+//! # How it is computed
+//!
+//! The separable passes are linear, so their order is free. Unlike the paper's FIFO of
+//! spatially filtered frames, we keep a FIFO of the `n_dt` raw frames and apply the temporal
+//! derivatives first: one frame gives two temporal derivative images (`D1 = d_t * I`,
+//! `D2 = d2_t * I`) instead of three spatial ones, and the spatial passes, the squares and
+//! the box average then run band by band on rows that stay in cache. A second FIFO holds the
+//! `n_at` spatially averaged energies for the temporal average, kept as a running mean
+//! (recomputed exactly every [`RECOMPUTE_EVERY`] frames). Bands run in column tiles, and both
+//! FIFOs (and the running mean) are stored tile by tile, so that each tile reads its rows
+//! from memory as one run.
+//!
+//! Stream semantics (docs/design.md): the result for frame `t` is known once frame
+//! `t + latency` has arrived, `latency = (n_dt - 1)/2 + (n_at - 1)/2`; the stream is padded at
+//! both ends by replicating the first and last frame, so every input frame gets exactly one
+//! result, in order; [`FluxTensor::flush`] returns the tail. Spatially, every 1-D pass
+//! replicates the edge of its own input.
+//!
+//! # Files
+//!
+//! * `mod.rs` (this file): the algorithm, the configuration and the stream API; safe to edit.
+//! * `kernels.rs`: tuned loops that must stay bit-identical (golden tests); the only place
+//!   for `multiversion`, intrinsics and hand-blocked loops. See `docs/flux-kernels.md`.
+//! * `layout.rs`: the raw FIFO, its tile-by-tile frame layout, band and tile geometry and
+//!   the per-band scratch rings.
+
+mod kernels;
+mod layout;
+#[cfg(test)]
+mod tests;
+
+use ndarray::{Array2, Array3, ArrayView2};
+use rayon::iter::Either;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::aligned::AlignedBuf;
+use crate::error::{Error, Result};
+use crate::filters::Kernel;
+use crate::frame::{FrameView, PixelType};
+use crate::morphology::{packed_words, postprocess_packed, unpack, MorphScratch};
+use kernels::{run_band, BandContext};
+use layout::{band_rows, column_tiles, padded_width, BandScratch, RawLayout, RawRing};
+
+pub use crate::frame::VideoView;
+
+/// Configuration of [`FluxTensor`]; `Default` holds the paper's values.
+///
+/// The threshold `T` is in squared input units per pixel per frame: `T = 4` is the paper's
+/// value for 8-bit video. For other units scale it by the square of the gain: 16-bit thermal
+/// whose useful range is `g` times wider than 8 bits wants `T = 4 g^2` (e.g. `4 * 256^2` for a
+/// full 16-bit range, or `4 * (span / 255)^2` for a camera whose scene spans `span` counts);
+/// float32 video scaled to `[0, 1]` wants `T = 4 / 255^2`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FluxConfig {
+    /// n_ds: spatial derivative/smoothing filter length (3, 5 or 7).
+    pub n_ds: usize,
+    /// n_dt: temporal derivative filter length (3, 5 or 7).
+    pub n_dt: usize,
+    /// W = n_as: side of the spatial averaging window (odd).
+    pub n_as: usize,
+    /// n_at: length of the temporal averaging window (odd).
+    pub n_at: usize,
+    /// T: trace threshold (input units squared; 4 for 8-bit input).
+    pub threshold: f32,
+    /// Radius r of the square `(2r+1) x (2r+1)` closing that joins fragments; 0 disables it.
+    pub closing_radius: usize,
+    /// Whether holes inside motion blobs are filled.
+    pub fill_holes: bool,
+    /// Motion blobs (8-connected) smaller than this many pixels are removed; 0 keeps all.
+    pub min_area: usize,
+}
+
+impl Default for FluxConfig {
+    fn default() -> Self {
+        FluxConfig {
+            n_ds: 5,
+            n_dt: 5,
+            n_as: 9,
+            n_at: 7,
+            threshold: 4.0,
+            closing_radius: 2,
+            fill_holes: true,
+            min_area: 20,
+        }
+    }
+}
+
+impl FluxConfig {
+    /// Checks every field; the error names the field and the allowed values.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [("n_ds", self.n_ds), ("n_dt", self.n_dt)] {
+            if !matches!(v, 3 | 5 | 7) {
+                return Err(Error::Config(format!("{name} must be 3, 5 or 7, got {v}")));
+            }
+        }
+        for (name, v) in [("n_as", self.n_as), ("n_at", self.n_at)] {
+            if v == 0 || v % 2 == 0 || v > 255 {
+                return Err(Error::Config(format!(
+                    "{name} must be an odd window length between 1 and 255, got {v}"
+                )));
+            }
+        }
+        if !self.threshold.is_finite() || self.threshold < 0.0 {
+            return Err(Error::Config(format!(
+                "threshold must be finite and >= 0, got {}",
+                self.threshold
+            )));
+        }
+        if self.closing_radius > 64 {
+            return Err(Error::Config(format!(
+                "closing_radius must be at most 64, got {}",
+                self.closing_radius
+            )));
+        }
+        Ok(())
+    }
+
+    /// Frames between an input and its result: `(n_dt - 1)/2 + (n_at - 1)/2`.
+    pub fn latency(&self) -> usize {
+        (self.n_dt - 1) / 2 + (self.n_at - 1) / 2
+    }
+}
+
+/// One result of the detector, owned.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FluxFrame {
+    /// 0-based index of the input frame this result describes.
+    pub index: u64,
+    /// `trace(J_F)`, `H x W`.
+    pub trace: Array2<f32>,
+    /// Motion mask `FGM`, `H x W`.
+    pub mask: Array2<bool>,
+}
+
+/// One result of the detector, borrowed from the detector's buffers (valid until the next call).
+#[derive(Debug, Clone, Copy)]
+pub struct FluxFrameRef<'a> {
+    /// 0-based index of the input frame this result describes.
+    pub index: u64,
+    /// `trace(J_F)`, `H x W`.
+    pub trace: ArrayView2<'a, f32>,
+    /// Motion mask `FGM`, `H x W`.
+    pub mask: ArrayView2<'a, bool>,
+}
+
+impl FluxFrameRef<'_> {
+    /// Copies the result into owned arrays.
+    pub fn to_owned(&self) -> FluxFrame {
+        FluxFrame {
+            index: self.index,
+            trace: self.trace.to_owned(),
+            mask: self.mask.to_owned(),
+        }
+    }
+}
+
+/// The running temporal mean is recomputed exactly from the FIFO this often, so that f32
+/// rounding of the running update cannot drift however long the stream.
+const RECOMPUTE_EVERY: usize = 64;
+
+/// Buffers that depend on the frame size.
+#[derive(Debug, Clone)]
+struct Buffers {
+    height: usize,
+    width: usize,
+    raw: RawRing,
+    raw_layout: RawLayout,
+    /// FIFO of the last n_at spatially averaged energies, in band-tile order
+    /// (`layout::tile_row_offset`).
+    energy: Vec<AlignedBuf<f32>>,
+    bands: Vec<BandScratch>,
+    /// Rows per band.
+    band_rows: usize,
+    /// Column tiles of every band (`layout::column_tiles`).
+    tiles: Vec<(usize, usize)>,
+    /// Running temporal mean of the energy FIFO = trace(J_F) once the FIFO is full, in
+    /// band-tile order like the FIFO.
+    running: AlignedBuf<f32>,
+    /// The result's trace, row-major (what [`FluxTensor::push`] hands out; `push_into`
+    /// writes the caller's array instead).
+    trace: AlignedBuf<f32>,
+    /// The thresholded trace, bit-packed ([`packed_words`] per row), post-processed in place.
+    mask_bits: Vec<u64>,
+    /// `mask_bits` unpacked: the result's mask.
+    mask: AlignedBuf<bool>,
+    morph: MorphScratch,
+}
+
+impl Buffers {
+    /// The motion mask `FGM` from the thresholded trace: closing, hole filling and small-blob
+    /// removal on the packed bits, then unpacked into `out` (or the detector's own mask).
+    fn finish_mask(&mut self, cfg: &FluxConfig, out: Option<&mut [bool]>) {
+        let (h, w) = (self.height, self.width);
+        postprocess_packed(
+            &mut self.mask_bits,
+            w,
+            h,
+            cfg.closing_radius,
+            cfg.fill_holes,
+            cfg.min_area,
+            &mut self.morph,
+        );
+        unpack(&self.mask_bits, w, h, out.unwrap_or(&mut self.mask[..]));
+    }
+}
+
+/// Streaming flux tensor motion detector (Section II).
+///
+/// Feed frames with [`push`](FluxTensor::push); each call returns the result for the frame
+/// `latency` frames back (or nothing while the pipeline fills). [`flush`](FluxTensor::flush)
+/// returns the remaining results and readies the detector for a new stream. Memory is
+/// constant: two FIFOs and per-band scratch, allocated once for the frame size.
+///
+/// ```rust
+/// use fluxcore::{FluxConfig, FluxTensor, FrameView};
+/// use ndarray::Array2;
+///
+/// # fn main() -> fluxcore::Result<()> {
+/// let mut ft = FluxTensor::new(FluxConfig::default())?;
+/// let mut results = Vec::new();
+/// for t in 0..20 {
+///     // A bright 8 x 8 square moving right by 2 pixels a frame over a grey background.
+///     let frame = Array2::from_shape_fn((48, 64), |(y, x)| {
+///         if (20..28).contains(&y) && (10 + 2 * t..18 + 2 * t).contains(&x) { 220u8 } else { 40 }
+///     });
+///     if let Some(r) = ft.push(FrameView::U8(frame.view()))? {
+///         results.push(r.to_owned());
+///     }
+/// }
+/// // The last `latency` results come at the end of the stream.
+/// results.extend(ft.flush());
+/// assert_eq!(results.len(), 20);
+/// assert!(results[10].mask.iter().any(|&m| m));
+/// assert_eq!(results[10].trace.dim(), (48, 64));
+/// # Ok(())
+/// # }
+/// ```
+#[derive(Debug, Clone)]
+pub struct FluxTensor {
+    config: FluxConfig,
+    dx: Kernel,
+    px: Kernel,
+    dt1: Kernel,
+    dt2: Kernel,
+    buffers: Option<Buffers>,
+    /// Frames written into the raw FIFO, padding included.
+    raw_count: usize,
+    /// Energies written into the energy FIFO.
+    energy_count: usize,
+    /// Input frames accepted in this stream.
+    frames_in: u64,
+    /// Results produced in this stream.
+    frames_out: u64,
+}
+
+impl FluxTensor {
+    /// Builds a detector after validating `config`.
+    pub fn new(config: FluxConfig) -> Result<Self> {
+        config.validate()?;
+        Ok(FluxTensor {
+            dx: Kernel::derivative(config.n_ds)?,
+            px: Kernel::smoothing(config.n_ds)?,
+            dt1: Kernel::derivative(config.n_dt)?,
+            dt2: Kernel::second_derivative(config.n_dt)?,
+            config,
+            buffers: None,
+            raw_count: 0,
+            energy_count: 0,
+            frames_in: 0,
+            frames_out: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &FluxConfig {
+        &self.config
+    }
+
+    /// Frames between an input and its result.
+    pub fn latency(&self) -> usize {
+        self.config.latency()
+    }
+
+    /// Input frames accepted since the stream started.
+    pub fn frames_in(&self) -> u64 {
+        self.frames_in
+    }
+
+    /// `(height, width)` of the current stream, if it has started.
+    pub fn frame_size(&self) -> Option<(usize, usize)> {
+        self.buffers.as_ref().map(|b| (b.height, b.width))
+    }
+
+    /// Forgets the stream (keeps allocated buffers when the next stream has the same size).
+    pub fn reset(&mut self) {
+        self.raw_count = 0;
+        self.energy_count = 0;
+        self.frames_in = 0;
+        self.frames_out = 0;
+    }
+
+    /// Validates `frame` against the stream without changing any state.
+    fn check(&self, frame: &FrameView<'_>) -> Result<()> {
+        frame.validate()?;
+        if self.frames_in > 0 {
+            if let Some(b) = &self.buffers {
+                let (h, w) = frame.dim();
+                if (h, w) != (b.height, b.width) {
+                    return Err(Error::ShapeMismatch {
+                        expected_height: b.height,
+                        expected_width: b.width,
+                        got_height: h,
+                        got_width: w,
+                    });
+                }
+                if frame.pixel_type() != b.raw.pixel_type() {
+                    return Err(Error::DtypeMismatch {
+                        expected: b.raw.pixel_type(),
+                        got: frame.pixel_type(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Makes the buffers fit the new stream's first frame and clears the FIFO state.
+    fn start_stream(&mut self, h: usize, w: usize, pixel_type: PixelType) {
+        if let Some(b) = &mut self.buffers {
+            if b.height == h && b.width == w {
+                if b.raw.pixel_type() != pixel_type {
+                    b.raw = RawRing::new(pixel_type, self.config.n_dt, b.raw_layout.len());
+                }
+                b.energy.iter_mut().for_each(|e| e.fill(0.0));
+                b.running.fill(0.0);
+                return;
+            }
+        }
+        let rows = band_rows(h);
+        let n_bands = h.div_ceil(rows);
+        let n_ds = self.px.weights.len();
+        let tiles = column_tiles(w);
+        let r = self.config.n_as / 2;
+        let widest = tiles.iter().map(|(a, b)| b - a).max().unwrap_or(w);
+        let stride = padded_width((widest + 2 * r).min(w));
+        let raw_layout = RawLayout::new(h, w, rows, &tiles, r, n_ds / 2);
+        let band = BandScratch::new(stride, widest, n_ds, r);
+        self.buffers = Some(Buffers {
+            height: h,
+            width: w,
+            raw: RawRing::new(pixel_type, self.config.n_dt, raw_layout.len()),
+            raw_layout,
+            energy: (0..self.config.n_at)
+                .map(|_| AlignedBuf::new(h * w, 0.0))
+                .collect(),
+            bands: vec![band; n_bands],
+            band_rows: rows,
+            tiles,
+            running: AlignedBuf::new(h * w, 0.0),
+            trace: AlignedBuf::new(h * w, 0.0),
+            mask_bits: vec![0; packed_words(w) * h],
+            mask: AlignedBuf::new(h * w, false),
+            morph: MorphScratch::default(),
+        });
+    }
+
+    /// Feeds one `H x W` frame. Returns the result for frame `index - latency` once known.
+    ///
+    /// On error (empty, non-finite, other shape or dtype than the stream's first frame) the
+    /// detector is unchanged and stays usable.
+    pub fn push(&mut self, frame: FrameView<'_>) -> Result<Option<FluxFrameRef<'_>>> {
+        self.check(&frame)?;
+        Ok(if self.feed(&frame, None) {
+            self.current()
+        } else {
+            None
+        })
+    }
+
+    /// Like [`push`](FluxTensor::push), but writes the result into `trace_out` and
+    /// `mask_out` (`H * W` values each, row-major) and returns the index of the frame it
+    /// describes. The bands write the trace as they compute it and the mask is unpacked
+    /// straight into `mask_out`, so there is no copy of the result afterwards (fluxpy hands
+    /// these buffers to numpy). While the pipeline fills, nothing is written and the result
+    /// is `None`.
+    pub fn push_into(
+        &mut self,
+        frame: FrameView<'_>,
+        trace_out: &mut [f32],
+        mask_out: &mut [bool],
+    ) -> Result<Option<u64>> {
+        self.check(&frame)?;
+        let (h, w) = frame.dim();
+        for (what, got) in [("trace", trace_out.len()), ("mask", mask_out.len())] {
+            if got != h * w {
+                return Err(Error::OutputSize {
+                    what,
+                    expected: h * w,
+                    got,
+                });
+            }
+        }
+        let ready = self.feed(&frame, Some((trace_out, mask_out)));
+        Ok(ready.then(|| self.frames_out - 1))
+    }
+
+    /// Takes a checked frame into the stream and runs the filters; true when a result is
+    /// ready (in the detector's buffers, or in `out`).
+    fn feed(&mut self, frame: &FrameView<'_>, out: Option<(&mut [f32], &mut [bool])>) -> bool {
+        if self.frames_in == 0 {
+            let (h, w) = frame.dim();
+            self.start_stream(h, w, frame.pixel_type());
+            // Start padding: the first frame stands in for the `latency` frames before it.
+            for _ in 0..self.latency() {
+                self.write_raw(Some(frame));
+                self.advance(None, None);
+            }
+        }
+        self.frames_in += 1;
+        // Once the raw FIFO is full, the bands copy the frame into it as they go.
+        let fused = self.raw_count + 1 >= self.config.n_dt && frame.is_contiguous();
+        if !fused {
+            self.write_raw(Some(frame));
+        }
+        self.advance(fused.then_some(frame), out)
+    }
+
+    /// Returns the results not yet delivered (end padding by replicating the last frame) and
+    /// resets the detector for a new stream.
+    pub fn flush(&mut self) -> Vec<FluxFrame> {
+        let mut out = Vec::new();
+        self.flush_each(|r| out.push(r.to_owned()));
+        out
+    }
+
+    /// Like [`flush`](FluxTensor::flush) but hands each result to `f` without copying.
+    pub fn flush_each(&mut self, mut f: impl FnMut(FluxFrameRef<'_>)) {
+        while self.frames_out < self.frames_in {
+            self.write_raw(None);
+            if self.advance(None, None) {
+                if let Some(r) = self.current() {
+                    f(r);
+                }
+            }
+        }
+        self.reset();
+    }
+
+    fn current(&self) -> Option<FluxFrameRef<'_>> {
+        let b = self.buffers.as_ref()?;
+        let trace = ArrayView2::from_shape((b.height, b.width), &b.trace[..]).ok()?;
+        let mask = ArrayView2::from_shape((b.height, b.width), &b.mask[..]).ok()?;
+        Some(FluxFrameRef {
+            index: self.frames_out - 1,
+            trace,
+            mask,
+        })
+    }
+
+    /// Writes `frame` (or, with `None`, a copy of the newest raw frame) into the raw FIFO.
+    fn write_raw(&mut self, frame: Option<&FrameView<'_>>) {
+        let Some(b) = self.buffers.as_mut() else {
+            return;
+        };
+        let n = self.config.n_dt;
+        let slot = self.raw_count % n;
+        match frame {
+            Some(f) => {
+                b.raw.write(slot, f, &b.raw_layout);
+            }
+            None => b.raw.replicate((self.raw_count + n - 1) % n, slot),
+        }
+        self.raw_count += 1;
+    }
+
+    /// Runs the filters for the newest raw frame; returns true when a new result is ready in
+    /// `trace`/`mask`, or with `out`, in `out`'s trace and mask (the detector's own `mask`
+    /// is then left as it was). With `new`, a contiguous frame of the stream's type, the
+    /// newest frame is `new` itself, not yet in the raw FIFO (which must be full): the bands
+    /// read it from there and copy it into the FIFO.
+    fn advance(
+        &mut self,
+        new: Option<&FrameView<'_>>,
+        out: Option<(&mut [f32], &mut [bool])>,
+    ) -> bool {
+        let n_dt = self.config.n_dt;
+        let n_at = self.config.n_at;
+        if new.is_some() {
+            self.raw_count += 1;
+        }
+        if self.raw_count < n_dt {
+            return false;
+        }
+        let Some(b) = self.buffers.as_mut() else {
+            return false;
+        };
+        let first = self.raw_count % n_dt;
+        let es = b.raw.pixel_type().bytes();
+        // `feed` passes `new` only when it fits the FIFO (the stream's type, contiguous);
+        // checked here as well, so that `ordered_with_new` cannot fail below (a fallback
+        // to `ordered` in its `None` arm would not pass the borrow checker).
+        let fits = new.filter(|f| f.pixel_type() == b.raw.pixel_type() && f.is_contiguous());
+        let (raw, copy) = match fits {
+            Some(f) => match b.raw.ordered_with_new(first, f) {
+                Some((raw, slot)) => (raw, Some(slot)),
+                None => return false,
+            },
+            None => (b.raw.ordered(first), None),
+        };
+        let (h, w) = (b.height, b.width);
+        let energy_slot = self.energy_count % n_at;
+        let recompute = self.energy_count % RECOMPUTE_EVERY == RECOMPUTE_EVERY - 1;
+        let (before, rest) = b.energy.split_at_mut(energy_slot);
+        let (current, after) = rest.split_at_mut(1);
+        let others: Vec<&[f32]> = if recompute {
+            before.iter().chain(after.iter()).map(|v| &v[..]).collect()
+        } else {
+            Vec::new()
+        };
+        let ctx = BandContext {
+            h,
+            w,
+            tiles: &b.tiles,
+            raw,
+            raw_layout: &b.raw_layout,
+            band_rows: b.band_rows,
+            n_dt,
+            dt1: &self.dt1.weights,
+            dt2: &self.dt2.weights,
+            dx: &self.dx.weights,
+            px: &self.px.weights,
+            n_as: self.config.n_as,
+            inv_box_area: 1.0 / (self.config.n_as * self.config.n_as) as f32,
+            inv_n_at: 1.0 / n_at as f32,
+            threshold: self.config.threshold,
+            others: &others,
+            recompute,
+        };
+        let chunk = b.band_rows * w;
+        let rows = b.band_rows;
+        let words = packed_words(w);
+        // While the energy FIFO fills there is no result to write out; then the result goes
+        // to `out`, or to the detector's own trace and mask.
+        let n_bands = b.bands.len();
+        let (trace_out, mask_out) = match out {
+            _ if self.energy_count + 1 < n_at => (
+                Either::Right((0..n_bands).into_par_iter().map(|_| None)),
+                None,
+            ),
+            Some((t, m)) => (Either::Left(t.par_chunks_mut(chunk).map(Some)), Some(m)),
+            None => (Either::Left(b.trace.par_chunks_mut(chunk).map(Some)), None),
+        };
+        // Band i copies its blocks of the new frame into its part of the raw FIFO's slot.
+        let copy_to = match copy {
+            Some(slot) => Either::Left(slot.par_chunks_mut(b.raw_layout.part * es).map(Some)),
+            None => Either::Right((0..n_bands).into_par_iter().map(|_| None)),
+        };
+        current[0]
+            .par_chunks_mut(chunk)
+            .zip(b.running.par_chunks_mut(chunk))
+            .zip(b.mask_bits.par_chunks_mut(rows * words))
+            .zip(b.bands.par_iter_mut())
+            .zip(trace_out)
+            .zip(copy_to)
+            .enumerate()
+            .for_each(
+                |(i, (((((energy, trace), mask_bits), scratch), trace_out), copy_to))| {
+                    run_band(
+                        &ctx,
+                        i * rows,
+                        energy,
+                        (trace, trace_out),
+                        mask_bits,
+                        scratch,
+                        copy_to,
+                    );
+                },
+            );
+        self.energy_count += 1;
+        if self.energy_count < n_at {
+            return false;
+        }
+        b.finish_mask(&self.config, mask_out);
+        self.frames_out += 1;
+        true
+    }
+
+    /// Runs the detector over a whole `T x H x W` video (same results as streaming it).
+    /// Returns the traces and masks, `T x H x W`.
+    pub fn process_video(&mut self, video: VideoView<'_>) -> Result<(Array3<f32>, Array3<bool>)> {
+        let (t, h, w) = video.dim();
+        if t == 0 || h == 0 || w == 0 {
+            return Err(Error::EmptyFrame {
+                height: h,
+                width: w,
+            });
+        }
+        self.reset();
+        let mut traces = Array3::<f32>::zeros((t, h, w));
+        let mut masks = Array3::<bool>::from_elem((t, h, w), false);
+        let mut store = |r: FluxFrameRef<'_>| {
+            let i = r.index as usize;
+            traces.index_axis_mut(ndarray::Axis(0), i).assign(&r.trace);
+            masks.index_axis_mut(ndarray::Axis(0), i).assign(&r.mask);
+        };
+        for i in 0..t {
+            match self.push(video.frame(i)) {
+                Ok(Some(r)) => store(r),
+                Ok(None) => {}
+                Err(e) => {
+                    self.reset();
+                    return Err(e);
+                }
+            }
+        }
+        self.flush_each(store);
+        Ok((traces, masks))
+    }
+}
