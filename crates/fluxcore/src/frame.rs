@@ -47,9 +47,20 @@ impl fmt::Display for PixelType {
     }
 }
 
-/// One of the accepted pixel types, the parameter of generic code dispatched by
-/// [`dispatch!`](crate::dispatch).
-pub trait Pixel: bytemuck::Pod + Into<f32> + Send + Sync + fmt::Debug + 'static {
+mod sealed {
+    /// Only the three accepted types are pixels: [`Pixels`](super::Pixels) has a variant
+    /// for each and no other.
+    pub trait Sealed {}
+    impl Sealed for u8 {}
+    impl Sealed for u16 {}
+    impl Sealed for f32 {}
+}
+
+/// One of the accepted pixel types (u8, u16, f32; sealed), the parameter of generic code
+/// dispatched by [`dispatch!`](crate::dispatch).
+pub trait Pixel:
+    sealed::Sealed + bytemuck::Pod + Into<f32> + Send + Sync + fmt::Debug + 'static
+{
     /// The [`PixelType`] tag of `Self`.
     const TYPE: PixelType;
 

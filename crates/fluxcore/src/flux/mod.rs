@@ -41,7 +41,7 @@
 //! `D2 = d2_t * I`) instead of three spatial ones, and the spatial passes, the squares and
 //! the box average then run band by band on rows that stay in cache. A second FIFO holds the
 //! `n_at` spatially averaged energies for the temporal average, kept as a running mean
-//! (recomputed exactly every [`RECOMPUTE_EVERY`] frames). Bands run in column tiles, and both
+//! (recomputed exactly every `RECOMPUTE_EVERY` frames). Bands run in column tiles, and both
 //! FIFOs (and the running mean) are stored tile by tile, so that each tile reads its rows
 //! from memory as one run.
 //!
