@@ -84,6 +84,24 @@ pub enum Error {
         /// Whether the stream started with RGB frames.
         with_rgb: bool,
     },
+    /// Two arrays a function pairs up (an input and its output, or two inputs) differ in
+    /// shape.
+    #[error(
+        "{what} is {got_height}x{got_width} but the input is {expected_height}x{expected_width}; \
+         they must have the same shape"
+    )]
+    ArrayShape {
+        /// What has the wrong shape.
+        what: &'static str,
+        /// Rows of the input.
+        expected_height: usize,
+        /// Columns of the input.
+        expected_width: usize,
+        /// Rows of the offending array.
+        got_height: usize,
+        /// Columns of the offending array.
+        got_width: usize,
+    },
     /// An output buffer given to [`FluxTensor::push_into`](crate::FluxTensor::push_into) does
     /// not hold one value per pixel of the frame.
     #[error("the output {what} holds {got} values but the frame has {expected} pixels")]

@@ -16,8 +16,8 @@ use crate::edges::{check_inputs, EdgeConfig, EdgeIndicators, EdgeScratch};
 use crate::error::{Error, Result};
 use crate::frame::{ColorView, FrameView, Rect};
 use crate::levelset::{ContourConfig, ContourSolver};
-use crate::morphology::{fill_holes, label_components, MorphScratch};
-use crate::shape::{shape_split, SplitConfig, SplitScratch};
+use crate::morphology::{fill_holes_slice, label_slice, MorphScratch};
+use crate::shape::{split_slice, SplitConfig, SplitScratch};
 
 /// Parameters of the whole segmentation stage.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
@@ -134,7 +134,7 @@ impl BlobJob {
             self.mask.extend(row.iter().map(|&l| l == self.label));
         }
         if ctx.cfg.stage.fill_holes {
-            fill_holes(&mut self.mask, rw, rh, &mut self.morph);
+            fill_holes_slice(&mut self.mask, rw, rh, &mut self.morph);
         }
         self.evolved.clear();
         self.evolved.resize(n, false);
@@ -163,7 +163,7 @@ impl BlobJob {
             self.evolved.copy_from_slice(&self.mask);
         }
         self.sub.resize(n, 0);
-        let n_sub = label_components(&self.evolved, rw, rh, &mut self.sub, &mut self.morph);
+        let n_sub = label_slice(&self.evolved, rw, rh, &mut self.sub, &mut self.morph);
         self.areas.clear();
         self.areas.resize(n_sub as usize + 1, 0);
         for &l in &self.sub {
@@ -179,7 +179,7 @@ impl BlobJob {
             }
             self.region.clear();
             self.region.extend(self.sub.iter().map(|&l| l == j));
-            let k = shape_split(
+            let k = split_slice(
                 &self.region,
                 rw,
                 rh,
@@ -289,8 +289,7 @@ impl Segmenter {
             None => self.fgm.extend(motion.iter().copied()),
         }
         self.fgm_labels.resize(h * w, 0);
-        let n_blobs =
-            label_components(&self.fgm, w, h, &mut self.fgm_labels, &mut self.morph) as usize;
+        let n_blobs = label_slice(&self.fgm, w, h, &mut self.fgm_labels, &mut self.morph) as usize;
         // Bounding boxes of the blobs.
         if self.jobs.len() < n_blobs {
             self.jobs.resize_with(n_blobs, BlobJob::default);

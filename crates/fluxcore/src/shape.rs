@@ -8,10 +8,11 @@
 //! territory of a marker with a smaller id, are the partition separators. The split is kept only when
 //! `ValidateSplit` accepts the parts' sizes (see [`SplitConfig`]).
 
+use ndarray::{ArrayView2, ArrayViewMut2};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::morphology::{label_components, MorphScratch};
+use crate::morphology::{check_shape, label_slice, MorphScratch};
 
 /// Parameters of the shape-based split. The defaults suit people of the default scene
 /// scale (about 36 x 12 pixels at 320 x 240, the OTCBVS scale): `se1` of radius 3 removes
@@ -129,6 +130,9 @@ pub struct SplitScratch {
     /// The two structuring elements and the radii they were built for.
     se1: (usize, Vec<(isize, isize)>),
     se2: (usize, Vec<(isize, isize)>),
+    /// Row-major copies for views that are not row-major.
+    region_tmp: Vec<bool>,
+    labels_tmp: Vec<u32>,
 }
 
 /// The disk of radius `r` in `cache`, rebuilt only when the radius changes.
@@ -139,11 +143,48 @@ fn cached_disk(cache: &mut (usize, Vec<(isize, isize)>), r: usize) -> &[(isize, 
     &cache.1
 }
 
-/// Splits one 8-connected region (`region`, `width x height`, true inside) by Algorithm 2.
-/// Writes 1-based part labels into `labels` (0 outside and on separators) and returns the
-/// number of parts: 1 (label 1 on the whole region) when there is a single marker or the
-/// split is rejected, 0 for an empty region.
+/// Splits one 8-connected region (`region`, true inside) by Algorithm 2. Writes 1-based
+/// part labels into `labels` (0 outside and on separators) and returns the number of parts:
+/// 1 (label 1 on the whole region) when there is a single marker or the split is rejected,
+/// 0 for an empty region.
+///
+/// # Errors
+/// [`Error::ArrayShape`] when `labels` differs in shape from `region`.
 pub fn shape_split(
+    region: ArrayView2<'_, bool>,
+    cfg: &SplitConfig,
+    s: &mut SplitScratch,
+    mut labels: ArrayViewMut2<'_, u32>,
+) -> Result<u32> {
+    check_shape("the part labels", region.dim(), labels.dim())?;
+    let (h, w) = region.dim();
+    let mut region_tmp = std::mem::take(&mut s.region_tmp);
+    let r = match region.as_slice() {
+        Some(r) => r,
+        None => {
+            region_tmp.clear();
+            region_tmp.extend(region.iter().copied());
+            &region_tmp[..]
+        }
+    };
+    let n = match labels.as_slice_mut() {
+        Some(l) => split_slice(r, w, h, cfg, s, l),
+        None => {
+            let mut lt = std::mem::take(&mut s.labels_tmp);
+            lt.clear();
+            lt.resize(w * h, 0);
+            let n = split_slice(r, w, h, cfg, s, &mut lt);
+            labels.iter_mut().zip(&lt).for_each(|(d, &v)| *d = v);
+            s.labels_tmp = lt;
+            n
+        }
+    };
+    s.region_tmp = region_tmp;
+    Ok(n)
+}
+
+/// [`shape_split`] of a row-major `width x height` region into `labels` (as many values).
+pub(crate) fn split_slice(
     region: &[bool],
     width: usize,
     height: usize,
@@ -162,10 +203,32 @@ pub fn shape_split(
     if area == 0 || !cfg.enabled {
         return whole(labels);
     }
-    // RE = R eroded by se1 (outside the grid is background).
+    erode(region, width, height, cfg.se1_radius, s);
+    s.markers.resize(n, 0);
+    let n_markers = label_slice(&s.eroded, width, height, &mut s.markers, &mut s.morph);
+    if n_markers <= 1 {
+        return whole(labels);
+    }
+    grow_markers(region, width, height, cfg.se2_radius, s);
+    cut_touching_territories(width, height, s);
+    // Parts: components of R without the separators.
+    s.kept.clear();
+    s.kept.extend((0..n).map(|i| region[i] && s.owner[i] >= 0));
+    let separators = (0..n).filter(|&i| region[i] && s.owner[i] < 0).count();
+    let n_parts = label_slice(&s.kept, width, height, labels, &mut s.morph);
+    if validate_split(labels, width, n_parts, area, separators, cfg, s) {
+        n_parts
+    } else {
+        whole(labels)
+    }
+}
+
+/// `s.eroded` = RE, the region eroded by the disk se1 of radius `r` (outside the grid is
+/// background).
+fn erode(region: &[bool], width: usize, height: usize, r: usize, s: &mut SplitScratch) {
     s.eroded.clear();
-    s.eroded.resize(n, false);
-    let se1 = cached_disk(&mut s.se1, cfg.se1_radius);
+    s.eroded.resize(width * height, false);
+    let se1 = cached_disk(&mut s.se1, r);
     for y in 0..height {
         for x in 0..width {
             let i = y * width + x;
@@ -182,12 +245,13 @@ pub fn shape_split(
             });
         }
     }
-    s.markers.resize(n, 0);
-    let n_markers = label_components(&s.eroded, width, height, &mut s.markers, &mut s.morph);
-    if n_markers <= 1 {
-        return whole(labels);
-    }
-    // Growth by conditional dilation with se2, first come first served; ties separate.
+}
+
+/// Grows the markers (`s.markers`) by conditional dilation with the disk se2 of radius `r`
+/// inside the region (eq. 28), first come first served, into `s.owner`: the marker id, or
+/// -1 on the pixels two markers claimed in the same round (the separators).
+fn grow_markers(region: &[bool], width: usize, height: usize, r: usize, s: &mut SplitScratch) {
+    let n = width * height;
     s.owner.clear();
     s.owner.resize(n, 0);
     s.claim.clear();
@@ -199,7 +263,7 @@ pub fn shape_split(
             s.frontier.push(i as u32);
         }
     }
-    let se2 = cached_disk(&mut s.se2, cfg.se2_radius);
+    let se2 = cached_disk(&mut s.se2, r);
     while !s.frontier.is_empty() {
         s.touched.clear();
         for &p in &s.frontier {
@@ -236,9 +300,12 @@ pub fn shape_split(
         }
         std::mem::swap(&mut s.frontier, &mut s.next);
     }
-    // Fronts that meet an even number of pixels apart never claim a pixel in the same
-    // round, so their territories touch without a separator: cut there too (a pixel of
-    // marker i with an 8-neighbour owned by a marker j < i).
+}
+
+/// Fronts that meet an even number of pixels apart never claim a pixel in the same round,
+/// so their territories touch without a separator: cuts there too (a pixel of marker i with
+/// an 8-neighbour owned by a marker j < i becomes a separator, -1 in `s.owner`).
+fn cut_touching_territories(width: usize, height: usize, s: &mut SplitScratch) {
     for y in 0..height {
         for x in 0..width {
             let i = y * width + x;
@@ -264,17 +331,25 @@ pub fn shape_split(
             }
         }
     }
-    for i in 0..n {
+    for i in 0..width * height {
         if s.claim[i] < 0 {
             s.owner[i] = -1;
             s.claim[i] = 0;
         }
     }
-    // Parts: components of R without the separators.
-    s.kept.clear();
-    s.kept.extend((0..n).map(|i| region[i] && s.owner[i] >= 0));
-    let separators = (0..n).filter(|&i| region[i] && s.owner[i] < 0).count();
-    let n_parts = label_components(&s.kept, width, height, labels, &mut s.morph);
+}
+
+/// ValidateSplit: whether the `n_parts` parts in `labels` (of a region of `area` pixels,
+/// `separators` of them cut) meet the sizes and the upright shape model of [`SplitConfig`].
+fn validate_split(
+    labels: &[u32],
+    width: usize,
+    n_parts: u32,
+    area: usize,
+    separators: usize,
+    cfg: &SplitConfig,
+    s: &mut SplitScratch,
+) -> bool {
     s.areas.clear();
     s.areas.resize(n_parts as usize + 1, 0);
     for &l in labels.iter() {
@@ -300,17 +375,12 @@ pub fn shape_split(
         })
     });
     let area_f = area as f32;
-    let valid = n_parts >= 2
+    n_parts >= 2
         && side_by_side
         && s.areas[1..]
             .iter()
             .all(|&a| a >= cfg.min_part_area && a as f32 >= cfg.min_part_fraction * area_f)
-        && separators as f32 <= cfg.max_separator_fraction * area_f;
-    if valid {
-        n_parts
-    } else {
-        whole(labels)
-    }
+        && separators as f32 <= cfg.max_separator_fraction * area_f
 }
 
 #[cfg(test)]
@@ -323,17 +393,15 @@ mod tests {
             .collect()
     }
 
+    fn split_with(region: &[bool], w: usize, h: usize, cfg: &SplitConfig) -> (u32, Vec<u32>) {
+        let region = ArrayView2::from_shape((h, w), region).unwrap();
+        let mut labels = ndarray::Array2::zeros((h, w));
+        let n = shape_split(region, cfg, &mut SplitScratch::default(), labels.view_mut()).unwrap();
+        (n, labels.into_raw_vec_and_offset().0)
+    }
+
     fn split(region: &[bool], w: usize, h: usize) -> (u32, Vec<u32>) {
-        let mut labels = vec![0; w * h];
-        let n = shape_split(
-            region,
-            w,
-            h,
-            &SplitConfig::default(),
-            &mut SplitScratch::default(),
-            &mut labels,
-        );
-        (n, labels)
+        split_with(region, w, h, &SplitConfig::default())
     }
 
     #[test]
@@ -392,20 +460,24 @@ mod tests {
         });
         let (n, _) = split(&region, w, h);
         assert_eq!(n, 1);
-        let mut labels = vec![0; w * h];
         let loose = SplitConfig {
             min_part_area: 10,
             min_part_fraction: 0.01,
             ..SplitConfig::default()
         };
-        let n = shape_split(
-            &region,
-            w,
-            h,
-            &loose,
+        assert_eq!(split_with(&region, w, h, &loose).0, 2);
+    }
+
+    #[test]
+    fn labels_of_another_shape_are_an_error() {
+        let region = ndarray::Array2::from_elem((5, 4), true);
+        let mut labels = ndarray::Array2::zeros((4, 5));
+        let e = shape_split(
+            region.view(),
+            &SplitConfig::default(),
             &mut SplitScratch::default(),
-            &mut labels,
+            labels.view_mut(),
         );
-        assert_eq!(n, 2);
+        assert!(matches!(e, Err(Error::ArrayShape { .. })), "{e:?}");
     }
 }

@@ -26,6 +26,7 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
         Error::EmptyFrame { .. }
         | Error::ShapeMismatch { .. }
         | Error::SizeMismatch { .. }
+        | Error::ArrayShape { .. }
         | Error::OutputSize { .. } => "ShapeError",
         Error::DtypeMismatch { .. } => "DtypeError",
         Error::Modality { .. } => "ModalityError",
