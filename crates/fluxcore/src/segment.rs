@@ -201,6 +201,22 @@ impl BlobJob {
 }
 
 /// The segmentation stage: a validated config and buffers reused from frame to frame.
+///
+/// ```rust
+/// use fluxcore::{FrameView, SegmentConfig, Segmenter};
+/// use ndarray::Array2;
+///
+/// // A warm 16 x 24 block on a cool background, and a motion mask a little larger.
+/// let ir = Array2::from_shape_fn((60, 80), |(y, x)| {
+///     if (20..44).contains(&y) && (30..46).contains(&x) { 200u8 } else { 40 }
+/// });
+/// let motion = Array2::from_shape_fn((60, 80), |(y, x)| (17..47).contains(&y) && (27..49).contains(&x));
+/// let mut seg = Segmenter::new(SegmentConfig::default())?;
+/// let (labels, stats) = seg.segment(FrameView::U8(ir.view()), None, motion.view())?;
+/// assert_eq!(stats.regions, 1);
+/// assert!(labels[[32, 38]] == 1 && labels[[18, 28]] == 0);
+/// # Ok::<(), fluxcore::Error>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct Segmenter {
     cfg: SegmentConfig,

@@ -33,16 +33,13 @@ fn run(
             paint(&mut mask, 1, x, y, w, h);
         }
         // Connected components = regions.
-        let flat: Vec<bool> = mask.iter().map(|&v| v != 0).collect();
-        let mut labels = vec![0u32; H * W];
+        let mut labels = Array2::<u32>::zeros((H, W));
         fluxcore::morphology::label_components(
-            &flat,
-            W,
-            H,
-            &mut labels,
+            mask.mapv(|v| v != 0).view(),
+            labels.view_mut(),
             &mut fluxcore::morphology::MorphScratch::default(),
-        );
-        let labels = Array2::from_shape_vec((H, W), labels).unwrap();
+        )
+        .unwrap();
         let objects = tracker
             .update(t as u64, labels.view(), FrameView::U8(ir.view()), None)
             .unwrap();

@@ -381,24 +381,10 @@ pub fn signed_distance<'py>(
             },
         ));
     }
-    let flat: Vec<bool> = v.iter().copied().collect();
-    let mut phi = vec![0.0f32; h * w];
-    py.allow_threads(|| {
-        levelset::signed_distance(&flat, w, h, &mut phi, &mut EdtScratch::default())
-    });
-    grid_to_py(py, h, w, phi)
-}
-
-/// A row-major `h x w` grid as a new numpy array.
-fn grid_to_py<T: numpy::Element>(
-    py: Python<'_>,
-    h: usize,
-    w: usize,
-    data: Vec<T>,
-) -> PyResult<Bound<'_, PyArray2<T>>> {
-    let arr =
-        Array2::from_shape_vec((h, w), data).map_err(|e| raise(py, "ShapeError", e.to_string()))?;
-    Ok(arr.into_pyarray(py))
+    let mut phi = Array2::zeros((h, w));
+    py.allow_threads(|| levelset::signed_distance(v, phi.view_mut(), &mut EdtScratch::default()))
+        .map_err(|e| to_py(py, e))?;
+    Ok(phi.into_pyarray(py))
 }
 
 fn f32_image<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Array2<f32>> {
@@ -439,13 +425,10 @@ pub fn levelset_step<'py>(
             ),
         ));
     }
-    let (h, w) = phi.dim();
-    let (ps, gs): (Vec<f32>, Vec<f32>) =
-        (phi.iter().copied().collect(), g.iter().copied().collect());
     let out = py
-        .allow_threads(|| levelset::levelset_step(&ps, &gs, w, h, c, dt))
+        .allow_threads(|| levelset::levelset_step(phi.view(), g.view(), c, dt))
         .map_err(|e| to_py(py, e))?;
-    grid_to_py(py, h, w, out)
+    Ok(out.into_pyarray(py))
 }
 
 /// Shape-based split (Algorithm 2) of one 8-connected region: uint32 part labels (H, W),
@@ -476,11 +459,10 @@ pub fn shape_split<'py>(
     cfg.validate().map_err(|e| to_py(py, e))?;
     let m = MaskArray::extract(region, "region")?;
     let v = m.view();
-    let (h, w) = v.dim();
-    let flat: Vec<bool> = v.iter().copied().collect();
-    let mut labels = vec![0u32; h * w];
+    let mut labels = Array2::zeros(v.dim());
     py.allow_threads(|| {
-        shape::shape_split(&flat, w, h, &cfg, &mut SplitScratch::default(), &mut labels)
-    });
-    grid_to_py(py, h, w, labels)
+        shape::shape_split(v, &cfg, &mut SplitScratch::default(), labels.view_mut())
+    })
+    .map_err(|e| to_py(py, e))?;
+    Ok(labels.into_pyarray(py))
 }

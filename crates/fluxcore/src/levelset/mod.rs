@@ -1,18 +1,61 @@
 //! Level-set geodesic active contours (Section III-A): the exact signed distance, one
 //! explicit update of eq. 15, and the narrow-band solver that evolves one motion blob.
 //!
-//! Sign convention (ARCHITECTURE.md): `phi < 0` inside the object, `> 0` outside, and the
-//! constant speed `c > 0` moves the contour inwards. Eq. 15,
-//! `d(phi)/dt = g (c + K) |grad phi| + grad g . grad phi`, is discretised with
-//! Osher–Sethian upwinding for the propagation term `g c |grad phi|` (a front moving along
-//! its inward normal at speed `g c`), upwinding along `-grad g` for the advection term
-//! `grad g . grad phi`, and central differences for the curvature term `g K |grad phi|`
-//! (eq. 16; `K` is clipped to `[-1, 1]` per pixel, the tightest bend a pixel grid resolves).
-//! All differences replicate the edge values outside the grid.
+//! # The model
+//!
+//! A contour is the zero level set of a function `phi` on the pixel grid; by the sign
+//! convention (docs/design.md) `phi < 0` inside the object and `> 0` outside. The geodesic
+//! active contour moves it along its normal, slowed down by the edge stopping function
+//! `g` (about 0 on strong edges, 1 on flat image, see [`crate::edges`]):
+//!
+//! ```text
+//! d(phi)/dt = g (c + K) |grad phi| + grad g . grad phi                        (eq. 15)
+//! K         = div(grad phi / |grad phi|)                                      (eq. 16)
+//!           = (phi_xx phi_y^2 - 2 phi_x phi_y phi_xy + phi_yy phi_x^2) / |grad phi|^3
+//! ```
+//!
+//! The constant speed `c > 0` moves the contour inwards, the curvature term `g K |grad phi|`
+//! smooths it, and the advection term `grad g . grad phi` pulls it into the valleys of `g`,
+//! where it stops. The discretisation ([`levelset_step`]):
+//!
+//! * propagation `g c |grad phi|`, a front moving along its inward normal at speed `g c`:
+//!   Osher–Sethian upwinding, `|grad phi|^2 = min(D-x, 0)^2 + max(D+x, 0)^2 + (same in y)`;
+//! * curvature: central differences, `K` clipped to `[-1, 1]` per pixel (the tightest bend
+//!   a pixel grid resolves);
+//! * advection: upwinded along `-grad g` (`D-` where the component of `grad g` is negative,
+//!   `D+` otherwise);
+//! * outside the grid every difference replicates the edge values.
+//!
+//! # The solver
+//!
+//! [`ContourSolver`] evolves one blob's mask on its bounding box plus a margin:
+//!
+//! 1. `phi` starts as the signed distance of the mask ([`signed_distance`]: outside, the
+//!    distance to the nearest inside pixel minus 1/2; inside, minus the distance to the
+//!    nearest outside pixel minus 1/2, so the zero level lies on the pixel edges).
+//! 2. Explicit steps of eq. 15 with `dt = cfl / max(g c + |grad g|_1)`, also bounded by the
+//!    curvature term's stability limit, update only the narrow band `|phi| <= band`.
+//! 3. Before the front can leave the band, `phi` is reinitialised to the signed distance of
+//!    its sign (keeping the sub-pixel position of the front) and the band is rebuilt.
+//! 4. The evolution stops when the zero level set changes by at most `convergence` of the
+//!    contour over two reinitialisations in a row, or at `max_iterations`.
+//!
+//! The exact distance transform and the banded one of the reinitialisations are in
+//! `distance`, the ghost-bordered grids in `grid`, the tuned loops in `kernels`.
 
+mod distance;
+mod grid;
+mod kernels;
+
+use ndarray::{Array2, ArrayView2, ArrayViewMut2};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::morphology::check_shape;
+pub use distance::EdtScratch;
+use distance::{signed_distance_near, signed_distance_slice, NearScratch, OutLayout};
+use grid::{replicate_border, Padded, Span, Speed, RUN_GAP};
+use kernels::{rates_row, step_band};
 
 /// Parameters of the contour evolution.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -102,479 +145,110 @@ impl ContourConfig {
 /// (second differences, 4-point cross derivative) is at most 4, so explicit steps are
 /// stable to `0.5 / g`, where the isotropic Laplacian's bound `0.25 / g` would halve the
 /// step. Together with the upwind propagation term a circle on `g = 1` follows its
-/// analytic radius up to about `0.35 / g` (the unit test below), hence 1/3.
+/// analytic radius up to about `0.35 / g` (the test `circle_shrinks_at_speed_c_plus_curvature`),
+/// hence 1/3.
 const CURVATURE_STABILITY: f32 = 1.0 / 3.0;
-
-/// Squared-distance value standing for "no pixel of the set" (finite, so no inf - inf).
-const FAR: f32 = 1.0e20;
-
-/// Scratch of the exact Euclidean distance transform.
-#[derive(Debug, Default, Clone)]
-pub struct EdtScratch {
-    d_in: Vec<f32>,
-    d_out: Vec<f32>,
-    f: Vec<f32>,
-    d: Vec<f32>,
-    v: Vec<usize>,
-    z: Vec<f32>,
-}
-
-/// 1-D squared distance transform of the sampled function `f` (Felzenszwalb &
-/// Huttenlocher, "Distance Transforms of Sampled Functions", 2012: the lower envelope of
-/// the parabolas `(x - q)^2 + f(q)`), written into `d`.
-fn edt_1d(f: &[f32], d: &mut [f32], v: &mut [usize], z: &mut [f32]) {
-    let n = f.len();
-    if n == 0 {
-        return;
-    }
-    let mut k = 0usize;
-    v[0] = 0;
-    z[0] = f32::NEG_INFINITY;
-    z[1] = f32::INFINITY;
-    for q in 1..n {
-        let fq = f[q] + (q * q) as f32;
-        let mut s;
-        loop {
-            let p = v[k];
-            s = (fq - (f[p] + (p * p) as f32)) / (2.0 * (q as f32 - p as f32));
-            // z[0] = -inf, so k never passes below 0.
-            if s <= z[k] && k > 0 {
-                k -= 1;
-            } else {
-                break;
-            }
-        }
-        k += 1;
-        v[k] = q;
-        z[k] = s;
-        z[k + 1] = f32::INFINITY;
-    }
-    k = 0;
-    for (q, dq) in d.iter_mut().enumerate() {
-        while z[k + 1] < q as f32 {
-            k += 1;
-        }
-        let p = v[k];
-        let dx = q as f32 - p as f32;
-        *dq = (dx * dx + f[p]).min(FAR);
-    }
-}
-
-/// Squared Euclidean distance from every pixel to the nearest pixel where `member` is true
-/// (`FAR` where there is none).
-fn edt_squared(
-    member: impl Fn(usize) -> bool,
-    width: usize,
-    height: usize,
-    out: &mut [f32],
-    s: &mut EdtScratch,
-) {
-    let n = width.max(height);
-    s.f.resize(n, 0.0);
-    s.d.resize(n, 0.0);
-    s.v.resize(n + 1, 0);
-    s.z.resize(n + 2, 0.0);
-    // Columns first.
-    for x in 0..width {
-        for y in 0..height {
-            s.f[y] = if member(y * width + x) { 0.0 } else { FAR };
-        }
-        edt_1d(&s.f[..height], &mut s.d[..height], &mut s.v, &mut s.z);
-        for y in 0..height {
-            out[y * width + x] = s.d[y];
-        }
-    }
-    // Then rows.
-    for y in 0..height {
-        let row = &mut out[y * width..(y + 1) * width];
-        s.f[..width].copy_from_slice(row);
-        edt_1d(&s.f[..width], &mut s.d[..width], &mut s.v, &mut s.z);
-        row.copy_from_slice(&s.d[..width]);
-    }
-}
-
-/// Exact signed distance of a mask, written into `phi` (`width * height` values): outside,
-/// the distance from the pixel's centre to the nearest mask pixel's centre minus 0.5;
-/// inside, minus (the distance to the nearest non-mask pixel's centre minus 0.5). So the
-/// zero level lies on the pixel edges between the two sets, and `phi < 0` inside. A
-/// distance to an empty set counts as `width + height`.
-pub fn signed_distance(
-    mask: &[bool],
-    width: usize,
-    height: usize,
-    phi: &mut [f32],
-    s: &mut EdtScratch,
-) {
-    let n = width * height;
-    let mut d_in = std::mem::take(&mut s.d_in);
-    let mut d_out = std::mem::take(&mut s.d_out);
-    d_in.resize(n, 0.0);
-    d_out.resize(n, 0.0);
-    edt_squared(|i| mask[i], width, height, &mut d_in, s);
-    edt_squared(|i| !mask[i], width, height, &mut d_out, s);
-    let none = (width + height) as f32;
-    let dist = |d2: f32| if d2 >= FAR * 0.5 { none } else { d2.sqrt() };
-    for i in 0..n {
-        phi[i] = if mask[i] {
-            -(dist(d_out[i]) - 0.5)
-        } else {
-            dist(d_in[i]) - 0.5
-        };
-    }
-    s.d_in = d_in;
-    s.d_out = d_out;
-}
-
-/// Scratch of [`signed_distance_near`]: squared, capped column distances and their row
-/// minima on a grid padded by `reach` columns on both sides of every row. They are small
-/// integers (at most `(reach + 1)^2 + reach^2`, below 2^16 for any valid band), so u16
-/// holds them exactly and a vector holds twice as many as in f32.
-#[derive(Debug, Default, Clone)]
-struct NearScratch {
-    col_in: Vec<u16>,
-    col_out: Vec<u16>,
-    best_in: Vec<u16>,
-    best_out: Vec<u16>,
-    run_in: Vec<u16>,
-    run_out: Vec<u16>,
-    outside: Vec<u16>,
-}
-
-/// Where [`signed_distance_near`] writes: pixel `(y, x)` goes to `start + y * stride + x`.
-#[derive(Debug, Clone, Copy)]
-struct OutLayout {
-    start: usize,
-    stride: usize,
-}
-
-/// The signed distance of [`signed_distance`], exact where `|phi| <= reach - 0.5` and
-/// `+-(reach + 0.5)` beyond (the sign is always right). A pixel within Euclidean distance
-/// `reach` of another lies within `reach` columns of it, so per-column distances followed by
-/// a `2 reach + 1` minimum along the rows are exact there: linear in the pixels, no
-/// divisions, integer arithmetic. Used for the reinitialisations, where only the narrow
-/// band matters. `reach` must be at most 180 (the squares stay below 2^16).
-fn signed_distance_near(
-    mask: &[bool],
-    width: usize,
-    height: usize,
-    reach: usize,
-    phi: &mut [f32],
-    layout: OutLayout,
-    s: &mut NearScratch,
-) {
-    if width == 0 || height == 0 {
-        return;
-    }
-    debug_assert!(reach <= 180);
-    let cap = (reach + 1) as u16;
-    let stride = width + 2 * reach;
-    let len = stride * height;
-    // The ghost columns hold the squared cap: never below a real candidate, so never
-    // chosen.
-    for v in [&mut s.col_in, &mut s.col_out] {
-        v.clear();
-        v.resize(len, cap * cap);
-    }
-    near_columns(mask, width, height, reach, cap, s);
-    near_rows(mask, width, height, reach, cap, s, phi, layout);
-}
-
-/// The column passes of [`signed_distance_near`]: the squared vertical distance to the
-/// nearest inside (`col_in`) and outside (`col_out`) pixel of the same column, capped; one
-/// pass down the rows and one up, each over whole rows at once and branch-free, so they
-/// vectorise.
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
-fn near_columns(
-    mask: &[bool],
-    width: usize,
-    height: usize,
-    reach: usize,
-    cap: u16,
-    s: &mut NearScratch,
-) {
-    let stride = width + 2 * reach;
-    // All ones outside, 0 inside: the selects below are bitwise ands.
-    s.outside.clear();
-    s.outside
-        .extend(mask.iter().map(|&m| u16::from(m).wrapping_sub(1)));
-    for down in [true, false] {
-        s.run_in.clear();
-        s.run_in.resize(width, cap);
-        s.run_out.clear();
-        s.run_out.resize(width, cap);
-        for k in 0..height {
-            let y = if down { k } else { height - 1 - k };
-            let out = &s.outside[y * width..(y + 1) * width];
-            let row = y * stride + reach..y * stride + reach + width;
-            let (cin, cout) = (&mut s.col_in[row.clone()], &mut s.col_out[row]);
-            let (rin, rout) = (&mut s.run_in[..width], &mut s.run_out[..width]);
-            for x in 0..width {
-                let o = out[x];
-                rin[x] = (rin[x] + 1).min(cap) & o;
-                rout[x] = (rout[x] + 1).min(cap) & !o;
-                if down {
-                    cin[x] = rin[x];
-                    cout[x] = rout[x];
-                } else {
-                    // The last pass also squares them, for the row pass.
-                    let (vin, vout) = (cin[x].min(rin[x]), cout[x].min(rout[x]));
-                    cin[x] = vin * vin;
-                    cout[x] = vout * vout;
-                }
-            }
+/// A row-major slice of `a`: the view's own memory, or a copy in `buf`.
+fn row_major<'a, 'v: 'a, T: Copy>(a: ArrayView2<'v, T>, buf: &'a mut Vec<T>) -> &'a [T] {
+    match a.to_slice() {
+        Some(s) => s,
+        None => {
+            buf.clear();
+            buf.extend(a.iter().copied());
+            buf
         }
     }
 }
 
-/// The row pass of [`signed_distance_near`]: per column offset `d`, one branch-free pass
-/// over the whole padded grid (`min(dx^2 + dy^2)` to the nearest inside and outside pixel;
-/// the ghost columns keep the rows apart), so the loops are long and vectorise.
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
-#[allow(clippy::too_many_arguments)]
-fn near_rows(
-    mask: &[bool],
-    width: usize,
-    height: usize,
-    reach: usize,
-    cap: u16,
-    s: &mut NearScratch,
-    phi: &mut [f32],
-    layout: OutLayout,
-) {
-    let stride = width + 2 * reach;
-    let len = stride * height;
-    let cap2 = cap * cap;
-    s.best_in.clear();
-    s.best_in.extend_from_slice(&s.col_in);
-    s.best_out.clear();
-    s.best_out.extend_from_slice(&s.col_out);
-    for d in 1..=reach.min(len / 2) {
-        let dd = (d * d) as u16;
-        let n = len - 2 * d;
-        for (col, best) in [(&s.col_in, &mut s.best_in), (&s.col_out, &mut s.best_out)] {
-            let (lo, hi, b) = (&col[..n], &col[2 * d..2 * d + n], &mut best[d..d + n]);
-            for ((b, &l), &h) in b.iter_mut().zip(lo).zip(hi) {
-                *b = (*b).min(dd + l.min(h));
-            }
-        }
-    }
-    for y in 0..height {
-        let src = y * stride + reach..y * stride + reach + width;
-        let (bin, bout) = (&s.best_in[src.clone()], &s.best_out[src]);
-        let m = &mask[y * width..(y + 1) * width];
-        let o = layout.start + y * layout.stride;
-        let out = &mut phi[o..o + width];
-        for x in 0..width {
-            let din = f32::from(bin[x].min(cap2)).sqrt();
-            let dout = f32::from(bout[x].min(cap2)).sqrt();
-            out[x] = if m[x] { 0.5 - dout } else { din - 0.5 };
-        }
-    }
-}
-
-/// A `width x height` grid stored with a one-pixel ghost border (`(width + 2) x (height +
-/// 2)`), so the difference stencils need no bounds logic; [`replicate_border`] fills the
-/// ghosts with the nearest edge values (the "replicated edges" of the scheme).
-#[derive(Debug, Default, Clone)]
-struct Padded {
-    data: Vec<f32>,
-    width: usize,
-    height: usize,
-}
-
-impl Padded {
-    fn stride(&self) -> usize {
-        self.width + 2
-    }
-
-    /// Resizes for a `width x height` grid (contents unspecified).
-    fn reshape(&mut self, width: usize, height: usize) {
-        self.width = width;
-        self.height = height;
-        // Slack past the last row: the band's rows are computed in whole vector chunks
-        // (`CHUNK`), which may read up to a chunk beyond the last pixel.
-        self.data
-            .resize((width + 2) * (height + 2) + CHUNK + 2, 0.0);
-    }
-
-    /// Index of grid pixel `(y, x)`.
-    #[inline(always)]
-    fn at(&self, y: usize, x: usize) -> usize {
-        (y + 1) * self.stride() + x + 1
-    }
-
-    /// Copies a row-major `width x height` grid in and fills the ghosts.
-    fn load(&mut self, src: &[f32], width: usize, height: usize) {
-        self.reshape(width, height);
-        let st = self.stride();
-        for y in 0..height {
-            self.data[(y + 1) * st + 1..(y + 1) * st + 1 + width]
-                .copy_from_slice(&src[y * width..(y + 1) * width]);
-        }
-        replicate_border(self);
-    }
-}
-
-/// Fills the ghost border with the nearest edge values (corners with the corner pixel).
-fn replicate_border(p: &mut Padded) {
-    let (w, h, st) = (p.width, p.height, p.stride());
-    if w == 0 || h == 0 {
-        return;
-    }
-    for y in 1..=h {
-        p.data[y * st] = p.data[y * st + 1];
-        p.data[y * st + w + 1] = p.data[y * st + w];
-    }
-    p.data.copy_within(st..2 * st, 0);
-    p.data.copy_within(h * st..(h + 1) * st, (h + 1) * st);
-}
-
-/// Rates `d(phi)/dt` of eq. 15 for the `out.len()` consecutive pixels of one row starting
-/// at padded index `start` (see the module docs for the scheme), writing `dt * rate` into
-/// `out`. `INWARD` (`c >= 0`) selects the upwind side of the propagation term.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn rates_row<const INWARD: bool>(
-    phi: &[f32],
-    g: &[f32],
-    gx: &[f32],
-    gy: &[f32],
-    stride: usize,
-    start: usize,
-    c: f32,
-    dt: f32,
-    out: &mut [f32],
-) {
-    let n = out.len();
-    // Rows above, at and below, each with one pixel of context on both sides.
-    let up = &phi[start - stride - 1..start - stride + n + 1];
-    let mid = &phi[start - 1..start + n + 1];
-    let down = &phi[start + stride - 1..start + stride + n + 1];
-    let g = &g[start..start + n];
-    let gx = &gx[start..start + n];
-    let gy = &gy[start..start + n];
-    // Equal lengths stated up front so the loop below compiles without bounds checks and
-    // vectorises.
-    let (up, mid, down) = (&up[..n + 2], &mid[..n + 2], &down[..n + 2]);
-    let (g, gx, gy, out) = (&g[..n], &gx[..n], &gy[..n], &mut out[..n]);
-    for j in 0..n {
-        let p = mid[j + 1];
-        let (pl, pr, pu, pd) = (mid[j], mid[j + 2], up[j + 1], down[j + 1]);
-        let dmx = p - pl;
-        let dpx = pr - p;
-        let dmy = p - pu;
-        let dpy = pd - p;
-        let gi = g[j];
-        // Propagation: phi_t + F |grad phi| = 0 with F = -g c.
-        let f = -gi * c;
-        let prop = if INWARD {
-            let (a, b) = (dmx.min(0.0), dpx.max(0.0));
-            let (e, h) = (dmy.min(0.0), dpy.max(0.0));
-            -f * (a * a + b * b + e * e + h * h).sqrt()
-        } else {
-            let (a, b) = (dmx.max(0.0), dpx.min(0.0));
-            let (e, h) = (dmy.max(0.0), dpy.min(0.0));
-            -f * (a * a + b * b + e * e + h * h).sqrt()
-        };
-        // Curvature (eq. 16), central differences.
-        let phx = 0.5 * (pr - pl);
-        let phy = 0.5 * (pd - pu);
-        let phxx = pr - 2.0 * p + pl;
-        let phyy = pd - 2.0 * p + pu;
-        let phxy = 0.25 * (down[j + 2] - down[j] - up[j + 2] + up[j]);
-        let grad2 = phx * phx + phy * phy;
-        let num = phxx * phy * phy - 2.0 * phx * phy * phxy + phyy * phx * phx;
-        let e2 = grad2 + 1e-6;
-        // max/min rather than clamp: clamp's NaN semantics keep the loop scalar.
-        #[allow(clippy::manual_clamp)]
-        let k = (num / (e2 * e2.sqrt())).max(-1.0).min(1.0);
-        let curv = gi * k * grad2.sqrt();
-        // Advection grad g . grad phi, upwinded along V = -grad g.
-        let (gxi, gyi) = (gx[j], gy[j]);
-        let adv = gxi * if gxi < 0.0 { dmx } else { dpx } + gyi * if gyi < 0.0 { dmy } else { dpy };
-        out[j] = dt * (prop + curv + adv);
-    }
-}
-
-/// `g` and its central-difference gradient, padded.
-#[derive(Debug, Default, Clone)]
-struct Speed {
-    g: Padded,
-    gx: Padded,
-    gy: Padded,
-}
-
-impl Speed {
-    fn load(&mut self, g: &[f32], width: usize, height: usize) {
-        self.g.load(g, width, height);
-        self.gx.reshape(width, height);
-        self.gy.reshape(width, height);
-        let st = self.g.stride();
-        // The ghosts of g replicate its edges, which is what central_gradient does.
-        for y in 0..height {
-            for x in 0..width {
-                let i = (y + 1) * st + x + 1;
-                self.gx.data[i] = 0.5 * (self.g.data[i + 1] - self.g.data[i - 1]);
-                self.gy.data[i] = 0.5 * (self.g.data[i + st] - self.g.data[i - st]);
-            }
-        }
-    }
-}
-
-/// One explicit update of eq. 15 on the whole grid: returns `phi + dt * d(phi)/dt` (row-major,
-/// `width * height` values). The reference for the narrow-band solver, which applies the
-/// same per-pixel rate to its band only.
+/// Exact signed distance of a mask (true inside), written into `phi`: outside, the
+/// distance from the pixel's centre to the nearest mask pixel's centre minus 0.5; inside,
+/// minus (the distance to the nearest non-mask pixel's centre minus 0.5). So the zero level
+/// lies on the pixel edges between the two sets, and `phi < 0` inside. A distance to an
+/// empty set counts as `width + height`.
+///
+/// ```rust
+/// use fluxcore::levelset::{signed_distance, EdtScratch};
+/// use ndarray::Array2;
+///
+/// // A 3 x 3 square in a 7 x 7 grid.
+/// let mask = Array2::from_shape_fn((7, 7), |(y, x)| (2..5).contains(&y) && (2..5).contains(&x));
+/// let mut phi = Array2::zeros((7, 7));
+/// signed_distance(mask.view(), phi.view_mut(), &mut EdtScratch::default())?;
+/// assert_eq!(phi[[3, 3]], -1.5); // the centre, 2 pixels from the outside
+/// assert_eq!(phi[[3, 0]], 1.5); // 2 pixels left of the square
+/// assert!(signed_distance(mask.view(), Array2::zeros((7, 6)).view_mut(), &mut EdtScratch::default()).is_err());
+/// # Ok::<(), fluxcore::Error>(())
+/// ```
 ///
 /// # Errors
-/// [`Error::Config`] when the sizes disagree or `c`/`dt` are not finite.
+/// [`Error::ArrayShape`] when `phi` differs in shape from `mask`.
+pub fn signed_distance(
+    mask: ArrayView2<'_, bool>,
+    mut phi: ArrayViewMut2<'_, f32>,
+    s: &mut EdtScratch,
+) -> Result<()> {
+    check_shape("phi", mask.dim(), phi.dim())?;
+    let (h, w) = mask.dim();
+    let mut mask_buf = std::mem::take(&mut s.mask_tmp);
+    let m = row_major(mask, &mut mask_buf);
+    match phi.as_slice_mut() {
+        Some(p) => signed_distance_slice(m, w, h, p, s),
+        None => {
+            let mut p = std::mem::take(&mut s.phi_tmp);
+            p.clear();
+            p.resize(w * h, 0.0);
+            signed_distance_slice(m, w, h, &mut p, s);
+            phi.iter_mut().zip(&p).for_each(|(d, &v)| *d = v);
+            s.phi_tmp = p;
+        }
+    }
+    s.mask_tmp = mask_buf;
+    Ok(())
+}
+
+/// One explicit update of eq. 15 on the whole grid: returns `phi + dt * d(phi)/dt`. The
+/// reference for the narrow-band solver, which applies the same per-pixel rate to its band
+/// only.
+///
+/// # Errors
+/// [`Error::EmptyFrame`] for an empty grid, [`Error::ArrayShape`] when `g` differs in shape
+/// from `phi`, [`Error::Config`] when `c` or `dt` is not finite.
 pub fn levelset_step(
-    phi: &[f32],
-    g: &[f32],
-    width: usize,
-    height: usize,
+    phi: ArrayView2<'_, f32>,
+    g: ArrayView2<'_, f32>,
     c: f32,
     dt: f32,
-) -> Result<Vec<f32>> {
-    let n = width * height;
-    if phi.len() != n || g.len() != n || n == 0 {
-        return Err(Error::Config(format!(
-            "phi ({} values) and g ({} values) must both hold {height}x{width} > 0 values",
-            phi.len(),
-            g.len()
-        )));
+) -> Result<Array2<f32>> {
+    let (height, width) = phi.dim();
+    if width == 0 || height == 0 {
+        return Err(Error::EmptyFrame { height, width });
     }
+    check_shape("g", phi.dim(), g.dim())?;
     if !(c.is_finite() && dt.is_finite()) {
         return Err(Error::Config(format!(
             "c and dt must be finite, got {c} and {dt}"
         )));
     }
+    let (mut phi_buf, mut g_buf) = (Vec::new(), Vec::new());
+    let (phi, g) = (row_major(phi, &mut phi_buf), row_major(g, &mut g_buf));
     let mut sp = Speed::default();
     sp.load(g, width, height);
     let mut p = Padded::default();
     p.load(phi, width, height);
-    let mut out = phi.to_vec();
+    let mut out = Array2::zeros((height, width));
     let mut row = vec![0.0f32; width];
-    for y in 0..height {
+    for (y, mut out_row) in out.rows_mut().into_iter().enumerate() {
         let start = p.at(y, 0);
-        let args = (
-            &p.data,
-            &sp.g.data,
-            &sp.gx.data,
-            &sp.gy.data,
-            p.stride(),
-            start,
-        );
+        let (pd, st) = (&p.data, p.stride());
+        let (gd, gx, gy) = (&sp.g.data, &sp.gx.data, &sp.gy.data);
         if c >= 0.0 {
-            rates_row::<true>(
-                args.0, args.1, args.2, args.3, args.4, args.5, c, dt, &mut row,
-            );
+            rates_row::<true>(pd, gd, gx, gy, st, start, c, dt, &mut row);
         } else {
-            rates_row::<false>(
-                args.0, args.1, args.2, args.3, args.4, args.5, c, dt, &mut row,
-            );
+            rates_row::<false>(pd, gd, gx, gy, st, start, c, dt, &mut row);
         }
-        for (o, d) in out[y * width..(y + 1) * width].iter_mut().zip(&row) {
-            *o += d;
+        let src = &phi[y * width..(y + 1) * width];
+        for ((o, &v), d) in out_row.iter_mut().zip(src).zip(&row) {
+            *o = v + d;
         }
     }
     Ok(out)
@@ -592,91 +266,6 @@ pub struct ContourStats {
     /// Reinitialisations of the signed distance (one per convergence check).
     pub reinitialisations: usize,
 }
-
-/// Rates are computed in runs of whole multiples of this many pixels (the extra ones are
-/// discarded): rows of the band are short, and a loop whose trip count is below the
-/// vector width times the unroll factor would run in its scalar remainder.
-const CHUNK: usize = 32;
-
-/// One explicit step of eq. 15 on the band (rates first, then the update, so the step is
-/// the same Jacobi update as [`levelset_step`]); returns the largest |change|. The rates
-/// are computed over `runs` (which cover the spans, see [`ContourSolver::rebuild_band`])
-/// into `delta`, indexed like `phi`; only the spans' pixels are updated. Compiled for
-/// AVX2 too and chosen at run time: this loop is most of the solver's work.
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+fma", "x86_64+avx2+fma"))]
-#[allow(clippy::too_many_arguments)]
-fn step_band(
-    phi: &mut [f32],
-    speed: &Speed,
-    stride: usize,
-    runs: &[Span],
-    weight: &[f32],
-    delta: &mut [f32],
-    c: f32,
-    dt: f32,
-) -> f32 {
-    for run in runs {
-        let (start, len) = (
-            run.start as usize,
-            run.len.div_ceil(CHUNK as u32) as usize * CHUNK,
-        );
-        // The solver's c is validated > 0: the front moves inwards.
-        rates_row::<true>(
-            phi,
-            &speed.g.data,
-            &speed.gx.data,
-            &speed.gy.data,
-            stride,
-            start,
-            c,
-            dt,
-            &mut delta[start..start + len],
-        );
-    }
-    // The update, over the runs with the band's 0/1 weights (whole vectors, no short
-    // loops); the largest |change| is kept per lane, so that reduction vectorises too.
-    const LANES: usize = 16;
-    let mut lane_max = [0.0f32; LANES];
-    for run in runs {
-        let (start, len) = (run.start as usize, run.len as usize);
-        let p = &mut phi[start..start + len];
-        let d = &delta[start..start + len];
-        let w = &weight[start..start + len];
-        let mut pc = p.chunks_exact_mut(LANES);
-        let mut dc = d.chunks_exact(LANES);
-        let mut wc = w.chunks_exact(LANES);
-        for ((p, d), w) in (&mut pc).zip(&mut dc).zip(&mut wc) {
-            for k in 0..LANES {
-                let step = d[k] * w[k];
-                p[k] += step;
-                lane_max[k] = lane_max[k].max(step.abs());
-            }
-        }
-        for ((p, d), w) in pc
-            .into_remainder()
-            .iter_mut()
-            .zip(dc.remainder())
-            .zip(wc.remainder())
-        {
-            let step = d * w;
-            *p += step;
-            lane_max[0] = lane_max[0].max(step.abs());
-        }
-    }
-    lane_max.iter().fold(0.0f32, |a, &b| a.max(b))
-}
-
-/// A run of consecutive pixels of the padded grid: start index and length.
-#[derive(Debug, Clone, Copy)]
-struct Span {
-    start: u32,
-    len: u32,
-}
-
-/// Spans closer than this many pixels (of the padded grid, ghosts included) share one run
-/// of the rate computation: computing the rates of the pixels between is cheaper than
-/// starting another vector loop and rounding it up to whole chunks.
-const RUN_GAP: u32 = 2 * CHUNK as u32;
 
 /// Narrow-band solver of eq. 15 on one small grid (a blob's bounding box plus margin); all
 /// buffers are reused from call to call.
@@ -905,228 +494,4 @@ impl ContourSolver {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn disk_mask(w: usize, h: usize, cx: f32, cy: f32, r: f32) -> Vec<bool> {
-        (0..w * h)
-            .map(|i| {
-                let (x, y) = ((i % w) as f32, (i / w) as f32);
-                (x - cx).hypot(y - cy) <= r
-            })
-            .collect()
-    }
-
-    fn brute_signed_distance(mask: &[bool], w: usize, h: usize) -> Vec<f32> {
-        (0..w * h)
-            .map(|i| {
-                let (x, y) = ((i % w) as f32, (i / w) as f32);
-                let mut best = f32::INFINITY;
-                for j in 0..w * h {
-                    if mask[j] != mask[i] {
-                        let (xx, yy) = ((j % w) as f32, (j / w) as f32);
-                        best = best.min((x - xx).hypot(y - yy));
-                    }
-                }
-                if best.is_infinite() {
-                    best = (w + h) as f32;
-                }
-                if mask[i] {
-                    -(best - 0.5)
-                } else {
-                    best - 0.5
-                }
-            })
-            .collect()
-    }
-
-    #[test]
-    fn signed_distance_equals_brute_force() {
-        let (w, h) = (23, 17);
-        let mut state = 12345u32;
-        let mask: Vec<bool> = (0..w * h)
-            .map(|_| {
-                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                state >> 28 == 0
-            })
-            .collect();
-        let mut phi = vec![0.0; w * h];
-        signed_distance(&mask, w, h, &mut phi, &mut EdtScratch::default());
-        let want = brute_signed_distance(&mask, w, h);
-        for (a, b) in phi.iter().zip(&want) {
-            assert!((a - b).abs() < 1e-4, "{a} vs {b}");
-        }
-    }
-
-    #[test]
-    fn signed_distance_of_empty_and_full_masks() {
-        let mut phi = vec![0.0; 12];
-        signed_distance(&[false; 12], 4, 3, &mut phi, &mut EdtScratch::default());
-        assert!(phi.iter().all(|&p| p == 6.5));
-        signed_distance(&[true; 12], 4, 3, &mut phi, &mut EdtScratch::default());
-        assert!(phi.iter().all(|&p| p == -6.5));
-    }
-
-    #[test]
-    fn disk_signed_distance_is_exact_to_a_pixel() {
-        let (w, h, r) = (81, 81, 25.0);
-        let mask = disk_mask(w, h, 40.0, 40.0, r);
-        let mut phi = vec![0.0; w * h];
-        signed_distance(&mask, w, h, &mut phi, &mut EdtScratch::default());
-        for (i, &p) in phi.iter().enumerate() {
-            let (x, y) = ((i % w) as f32, (i / w) as f32);
-            let exact = (x - 40.0).hypot(y - 40.0) - r;
-            assert!((p - exact).abs() <= 1.0, "at ({x}, {y}): {p} vs {exact}");
-        }
-    }
-
-    #[test]
-    fn banded_distance_is_exact_within_reach() {
-        let (w, h) = (40, 30);
-        let mask: Vec<bool> = (0..w * h)
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                ((x * 7 + y * 3) % 11 < 4) && x > 5 && y > 3 || (x / 9 + y / 7) % 3 == 0
-            })
-            .collect();
-        let mut exact = vec![0.0; w * h];
-        signed_distance(&mask, w, h, &mut exact, &mut EdtScratch::default());
-        let mut near = vec![0.0; w * h];
-        let reach = 4;
-        signed_distance_near(
-            &mask,
-            w,
-            h,
-            reach,
-            &mut near,
-            OutLayout {
-                start: 0,
-                stride: w,
-            },
-            &mut NearScratch::default(),
-        );
-        for (a, b) in near.iter().zip(&exact) {
-            assert_eq!(a.signum(), b.signum());
-            if b.abs() <= reach as f32 - 0.5 {
-                assert!((a - b).abs() < 1e-5, "{a} vs {b}");
-            } else {
-                assert!(a.abs() >= reach as f32 - 0.5 - 1e-5);
-            }
-        }
-    }
-
-    #[test]
-    fn banded_distance_is_exact_at_the_widest_band() {
-        // band = 50 (the largest valid) needs reach 52: the u16 squares must not overflow.
-        let (w, h) = (150, 140);
-        let mask: Vec<bool> = (0..w * h)
-            .map(|i| {
-                let (x, y) = ((i % w) as f32, (i / w) as f32);
-                (x - 40.0).hypot(y - 70.0) < 12.0 || (x > 110.0 && y > 20.0 && y < 30.0)
-            })
-            .collect();
-        let mut exact = vec![0.0; w * h];
-        signed_distance(&mask, w, h, &mut exact, &mut EdtScratch::default());
-        let reach = 52;
-        let mut near = vec![0.0; w * h];
-        let layout = OutLayout {
-            start: 0,
-            stride: w,
-        };
-        signed_distance_near(
-            &mask,
-            w,
-            h,
-            reach,
-            &mut near,
-            layout,
-            &mut NearScratch::default(),
-        );
-        for (a, b) in near.iter().zip(&exact) {
-            if b.abs() <= reach as f32 - 0.5 {
-                assert!((a - b).abs() < 1e-4, "{a} vs {b}");
-            } else {
-                assert!(a.abs() >= reach as f32 - 0.5 - 1e-4 && a.signum() == b.signum());
-            }
-        }
-    }
-
-    fn area_radius(mask: &[bool]) -> f32 {
-        (mask.iter().filter(|&&m| m).count() as f32 / std::f32::consts::PI).sqrt()
-    }
-
-    #[test]
-    fn circle_shrinks_at_speed_c_plus_curvature() {
-        // g = 1: dr/dt = -(c + 1/r) (eq. 15 with the curvature of a circle), at the largest
-        // time step the solver takes (0.5: the propagation and curvature bounds meet).
-        let (w, h, r0) = (101, 101, 40.0f32);
-        let mask = disk_mask(w, h, 50.0, 50.0, r0);
-        let g = vec![1.0f32; w * h];
-        let cfg = ContourConfig {
-            max_iterations: 40,
-            convergence: 0.0,
-            ..ContourConfig::default()
-        };
-        let mut solver = ContourSolver::default();
-        let mut out = vec![false; w * h];
-        let stats = solver.evolve(&g, w, h, &mask, &cfg, &mut out);
-        assert_eq!(stats.iterations, 40);
-        let t = stats.dt * stats.iterations as f32;
-        // Integrate dr/dt = -(c + 1/r) numerically.
-        let (mut r, steps) = (area_radius(&mask), 10_000);
-        for _ in 0..steps {
-            r -= (cfg.c + 1.0 / r) * t / steps as f32;
-        }
-        let got = area_radius(&out);
-        assert!((got - r).abs() < 1.0, "radius {got}, expected {r}");
-        assert!(got < area_radius(&mask) - 5.0);
-    }
-
-    #[test]
-    fn contour_started_outside_a_strong_edge_stops_on_it() {
-        // A bright disk of radius 12: g = exp(-|grad|) is ~0 on its rim.
-        let (w, h) = (61, 61);
-        let object = disk_mask(w, h, 30.0, 30.0, 12.0);
-        let img: Vec<f32> = object
-            .iter()
-            .map(|&o| if o { 200.0 } else { 50.0 })
-            .collect();
-        let ir = ndarray::Array2::from_shape_vec((h, w), img).unwrap();
-        let edges = crate::edges::EdgeIndicators::new(crate::edges::EdgeConfig::default()).unwrap();
-        let maps = edges
-            .compute(crate::frame::FrameView::F32(ir.view()), None)
-            .unwrap();
-        let g: Vec<f32> = maps.g_f.iter().copied().collect();
-        let init = disk_mask(w, h, 30.0, 30.0, 22.0);
-        let mut solver = ContourSolver::default();
-        let mut out = vec![false; w * h];
-        let stats = solver.evolve(&g, w, h, &init, &ContourConfig::default(), &mut out);
-        assert!(stats.converged, "{stats:?}");
-        let r = area_radius(&out);
-        assert!((r - 12.5).abs() < 1.5, "stopped at radius {r}");
-        // It also stays there: twice the iterations change nothing material.
-        let cfg = ContourConfig {
-            max_iterations: 2 * stats.iterations,
-            convergence: 0.0,
-            ..ContourConfig::default()
-        };
-        let mut out2 = vec![false; w * h];
-        solver.evolve(&g, w, h, &init, &cfg, &mut out2);
-        assert!((area_radius(&out2) - r).abs() < 1.0);
-    }
-
-    #[test]
-    fn step_on_a_plane_moves_it_by_c_dt() {
-        let (w, h) = (20, 10);
-        let phi: Vec<f32> = (0..w * h).map(|i| (i % w) as f32 - 9.5).collect();
-        let g = vec![1.0; w * h];
-        let out = levelset_step(&phi, &g, w, h, 1.0, 0.25).unwrap();
-        for y in 0..h {
-            for x in 1..w - 1 {
-                let i = y * w + x;
-                assert!((out[i] - phi[i] - 0.25).abs() < 1e-6);
-            }
-        }
-        assert!(levelset_step(&phi, &g[1..], w, h, 1.0, 0.25).is_err());
-    }
-}
+mod tests;

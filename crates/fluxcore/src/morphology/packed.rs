@@ -264,7 +264,7 @@ pub fn postprocess_packed(
 /// gaps between them. A hole (a 4-connected background component off the border) joins the
 /// foreground runs left and right of each of its runs, which are the regions around and
 /// inside it, so that the union-find then holds the regions of the filled mask and their
-/// areas without a second collection and linking (a third of the post-processing).
+/// areas without a second collection and linking.
 fn fill_and_filter_bits(b: &mut Bits<'_>, min_area: usize, s: &mut MorphScratch) {
     let (width, height, words) = (b.width, b.height, b.words);
     collect_runs_bits(b, true, s);
