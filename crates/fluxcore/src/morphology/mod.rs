@@ -4,28 +4,9 @@
 //!
 //! The API takes `ndarray` views (`H x W`, any layout; row-major ones are used in place).
 //! Underneath, masks are bit-packed 64 pixels to a word and components are found on runs
-//! with union-find; scratch space lives in a
-//! [`MorphScratch`] reused from frame to frame. The motion detector works on the packed
+//! with union-find; scratch space lives in a [`MorphScratch`] reused from frame to frame.
+//! The motion detector works on the packed
 //! form directly: [`packed_words`], [`postprocess_packed`], [`unpack`].
-//!
-//! ```rust
-//! use fluxcore::morphology::{fill_holes, label_components, MorphScratch};
-//! use ndarray::{array, Array2};
-//!
-//! let mut mask = array![
-//!     [true, true, true, false, false],
-//!     [true, false, true, false, true],
-//!     [true, true, true, false, true],
-//! ];
-//! let mut s = MorphScratch::default();
-//! fill_holes(mask.view_mut(), &mut s);
-//! assert!(mask[[1, 1]]);
-//! let mut labels = Array2::zeros(mask.dim());
-//! let n = label_components(mask.view(), labels.view_mut(), &mut s)?;
-//! assert_eq!(n, 2);
-//! assert_eq!((labels[[1, 1]], labels[[2, 4]]), (1, 2));
-//! # Ok::<(), fluxcore::Error>(())
-//! ```
 
 mod kernels;
 mod packed;
@@ -149,6 +130,25 @@ pub fn postprocess_mask(
 /// Labels the 8-connected foreground components of `mask` into `labels` (overwritten):
 /// 1-based ids in row-major order of first appearance, 0 on the background. Returns the
 /// number of components.
+///
+/// ```rust
+/// use fluxcore::morphology::{fill_holes, label_components, MorphScratch};
+/// use ndarray::{array, Array2};
+///
+/// let mut mask = array![
+///     [true, true, true, false, false],
+///     [true, false, true, false, true],
+///     [true, true, true, false, true],
+/// ];
+/// let mut s = MorphScratch::default();
+/// fill_holes(mask.view_mut(), &mut s);
+/// assert!(mask[[1, 1]]);
+/// let mut labels = Array2::zeros(mask.dim());
+/// let n = label_components(mask.view(), labels.view_mut(), &mut s)?;
+/// assert_eq!(n, 2);
+/// assert_eq!((labels[[1, 1]], labels[[2, 4]]), (1, 2));
+/// # Ok::<(), fluxcore::Error>(())
+/// ```
 ///
 /// # Errors
 /// [`Error::ArrayShape`] when `labels` differs in shape from `mask`.
