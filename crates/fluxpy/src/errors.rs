@@ -114,6 +114,7 @@ pub fn from_core(e: Error) -> PyErr {
         Error::EmptyFrame { .. }
         | Error::ShapeMismatch { .. }
         | Error::SizeMismatch { .. }
+        | Error::ArrayShape { .. }
         | Error::OutputSize { .. } => ShapeError::new_err(msg),
         Error::DtypeMismatch { .. } => DtypeError::new_err(msg),
         Error::Modality { .. } => ModalityError::new_err(msg),
