@@ -11,7 +11,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use crate::errors::raise;
+use crate::errors::{DtypeError, ShapeError};
 
 /// Storage family of borrowed numpy arrays of any dimension: `PyReadonlyArrayDyn<'py, T>`.
 pub struct Numpy<'py>(PhantomData<&'py ()>);
@@ -45,27 +45,20 @@ impl<'py> PixelArray<'py> {
         want: &str,
         what: &str,
     ) -> PyResult<Self> {
-        let py = obj.py();
         let untyped = obj.downcast::<PyUntypedArray>().map_err(|_| {
-            raise(
-                py,
-                "DtypeError",
-                format!(
-                    "{what} must be a numpy array, got {}",
-                    obj.get_type()
-                        .name()
-                        .map(|n| n.to_string())
-                        .unwrap_or_default()
-                ),
-            )
+            DtypeError::new_err(format!(
+                "{what} must be a numpy array, got {}",
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ))
         })?;
         if untyped.ndim() != ndim {
             let shape = untyped.shape().to_vec();
-            return Err(raise(
-                py,
-                "ShapeError",
-                format!("{what} must have shape {want}, got an array of shape {shape:?}"),
-            ));
+            return Err(ShapeError::new_err(format!(
+                "{what} must have shape {want}, got an array of shape {shape:?}"
+            )));
         }
         if let Ok(a) = obj.downcast::<PyArrayDyn<u8>>() {
             return Ok(PixelArray(Pixels::U8(a.readonly())));
@@ -81,10 +74,7 @@ impl<'py> PixelArray<'py> {
             .str()
             .map(|s| s.to_string())
             .unwrap_or_else(|_| "?".into());
-        Err(raise(
-            py,
-            "DtypeError",
-            format!("{what} must be uint8, uint16 or float32, got dtype {dtype}; convert it with .astype(np.float32)"),
+        Err(DtypeError::new_err(format!("{what} must be uint8, uint16 or float32, got dtype {dtype}; convert it with .astype(np.float32)"),
         ))
     }
 

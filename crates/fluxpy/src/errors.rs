@@ -121,22 +121,3 @@ pub fn from_core(e: Error) -> PyErr {
         Error::NonFinite { .. } => NonFiniteError::new_err(msg),
     }
 }
-
-/// [`from_core`], in the form the modules that take `py` call it.
-pub fn to_py(_py: Python<'_>, e: Error) -> PyErr {
-    from_core(e)
-}
-
-/// An exception of the class named `class` (`"ShapeError"`, ...) with `msg`, for callers
-/// that name the class; `FluxError` for a name that is none of the classes.
-pub fn raise(_py: Python<'_>, class: &str, msg: String) -> PyErr {
-    match class {
-        "ConfigError" => ConfigError::new_err(msg),
-        "ShapeError" => ShapeError::new_err(msg),
-        "DtypeError" => DtypeError::new_err(msg),
-        "NonFiniteError" => NonFiniteError::new_err(msg),
-        "ModalityError" => ModalityError::new_err(msg),
-        "FormatError" => FormatError::new_err(msg),
-        _ => FluxError::new_err(msg),
-    }
-}

@@ -12,7 +12,7 @@ use pyo3::types::PyDict;
 
 use crate::config;
 use crate::convert::PixelArray;
-use crate::errors::{from_core, raise, to_py, ConfigError, DtypeError, ShapeError};
+use crate::errors::{from_core, ConfigError, DtypeError, ShapeError};
 use crate::threads;
 
 type Maps<'py> = (
@@ -357,17 +357,14 @@ pub fn signed_distance<'py>(
     let v = m.view();
     let (h, w) = v.dim();
     if h == 0 || w == 0 {
-        return Err(to_py(
-            py,
-            fluxcore::Error::EmptyFrame {
-                height: h,
-                width: w,
-            },
-        ));
+        return Err(from_core(fluxcore::Error::EmptyFrame {
+            height: h,
+            width: w,
+        }));
     }
     let mut phi = Array2::zeros((h, w));
     py.allow_threads(|| levelset::signed_distance(v, phi.view_mut(), &mut EdtScratch::default()))
-        .map_err(|e| to_py(py, e))?;
+        .map_err(from_core)?;
     Ok(phi.into_pyarray(py))
 }
 
@@ -375,14 +372,12 @@ fn f32_image<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Array2<f32>> 
     let a = PixelArray::extract_shaped(obj, 2, "(H, W)", what)?;
     match a.frame_view() {
         Some(FrameView::F32(v)) => {
-            FrameView::F32(v)
-                .validate()
-                .map_err(|e| to_py(obj.py(), e))?;
+            FrameView::F32(v).validate().map_err(from_core)?;
             Ok(v.to_owned())
         }
         Some(FrameView::U8(v)) => Ok(v.mapv(f32::from)),
         Some(FrameView::U16(v)) => Ok(v.mapv(f32::from)),
-        None => Err(raise(obj.py(), "ShapeError", format!("{what} must be 2-D"))),
+        None => Err(ShapeError::new_err(format!("{what} must be 2-D"))),
     }
 }
 
@@ -399,19 +394,15 @@ pub fn levelset_step<'py>(
     let phi = f32_image(phi, "phi")?;
     let g = f32_image(g, "g")?;
     if phi.dim() != g.dim() {
-        return Err(raise(
-            py,
-            "ShapeError",
-            format!(
-                "phi {:?} and g {:?} must have the same shape",
-                phi.dim(),
-                g.dim()
-            ),
-        ));
+        return Err(ShapeError::new_err(format!(
+            "phi {:?} and g {:?} must have the same shape",
+            phi.dim(),
+            g.dim()
+        )));
     }
     let out = py
         .allow_threads(|| levelset::levelset_step(phi.view(), g.view(), c, dt))
-        .map_err(|e| to_py(py, e))?;
+        .map_err(from_core)?;
     Ok(out.into_pyarray(py))
 }
 
@@ -447,13 +438,13 @@ pub fn shape_split<'py>(
             ("max_column_overlap", max_column_overlap),
         ],
     )?;
-    cfg.validate().map_err(|e| to_py(py, e))?;
+    cfg.validate().map_err(from_core)?;
     let m = MaskArray::extract(region, "region")?;
     let v = m.view();
     let mut labels = Array2::zeros(v.dim());
     py.allow_threads(|| {
         shape::shape_split(v, &cfg, &mut SplitScratch::default(), labels.view_mut())
     })
-    .map_err(|e| to_py(py, e))?;
+    .map_err(from_core)?;
     Ok(labels.into_pyarray(py))
 }

@@ -8,12 +8,12 @@ use ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4};
 use pyo3::prelude::*;
 
-use crate::errors::to_py;
+use crate::errors::from_core;
 use crate::threads;
 
 /// The generator's error as the `ConfigError` of a bad argument.
-fn synth_error(py: Python<'_>, e: synth::Error) -> PyErr {
-    to_py(py, fluxcore::Error::Config(e.to_string()))
+fn synth_error(e: synth::Error) -> PyErr {
+    from_core(fluxcore::Error::Config(e.to_string()))
 }
 
 /// Columns of the box table returned by `synth_scene`.
@@ -45,7 +45,7 @@ pub fn synth_scene<'py>(
     seed: u64,
     objects: bool,
 ) -> PyResult<SceneArrays<'py>> {
-    let scene_name: SceneName = name.parse().map_err(|e| synth_error(py, e))?;
+    let scene_name: SceneName = name.parse().map_err(synth_error)?;
     let rendered = py.allow_threads(|| {
         threads::run(|| {
             if objects {
@@ -55,7 +55,7 @@ pub fn synth_scene<'py>(
             }
         })
     });
-    let s = rendered.map_err(|e| synth_error(py, e))?;
+    let s = rendered.map_err(synth_error)?;
     let mut table = Array2::<i64>::zeros((s.boxes.len(), BOX_COLUMNS));
     for (mut row, b) in table.rows_mut().into_iter().zip(&s.boxes) {
         let values = [
