@@ -1,4 +1,4 @@
-"""Synthetic registered IR + RGB scenes with ground truth (``fluxcore::synth``).
+"""Synthetic registered IR + RGB scenes with ground truth (the ``fluxsynth`` crate).
 
 A stationary camera watches a street: a facade with windows, lamp posts, grass, a sidewalk
 and a two-lane road. People (head, torso, swinging arms and legs) and vehicles move at

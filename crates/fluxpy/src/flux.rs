@@ -244,8 +244,8 @@ impl PyFluxTensor {
         let [h, w] = arr.shape()[..] else {
             return Err(ShapeError::new_err("frame must be 2-D"));
         };
-        // The result's numpy arrays, filled by the detector itself (`push_into`): a copy of
-        // its buffers afterwards was a fifth of a frame's time at 640x480 on 2 threads.
+        // The result's numpy arrays, filled by the detector itself (`push_into`): copying
+        // its buffers afterwards would be a pass over the frame's memory for nothing.
         let trace = self.traces.take(py, h, w);
         let mask = self.masks.take(py, h, w);
         self.traces.keep(&trace);

@@ -8,7 +8,7 @@
 use std::collections::{HashMap, VecDeque};
 use std::ffi::OsString;
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use clap::Args;
@@ -20,7 +20,7 @@ use rayon::prelude::*;
 
 use crate::config::load_pipeline_config;
 use crate::error::{CliError, Result};
-use crate::io::{self, Frame, Staging};
+use crate::io::{self, Frame, Header, Staging};
 
 /// Frames decoded at a time (in parallel).
 const CHUNK: usize = 8;
@@ -356,67 +356,52 @@ pub(crate) fn mot_text(s: &TrackingSummary) -> String {
     out
 }
 
-/// Runs `fluxtrack track`.
-pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
-    let start = Instant::now();
-    let config = match &args.config {
-        Some(p) => load_pipeline_config(p)?,
-        None => PipelineConfig::default(),
+/// The RGB frames paired with `ir_paths`: the same count and the same size as the IR frames.
+fn rgb_inputs(
+    args: &TrackArgs,
+    ir_paths: &[PathBuf],
+    header: Header,
+) -> Result<Option<Vec<PathBuf>>> {
+    let Some(dir) = &args.rgb else {
+        return Ok(None);
     };
-    let ir_paths = io::list_images(&args.ir)?;
-    let inputs: Vec<&std::path::Path> = std::iter::once(args.ir.as_path())
-        .chain(args.rgb.as_deref())
-        .collect();
-    io::check_output_apart(&args.out, &inputs)?;
-    let header = io::check_headers(&ir_paths)?;
-    let rgb_paths = match &args.rgb {
-        Some(dir) => {
-            let paths = io::list_images(dir)?;
-            if paths.len() != ir_paths.len() {
-                return Err(CliError::Usage(format!(
-                    "{} holds {} frames but {} holds {}; IR and RGB frames are paired by \
-                     sorted order, so the counts must agree",
-                    args.ir.display(),
-                    ir_paths.len(),
-                    dir.display(),
-                    paths.len()
-                )));
-            }
-            let h = io::check_headers(&paths)?;
-            if (h.width, h.height) != (header.width, header.height) {
-                return Err(CliError::Usage(format!(
-                    "the RGB frames ({}, ...) are {}x{} but the IR frames ({}, ...) are \
-                     {}x{}; the two must be registered to the same size",
-                    paths[0].display(),
-                    h.width,
-                    h.height,
-                    ir_paths[0].display(),
-                    header.width,
-                    header.height
-                )));
-            }
-            Some(paths)
-        }
-        None => None,
-    };
-    let names = io::output_names(&ir_paths, "masks")?;
-    let n = ir_paths.len();
-    let (width, height) = (header.width as usize, header.height as usize);
-    let mut pipeline = Pipeline::new(config)?;
-    let mut out = Outputs {
-        masks: Staging::create(&args.out, "masks")?,
-        motion: Staging::create(&args.out, "motion")?,
-        overlays: if args.overlays {
-            Some(Staging::create(&args.out, "overlays")?)
-        } else {
-            None
-        },
-        names,
-        width,
-        height,
-        trails: HashMap::new(),
-    };
-    let progress = io::progress_bar(n as u64, "track");
+    let paths = io::list_images(dir)?;
+    if paths.len() != ir_paths.len() {
+        return Err(CliError::Usage(format!(
+            "{} holds {} frames but {} holds {}; IR and RGB frames are paired by \
+             sorted order, so the counts must agree",
+            args.ir.display(),
+            ir_paths.len(),
+            dir.display(),
+            paths.len()
+        )));
+    }
+    let h = io::check_headers(&paths)?;
+    if (h.width, h.height) != (header.width, header.height) {
+        return Err(CliError::Usage(format!(
+            "the RGB frames ({}, ...) are {}x{} but the IR frames ({}, ...) are \
+             {}x{}; the two must be registered to the same size",
+            paths[0].display(),
+            h.width,
+            h.height,
+            ir_paths[0].display(),
+            header.width,
+            header.height
+        )));
+    }
+    Ok(Some(paths))
+}
+
+/// Decodes, tracks and writes every frame into the staging folders of `out`.
+fn track_frames(
+    args: &TrackArgs,
+    pipeline: &mut Pipeline,
+    out: &mut Outputs,
+    ir_paths: &[PathBuf],
+    rgb_paths: Option<&[PathBuf]>,
+    header: Header,
+) -> Result<TrackingSummary> {
+    let progress = io::progress_bar(ir_paths.len() as u64, "track");
     // Backgrounds of the overlays for the frames still in flight.
     let mut backgrounds: VecDeque<Array3<u8>> = VecDeque::new();
     let result = (|| -> Result<TrackingSummary> {
@@ -427,7 +412,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
                 .enumerate()
                 .map(|(k, p)| {
                     let ir = io::decode(p, header)?;
-                    let rgb = match &rgb_paths {
+                    let rgb = match rgb_paths {
                         Some(r) => Some(io::decode_rgb(&r[base + k], header.width, header.height)?),
                         None => None,
                     };
@@ -467,12 +452,12 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         Ok(summary)
     })();
     progress.finish_and_clear();
-    let summary = result?;
-    let t = pipeline.stage_times();
-    let mut events = [0usize; 4];
-    for e in &summary.events {
-        events[e.kind as usize] += 1;
-    }
+    result
+}
+
+/// Writes `tracks.txt` and `events.json`, then publishes everything: all is written and
+/// synced before anything appears in OUT.
+fn publish(args: &TrackArgs, out: Outputs, summary: &TrackingSummary) -> Result<()> {
     let Outputs {
         masks,
         motion,
@@ -480,12 +465,10 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         names,
         ..
     } = out;
-    // Everything is written and synced before anything is published.
-    let tracks =
-        io::StagedFile::write(&args.out.join("tracks.txt"), mot_text(&summary).as_bytes())?;
+    let tracks = io::StagedFile::write(&args.out.join("tracks.txt"), mot_text(summary).as_bytes())?;
     let events_file = io::StagedFile::write(
         &args.out.join("events.json"),
-        events_json(&summary, &names).as_bytes(),
+        events_json(summary, &names).as_bytes(),
     )?;
     io::check_interrupted()?;
     masks.commit()?;
@@ -494,9 +477,54 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         o.commit()?;
     }
     tracks.commit()?;
-    events_file.commit()?;
+    events_file.commit()
+}
+
+/// Runs `fluxtrack track`.
+pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
+    let start = Instant::now();
+    let config = match &args.config {
+        Some(p) => load_pipeline_config(p)?,
+        None => PipelineConfig::default(),
+    };
+    let ir_paths = io::list_images(&args.ir)?;
+    let inputs: Vec<&Path> = std::iter::once(args.ir.as_path())
+        .chain(args.rgb.as_deref())
+        .collect();
+    io::check_output_apart(&args.out, &inputs)?;
+    let header = io::check_headers(&ir_paths)?;
+    let rgb_paths = rgb_inputs(args, &ir_paths, header)?;
+    let names = io::output_names(&ir_paths, "masks")?;
+    let mut pipeline = Pipeline::new(config)?;
+    let mut out = Outputs {
+        masks: Staging::create(&args.out, "masks")?,
+        motion: Staging::create(&args.out, "motion")?,
+        overlays: if args.overlays {
+            Some(Staging::create(&args.out, "overlays")?)
+        } else {
+            None
+        },
+        names,
+        width: header.width as usize,
+        height: header.height as usize,
+        trails: HashMap::new(),
+    };
+    let summary = track_frames(
+        args,
+        &mut pipeline,
+        &mut out,
+        &ir_paths,
+        rgb_paths.as_deref(),
+        header,
+    )?;
+    publish(args, out, &summary)?;
+    let t = pipeline.stage_times();
+    let mut events = [0usize; 4];
+    for e in &summary.events {
+        events[e.kind as usize] += 1;
+    }
     Ok(TrackSummary {
-        frames: n,
+        frames: ir_paths.len(),
         wall: start.elapsed(),
         stages: [t.motion, t.segment, t.track],
         objects: summary.trajectories.len(),

@@ -1,0 +1,388 @@
+//! End-to-end tests of `fluxtrack synth` and `fluxtrack track`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers outside #[test] fns
+
+mod common;
+
+use std::fs;
+use std::path::Path;
+use std::process::Output;
+
+use common::*;
+
+/// Reads `DIR/gt/gt.txt` as rows of 9 numbers.
+fn read_gt(path: &Path) -> Vec<[f64; 9]> {
+    fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            assert_eq!(v.len(), 9, "{line}");
+            v.try_into().unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn synth_writes_a_mot_sequence_with_cdnet_masks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "8",
+        "--size",
+        "96x72",
+        "--seed",
+        "5",
+    ]);
+    assert_ok(&o);
+    assert!(
+        stdout(&o).contains("crossing: 8 frames of 96x72"),
+        "{}",
+        stdout(&o)
+    );
+    assert_eq!(names(&out), ["gt", "gt_masks", "ir", "rgb", "seqinfo.ini"]);
+    let frames: Vec<String> = (1..=8).map(|i| format!("{i:06}.png")).collect();
+    for sub in ["ir", "rgb", "gt_masks"] {
+        assert_eq!(names(&out.join(sub)), frames, "{sub}");
+    }
+    let ir = image::open(out.join("ir/000001.png")).unwrap();
+    assert_eq!(
+        (ir.color(), ir.width(), ir.height()),
+        (image::ColorType::L8, 96, 72)
+    );
+    let rgb = image::open(out.join("rgb/000001.png")).unwrap();
+    assert_eq!(rgb.color(), image::ColorType::Rgb8);
+    let rgb = rgb.into_rgb8();
+    assert!(
+        rgb.pixels().any(|p| p[0] != p[1] || p[1] != p[2]),
+        "not in colour"
+    );
+
+    let gt = read_gt(&out.join("gt/gt.txt"));
+    assert!(!gt.is_empty());
+    let mut ids: Vec<u32> = gt.iter().map(|r| r[1] as u32).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(ids, [1, 2, 3]);
+    for r in &gt {
+        let [frame, _, x, y, w, h, conf, class, vis] = *r;
+        assert!((1.0..=8.0).contains(&frame));
+        assert!(x >= 0.0 && y >= 0.0 && w >= 1.0 && h >= 1.0);
+        assert!(x + w <= 96.0 && y + h <= 72.0);
+        assert_eq!((conf, class), (1.0, 1.0), "pedestrians only in crossing");
+        assert!(vis > 0.0 && vis <= 1.0);
+    }
+    // Every object pixel of a mask lies in one of that frame's boxes.
+    for frame in [1u32, 8] {
+        let mask = read_mask(&out.join(format!("gt_masks/{frame:06}.png")));
+        assert!(mask.pixels().all(|p| [0, 50, 170, 255].contains(&p[0])));
+        let boxes: Vec<&[f64; 9]> = gt.iter().filter(|r| r[0] == f64::from(frame)).collect();
+        assert_eq!(boxes.len(), 3);
+        for (x, y, p) in mask.enumerate_pixels() {
+            if p[0] == 255 {
+                let (x, y) = (f64::from(x), f64::from(y));
+                assert!(
+                    boxes
+                        .iter()
+                        .any(|b| x >= b[2] && x < b[2] + b[4] && y >= b[3] && y < b[3] + b[5]),
+                    "frame {frame}: object pixel ({x}, {y}) outside every box"
+                );
+            }
+        }
+    }
+    let ini = fs::read_to_string(out.join("seqinfo.ini")).unwrap();
+    for line in [
+        "[Sequence]",
+        "name=crossing",
+        "imDir=ir",
+        "frameRate=30",
+        "seqLength=8",
+        "imWidth=96",
+        "imHeight=72",
+        "imExt=.png",
+    ] {
+        assert!(ini.lines().any(|l| l == line), "{line} not in {ini}");
+    }
+    // The same arguments give the same files; a rerun replaces the sequence.
+    let first = fs::read(out.join("ir/000004.png")).unwrap();
+    assert_ok(&fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "8",
+        "--size",
+        "96x72",
+        "--seed",
+        "5",
+    ]));
+    assert_eq!(fs::read(out.join("ir/000004.png")).unwrap(), first);
+    assert_eq!(names(&out), ["gt", "gt_masks", "ir", "rgb", "seqinfo.ini"]);
+}
+
+#[test]
+fn synth_vehicles_are_mot_class_3() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("traffic");
+    let o = fluxtrack(&[
+        "synth",
+        "traffic",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "4",
+        "--size",
+        "96x72",
+    ]);
+    assert_ok(&o);
+    let classes: Vec<f64> = read_gt(&out.join("gt/gt.txt"))
+        .iter()
+        .map(|r| r[7])
+        .collect();
+    assert!(
+        classes.contains(&3.0) && classes.contains(&1.0),
+        "{classes:?}"
+    );
+}
+
+#[test]
+fn synth_rejects_bad_names_and_sizes_writing_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let o = fluxtrack(&["synth", "highway", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.starts_with("error: ") && err.contains("\"highway\""),
+        "{err}"
+    );
+    for name in [
+        "crossing",
+        "side_by_side",
+        "shadows",
+        "camouflage",
+        "traffic",
+    ] {
+        assert!(err.contains(name), "{name} not listed: {err}");
+    }
+    assert!(!out.exists());
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        out.to_str().unwrap(),
+        "--size",
+        "32x24",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("too small"), "{}", stderr(&o));
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--frames"), "{}", stderr(&o));
+    assert!(!out.exists());
+    // An output path that is a file.
+    let file = tmp.path().join("file");
+    fs::write(&file, "x").unwrap();
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        file.to_str().unwrap(),
+        "--frames",
+        "2",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("not a folder"), "{}", stderr(&o));
+}
+
+#[test]
+fn synth_help_lists_the_options_and_scenes() {
+    let o = fluxtrack(&["synth", "--help"]);
+    assert_ok(&o);
+    let help = stdout(&o);
+    for word in [
+        "--out",
+        "--frames",
+        "--size",
+        "--seed",
+        "--threads",
+        "crossing",
+        "traffic",
+    ] {
+        assert!(help.contains(word), "{word} missing from help");
+    }
+}
+
+/// Writes the generated crossing scene (IR, RGB, ground truth) into `dir`.
+fn synth_scene(dir: &Path, frames: u32) {
+    let o = fluxtrack(&[
+        "synth",
+        "crossing",
+        "--out",
+        dir.to_str().unwrap(),
+        "--frames",
+        &frames.to_string(),
+    ]);
+    assert_ok(&o);
+}
+
+fn track(ir: &Path, rgb: Option<&Path>, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "track".to_string(),
+        "--ir".into(),
+        ir.to_str().unwrap().into(),
+        "--out".into(),
+        out.to_str().unwrap().into(),
+    ];
+    if let Some(r) = rgb {
+        args.push("--rgb".into());
+        args.push(r.to_str().unwrap().into());
+    }
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    fluxtrack(&refs)
+}
+
+#[test]
+fn track_writes_masks_motion_tracks_events_and_overlays() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 90);
+    let out = tmp.path().join("out");
+    let o = track(
+        &scene.join("ir"),
+        Some(&scene.join("rgb")),
+        &out,
+        &["--overlays", "--threads", "2"],
+    );
+    assert_ok(&o);
+    let summary = stdout(&o);
+    for needle in [
+        "90 frames",
+        "segmentation",
+        "tracking",
+        "3 objects",
+        "merges",
+    ] {
+        assert!(summary.contains(needle), "{needle:?} not in {summary}");
+    }
+    for sub in ["masks", "motion", "overlays"] {
+        let files = names(&out.join(sub));
+        assert_eq!(files.len(), 90, "{sub}");
+        assert_eq!(files[0], "000001.png");
+    }
+    let overlay = image::open(out.join("overlays/000030.png")).unwrap();
+    assert_eq!(overlay.color(), image::ColorType::Rgb8);
+    // Every ground-truth person of a frame is matched by a track box with IoU >= 0.5, and
+    // each ground-truth id is followed by a single track id throughout.
+    let gt = mot_rows(&scene.join("gt/gt.txt"));
+    let pred = mot_rows(&out.join("tracks.txt"));
+    let iou = |a: &(u32, u32, f64, f64, f64, f64), b: &(u32, u32, f64, f64, f64, f64)| {
+        let ix = (a.2 + a.4).min(b.2 + b.4) - a.2.max(b.2);
+        let iy = (a.3 + a.5).min(b.3 + b.5) - a.3.max(b.3);
+        let inter = ix.max(0.0) * iy.max(0.0);
+        inter / (a.4 * a.5 + b.4 * b.5 - inter)
+    };
+    let mut matched = 0;
+    let mut ids: std::collections::HashMap<u32, std::collections::HashMap<u32, usize>> =
+        Default::default();
+    for g in &gt {
+        let best = pred
+            .iter()
+            .filter(|p| p.0 == g.0)
+            .max_by(|a, b| iou(g, a).total_cmp(&iou(g, b)))
+            .filter(|p| iou(g, p) >= 0.5);
+        if let Some(p) = best {
+            matched += 1;
+            *ids.entry(g.1).or_default().entry(p.1).or_default() += 1;
+        }
+    }
+    assert!(
+        matched as f64 >= 0.95 * gt.len() as f64,
+        "{matched} of {}",
+        gt.len()
+    );
+    // Each person is followed by one track id (the best-overlap box may belong to the
+    // other member for a frame or two of the occlusion), a different one for each person.
+    let mut majors = Vec::new();
+    for counts in ids.values() {
+        let total: usize = counts.values().sum();
+        let (&major, &n) = counts.iter().max_by_key(|(_, &n)| n).unwrap();
+        assert!(n as f64 >= 0.95 * total as f64, "{ids:?}");
+        majors.push(major);
+    }
+    majors.sort_unstable();
+    majors.dedup();
+    assert_eq!(majors.len(), ids.len(), "{ids:?}");
+    let events = fs::read_to_string(out.join("events.json")).unwrap();
+    assert!(events.contains("\"kind\": \"merge\""), "{events}");
+    assert!(events.contains("\"kind\": \"split\""), "{events}");
+    assert!(events.contains("\"image\": \"000001\""), "{events}");
+}
+
+#[test]
+fn track_without_rgb_works() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 30);
+    let out = tmp.path().join("out");
+    assert_ok(&track(&scene.join("ir"), None, &out, &[]));
+    assert_eq!(names(&out.join("masks")).len(), 30);
+    assert!(!out.join("overlays").exists());
+}
+
+#[test]
+fn track_rejects_bad_pairs_and_configs_leaving_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 12);
+    // One RGB frame fewer than IR.
+    let rgb = tmp.path().join("rgb_short");
+    fs::create_dir_all(&rgb).unwrap();
+    for name in names(&scene.join("rgb")).iter().take(11) {
+        fs::copy(scene.join("rgb").join(name), rgb.join(name)).unwrap();
+    }
+    let out = tmp.path().join("out");
+    let o = track(&scene.join("ir"), Some(&rgb), &out, &[]);
+    assert_fails(&o, &out, &["12 frames", "11", "counts"]);
+    assert!(!out.join("masks").exists());
+    // RGB frames of another size.
+    let small = tmp.path().join("rgb_small");
+    write_frames(&small, 12, |i| format!("{i:06}.png"));
+    let o = track(&scene.join("ir"), Some(&small), &out, &[]);
+    assert_fails(&o, &out, &["96x64", "320x240", "registered"]);
+    assert!(!out.join("masks").exists() && !out.join("tracks.txt").exists());
+    // A config with an unknown key.
+    let cfg = tmp.path().join("bad.toml");
+    fs::write(&cfg, "[track]\nmax_coats = 3\n").unwrap();
+    let o = track(
+        &scene.join("ir"),
+        None,
+        &out,
+        &["--config", cfg.to_str().unwrap()],
+    );
+    assert_fails(&o, &out, &["bad.toml", "max_coats"]);
+    // A good config is used.
+    fs::write(&cfg, "[track]\nmin_duration = 1000\n").unwrap();
+    let o = track(
+        &scene.join("ir"),
+        None,
+        &out,
+        &["--config", cfg.to_str().unwrap()],
+    );
+    assert_ok(&o);
+    assert!(stdout(&o).contains("0 objects"), "{}", stdout(&o));
+    assert_eq!(fs::read_to_string(out.join("tracks.txt")).unwrap(), "");
+}
