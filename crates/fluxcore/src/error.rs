@@ -55,6 +55,31 @@ pub enum Error {
         /// The value found there.
         value: f32,
     },
+    /// A floating-point frame holds a value too large to compute with in f32.
+    #[error(
+        "frame holds {value:e} at row {row}, column {col}, beyond the {limit:e} that float \
+         input may reach (its squared derivatives would overflow float32); rescale the input"
+    )]
+    OutOfRange {
+        /// Row of the first such pixel.
+        row: usize,
+        /// Column of the first such pixel.
+        col: usize,
+        /// The value found there.
+        value: f32,
+        /// The largest magnitude accepted.
+        limit: f32,
+    },
+    /// A video (a stack of frames) holds no frames.
+    #[error("the video has no frames (shape {frames}x{height}x{width})")]
+    EmptyVideo {
+        /// Frames in the video (0).
+        frames: usize,
+        /// Its height.
+        height: usize,
+        /// Its width.
+        width: usize,
+    },
     /// Two inputs that must have the same size (IR and colour frame, frame and mask) do not.
     #[error(
         "{what} is {got_height}x{got_width} but the IR frame is {expected_height}x{expected_width}; \

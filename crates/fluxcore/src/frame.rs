@@ -268,14 +268,32 @@ pub type OwnedColor = Pixels<Owned<Ix3>>;
 /// A borrowed `T x H x W` video of one of the accepted pixel types.
 pub type VideoView<'a> = Pixels<Video<'a>>;
 
-/// The first non-finite value of a float array, for [`Error::NonFinite`].
+/// The largest magnitude a float input pixel may have. The stages square and multiply
+/// derivatives of the input (the flux tensor's energies, the colour structure tensor's
+/// determinant, a fourth power of the gradient), which overflow f32 well below its maximum;
+/// 1e8 leaves them all finite, and real sensor units (grey levels, counts, kelvin,
+/// radiance) stay far below it.
+pub const FLOAT_INPUT_LIMIT: f32 = 1e8;
+
+/// The first non-finite value, or the first beyond [`FLOAT_INPUT_LIMIT`], of a float array.
 fn check_finite<D: Dimension>(a: &ArrayView<'_, f32, D>) -> Result<()> {
-    // Fast path first: a whole-array `all` vectorises; locate the culprit only on failure.
-    if !a.iter().all(|v| v.is_finite()) {
-        if let Some((idx, &value)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+    // Fast path first: a whole-array `all` vectorises (NaN fails the comparison too);
+    // locate the culprit only on failure.
+    let in_range = |v: &f32| v.abs() <= FLOAT_INPUT_LIMIT;
+    if !a.iter().all(in_range) {
+        if let Some((idx, &value)) = a.indexed_iter().find(|(_, v)| !in_range(v)) {
             let idx = idx.into_dimension();
             let (row, col) = (idx[0], idx[1]);
-            return Err(Error::NonFinite { row, col, value });
+            return Err(if value.is_finite() {
+                Error::OutOfRange {
+                    row,
+                    col,
+                    value,
+                    limit: FLOAT_INPUT_LIMIT,
+                }
+            } else {
+                Error::NonFinite { row, col, value }
+            });
         }
     }
     Ok(())
@@ -329,7 +347,8 @@ impl<'a> FrameView<'a> {
         dispatch!(self, a => a[(y, x)].to_f32())
     }
 
-    /// Checks that the frame is non-empty and, for floats, finite.
+    /// Checks that the frame is non-empty and, for floats, finite and within
+    /// [`FLOAT_INPUT_LIMIT`].
     pub fn validate(&self) -> Result<()> {
         let (height, width) = self.dim();
         if height == 0 || width == 0 {
@@ -355,7 +374,8 @@ impl<'a> ColorView<'a> {
         dispatch!(self, a => [0, 1, 2].map(|c| a[(y, x, c)].to_f32()))
     }
 
-    /// Checks that the frame is non-empty with 3 channels and, for floats, finite.
+    /// Checks that the frame is non-empty with 3 channels and, for floats, finite and within
+    /// [`FLOAT_INPUT_LIMIT`].
     pub fn validate(&self) -> Result<()> {
         let (height, width, channels) = dispatch!(self, a => a.dim());
         if height == 0 || width == 0 {

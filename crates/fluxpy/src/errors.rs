@@ -115,9 +115,10 @@ pub fn from_core(e: Error) -> PyErr {
         | Error::ShapeMismatch { .. }
         | Error::SizeMismatch { .. }
         | Error::ArrayShape { .. }
+        | Error::EmptyVideo { .. }
         | Error::OutputSize { .. } => ShapeError::new_err(msg),
         Error::DtypeMismatch { .. } => DtypeError::new_err(msg),
         Error::Modality { .. } => ModalityError::new_err(msg),
-        Error::NonFinite { .. } => NonFiniteError::new_err(msg),
+        Error::NonFinite { .. } | Error::OutOfRange { .. } => NonFiniteError::new_err(msg),
     }
 }

@@ -156,6 +156,16 @@ fn unobserved(array: &Bound<'_, PyAny>) -> bool {
     check().unwrap_or(false)
 }
 
+/// The builtin `slice` type.
+fn builtin_slice(py: Python<'_>) -> PyResult<&Bound<'_, PyAny>> {
+    static SLICE: GILOnceCell<Py<PyAny>> = GILOnceCell::new();
+    SLICE
+        .get_or_try_init(py, || {
+            py.import("builtins")?.getattr("slice").map(Bound::unbind)
+        })
+        .map(|s| s.bind(py))
+}
+
 /// A zeroed `(h, w)` array whose data starts a cache line: a view into a slightly longer
 /// one. numpy's large arrays start 16 bytes into a line, so every 64-byte block the detector
 /// wrote into one straddled two lines. Falls back to a plain array if the view fails.
@@ -165,7 +175,8 @@ fn zeros_aligned<T: Element>(py: Python<'_>, h: usize, w: usize) -> Bound<'_, Py
     let aligned = || -> PyResult<Bound<'_, PyArray2<T>>> {
         let flat = numpy::PyArray1::<T>::zeros(py, n + LINE / size, false);
         let skip = elements_to_line(flat.data() as usize, size);
-        let slice = pyo3::types::PySlice::new(py, skip as isize, (skip + n) as isize, 1);
+        // Python's own `slice`: pyo3 0.23's PySlice::new never releases its three ints.
+        let slice = builtin_slice(py)?.call1((skip, skip + n))?;
         let view = flat.get_item(slice)?.call_method1("reshape", ((h, w),))?;
         Ok(view.downcast_into::<PyArray2<T>>()?)
     };

@@ -626,7 +626,14 @@ impl FluxTensor {
     /// Returns the traces and masks, `T x H x W`.
     pub fn process_video(&mut self, video: VideoView<'_>) -> Result<(Array3<f32>, Array3<bool>)> {
         let (t, h, w) = video.dim();
-        if t == 0 || h == 0 || w == 0 {
+        if t == 0 {
+            return Err(Error::EmptyVideo {
+                frames: t,
+                height: h,
+                width: w,
+            });
+        }
+        if h == 0 || w == 0 {
             return Err(Error::EmptyFrame {
                 height: h,
                 width: w,

@@ -162,6 +162,17 @@ fn bad_frames_are_rejected_and_detector_stays_usable() {
         ft.push(FrameView::F32(d.view())),
         Err(Error::NonFinite { row: 3, col: 4, .. })
     ));
+    d[[3, 4]] = f32::NEG_INFINITY;
+    assert!(matches!(
+        ft.push(FrameView::F32(d.view())),
+        Err(Error::NonFinite { row: 3, col: 4, .. })
+    ));
+    d[[3, 4]] = 0.0;
+    d[[2, 5]] = -2.0 * crate::frame::FLOAT_INPUT_LIMIT;
+    assert!(matches!(
+        ft.push(FrameView::F32(d.view())),
+        Err(Error::OutOfRange { row: 2, col: 5, .. })
+    ));
     let e = Array2::<u8>::zeros((0, 12));
     assert!(matches!(
         ft.push(FrameView::U8(e.view())),
