@@ -383,8 +383,10 @@ def test_non_finite(bad: float) -> None:
 def test_empty_arrays() -> None:
     with pytest.raises(fluxpy.ShapeError, match="no pixels"):
         fluxpy.FluxTensor().push(np.zeros((0, 30), np.uint8))
-    with pytest.raises(fluxpy.ShapeError, match="no pixels"):
+    with pytest.raises(fluxpy.ShapeError, match="the video has no frames"):
         fluxpy.flux_video(np.zeros((0, 20, 30), np.uint8))
+    with pytest.raises(fluxpy.ShapeError, match="no pixels"):
+        fluxpy.flux_video(np.zeros((4, 0, 30), np.uint8))
 
 
 def test_unsupported_dtypes_and_objects() -> None:
