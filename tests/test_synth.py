@@ -32,7 +32,15 @@ def near_objects(s: synth.SynthScene, radius: int) -> np.ndarray:
 
 
 def test_scene_names() -> None:
-    assert synth.SCENES == ("crossing", "side_by_side", "shadows", "camouflage", "traffic")
+    assert synth.SCENES == (
+        "crossing",
+        "side_by_side",
+        "shadows",
+        "camouflage",
+        "traffic",
+        "noisy",
+        "cold",
+    )
     assert fluxpy.synth is synth
 
 

@@ -5,7 +5,7 @@ and a two-lane road. People (head, torso, swinging arms and legs) and vehicles m
 different speeds; the scenes reproduce what the paper (Sections I and VII) says makes real
 recordings hard: moving cast shadows and a sweeping cloud shadow in RGB only, static IR hot
 spots (lit windows, lamp posts, warm ground), a dark halo around warm objects, low IR SNR
-(noise sigma 3.5 grey levels), objects that are not warmer than their surroundings or that
+(noise sigma 3.5 grey levels, 8 in the "noisy" scene), objects that are not warmer than their surroundings or that
 have the background's colour, people walking side by side, and people crossing.
 
 >>> from fluxpy import synth
@@ -186,7 +186,10 @@ def scene(
         "shadows" (long moving cast shadows and a cloud shadow sweeping across most of the
         frame, RGB only), "camouflage" (one person faint in IR but colourful, one in the
         grass's colour but warm), "traffic" (cars and a van at different speeds, a
-        pedestrian).
+        pedestrian), "noisy" (three people modestly warmer than the ground, IR noise sigma 8
+        and a column pattern of sigma 4), "cold" (three people hard in IR: a torso at the
+        ground's temperature, one colder than the ground, one whose contrast fades to 5 %
+        in frames 40-100 of 120, scaled with n_frames).
     n_frames : int
         Number of frames T, at least 1.
     size : (int, int)

@@ -4,7 +4,7 @@
 use std::f64::consts::TAU;
 
 use super::layout::air;
-use super::scenes::{Actor, Body, Camouflage, Look, Part, PersonIr, PersonLook, Rgb, VehicleLook};
+use super::scenes::{Actor, Body, Look, Part, PersonIr, PersonLook, Rgb, VehicleLook};
 use super::shapes::{Rect, Shape};
 use super::{splitmix64, ObjectClass};
 
@@ -65,7 +65,7 @@ impl Actor {
 }
 
 fn jitter_person(mut look: PersonLook, j: &mut Jitter) -> PersonLook {
-    if look.camouflage != Camouflage::None {
+    if !look.camouflage.jittered() {
         return look;
     }
     look.shirt = j.colour(look.shirt, 25.0);

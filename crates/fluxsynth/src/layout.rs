@@ -12,6 +12,9 @@ pub(super) const FACADE_END: f64 = 52.0;
 pub(super) const SIDEWALK: (f64, f64) = (100.0, 165.0);
 /// Top and bottom of the road (two lanes).
 pub(super) const ROAD: (f64, f64) = (170.0, 230.0);
+/// IR offset of the sidewalk over the temperature field, grey levels (what a walker at the
+/// ground's temperature shows).
+pub(super) const SIDEWALK_IR: f64 = 2.0;
 /// Centre line of the road (dashed).
 const ROAD_CENTRE: f64 = 199.0;
 
@@ -133,7 +136,7 @@ fn material_ir(m: Material) -> f64 {
         Material::Window { lit: true } => IR_LIT_WINDOW,
         Material::Window { lit: false } => -10.0,
         Material::Grass => -8.0,
-        Material::Sidewalk => 2.0,
+        Material::Sidewalk => SIDEWALK_IR,
         Material::Curb => 4.0,
         Material::Road => 10.0,
         Material::Marking => 4.0,

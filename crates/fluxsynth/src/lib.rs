@@ -6,8 +6,9 @@
 //! paper (Sections I and VII) says makes real recordings hard: moving cast shadows and
 //! cloud shadows in the visible channel, static IR hot spots (lamp posts, lit windows,
 //! warm ground), the "halo" of uncooled sensors, low IR signal-to-noise ratio, objects
-//! that are not hotter than their surroundings, people walking side by side, and people
-//! crossing. [`moving_pattern`] is the older, single-channel stand-in.
+//! that are not hotter than their surroundings (or colder, or only in part), people
+//! walking side by side, and people crossing. [`moving_pattern`] is the older,
+//! single-channel stand-in.
 //!
 //! # Rendering model
 //!
@@ -39,7 +40,10 @@
 //!   the background gets a **halo**, `-0.35 x contrast x (1 - d/7)^2` at distance `d`
 //!   (reference pixels) from the outline: a dark ring around warm objects, a bright one
 //!   around cold ones. The sensor adds a static column pattern (fixed-pattern noise,
-//!   sigma 1) and per-frame noise of sigma [`IR_NOISE_SIGMA`] (low SNR).
+//!   sigma [`IR_FPN_SIGMA`]) and per-frame noise of sigma [`IR_NOISE_SIGMA`] (low SNR);
+//!   the `noisy` scene's sensor is worse ([`NOISY_IR_FPN_SIGMA`],
+//!   [`NOISY_IR_NOISE_SIGMA`]). In the `cold` scene one walker's contrast fades for a
+//!   stretch of frames that scales with the sequence's length (frames 40 to 100 of 120).
 //! - **RGB appearance**: object colours (clothes, skin, paint). **Cast shadows**: with the
 //!   sun of a scene, a point `h` pixels above the ground at `(x, foot)` casts its shadow
 //!   at `(x + kx h, foot + ky h)`, a darkened, sheared copy of the silhouette on the
@@ -60,8 +64,8 @@
 //! the pixels of its whole silhouette, occluded or outside the frame ones included).
 //!
 //! The seed changes the noise and, per instance, small variations of colour and IR
-//! contrast (not for the camouflaged walkers); the background, the paths, the gait and
-//! hence the labels do not depend on it.
+//! contrast (not for the camouflaged walkers, nor the `cold` scene's); the background, the
+//! paths, the gait and hence the labels do not depend on it.
 
 mod error;
 mod figures;
@@ -86,8 +90,17 @@ const REF_HEIGHT: f64 = 240.0;
 
 /// Frame rate the speeds are designed for, frames per second.
 pub const FRAME_RATE: u32 = 30;
-/// Standard deviation of the per-frame IR sensor noise, grey levels.
+/// Standard deviation of the per-frame IR sensor noise, grey levels (every scene but
+/// [`SceneName::Noisy`]).
 pub const IR_NOISE_SIGMA: f64 = 3.5;
+/// Standard deviation of the IR sensor's static column offsets (fixed-pattern noise),
+/// grey levels (every scene but [`SceneName::Noisy`]).
+pub const IR_FPN_SIGMA: f64 = 1.0;
+/// Standard deviation of the per-frame IR noise of [`SceneName::Noisy`].
+pub const NOISY_IR_NOISE_SIGMA: f64 = 8.0;
+/// Standard deviation of the static column offsets of [`SceneName::Noisy`]: the same
+/// pattern as the other scenes', four times as strong.
+pub const NOISY_IR_FPN_SIGMA: f64 = 4.0;
 /// Standard deviation of the per-frame RGB noise, per channel.
 pub const RGB_NOISE_SIGMA: f64 = 1.5;
 /// Smallest frame width [`scene`] accepts.
@@ -127,16 +140,27 @@ pub enum SceneName {
     Camouflage,
     /// Cars and a van at different speeds in two lanes, and a pedestrian.
     Traffic,
+    /// Three walkers only modestly warmer than the ground, seen by a noisy IR sensor
+    /// (per-frame noise [`NOISY_IR_NOISE_SIGMA`], column pattern [`NOISY_IR_FPN_SIGMA`]);
+    /// normal colours.
+    Noisy,
+    /// Three walkers hard to see in IR, plain in colour: one with a torso at the ground's
+    /// temperature (warm head and legs), one colder than the ground, and one whose IR
+    /// contrast fades to 5 % in frames 40 to 100 of 120 (scaled with the sequence's
+    /// length) and returns.
+    Cold,
 }
 
 impl SceneName {
     /// Every scene, in a fixed order.
-    pub const ALL: [SceneName; 5] = [
+    pub const ALL: [SceneName; 7] = [
         SceneName::Crossing,
         SceneName::SideBySide,
         SceneName::Shadows,
         SceneName::Camouflage,
         SceneName::Traffic,
+        SceneName::Noisy,
+        SceneName::Cold,
     ];
 
     /// The scene's name: lowercase, as parsed by [`FromStr`].
@@ -147,6 +171,8 @@ impl SceneName {
             SceneName::Shadows => "shadows",
             SceneName::Camouflage => "camouflage",
             SceneName::Traffic => "traffic",
+            SceneName::Noisy => "noisy",
+            SceneName::Cold => "cold",
         }
     }
 
@@ -171,6 +197,14 @@ impl SceneName {
             }
             SceneName::Traffic => {
                 "cars and a van at different speeds in two lanes, and a pedestrian"
+            }
+            SceneName::Noisy => {
+                "three people only modestly warmer than the ground, seen by a noisy IR sensor \
+                 (noise sigma 8, column pattern sigma 4)"
+            }
+            SceneName::Cold => {
+                "three people hard to see in IR: a torso at the ground's temperature, one \
+                 colder than the ground, one fading to 5 % contrast in frames 40-100 of 120"
             }
         }
     }
@@ -364,19 +398,21 @@ fn render_scene(
     let spec = scenes::spec(name);
     let bg = layout::background(height, width);
     // Column non-uniformity of the IR sensor: static, the same for every seed.
+    let fpn_sigma = spec.sensor.fpn as f32;
     let fpn: Vec<f32> = (0..width)
         .map(|c| {
             let bits = splitmix64(0xf1ed_0000 ^ c as u64);
             let sum: f32 = (0..4)
                 .map(|k| ((bits >> (16 * k)) & 0xffff) as f32 / 65536.0 - 0.5)
                 .sum();
-            sum * 3f32.sqrt()
+            sum * 3f32.sqrt() * fpn_sigma
         })
         .collect();
     let renderer = render::Renderer {
         spec: &spec,
         bg: &bg,
         fpn,
+        n_frames,
         height,
         width,
         seed,

@@ -4,11 +4,11 @@
 use ndarray::{ArrayViewMut2, ArrayViewMut3};
 
 use super::layout::Background;
-use super::scenes::{bodies, in_shadow, shadow_bounds, Body, SceneSpec, HALO_REACH};
+use super::scenes::{bodies, fade, in_shadow, shadow_bounds, Body, SceneSpec, HALO_REACH};
 use super::shapes::Rect;
 use super::{
     splitmix64, GtBox, CDNET_BACKGROUND, CDNET_BOUNDARY, CDNET_OBJECT, CDNET_SHADOW,
-    IR_NOISE_SIGMA, RGB_NOISE_SIGMA,
+    RGB_NOISE_SIGMA,
 };
 
 /// Which layers to draw (the tests switch them off one at a time).
@@ -36,6 +36,8 @@ pub(super) struct Renderer<'a> {
     pub bg: &'a Background,
     /// Static column offsets of the IR sensor (fixed-pattern noise), grey levels.
     pub fpn: Vec<f32>,
+    /// Length of the sequence (the IR fade's frames scale with it).
+    pub n_frames: usize,
     pub height: usize,
     pub width: usize,
     pub seed: u64,
@@ -119,11 +121,12 @@ impl Renderer<'_> {
             rgb: self.bg.rgb.clone(),
             labels: vec![0u32; h * w],
         };
-        let objects = if self.layers.objects {
+        let mut objects = if self.layers.objects {
             bodies(self.spec, t, self.seed)
         } else {
             Vec::new()
         };
+        fade(self.spec, &mut objects, t, self.n_frames);
         for b in &objects {
             self.halo(b, &mut p.ir);
         }
@@ -156,7 +159,7 @@ impl Renderer<'_> {
         let rgb_key = splitmix64(splitmix64(self.seed ^ 0x00c0_10e5_u64) ^ splitmix64(t as u64));
         let dark = sun.map_or([1.0; 3], |s| s.dark.map(|d| d as f32));
         let (sx, sy) = (self.sx(), self.sy());
-        let sigma_ir = IR_NOISE_SIGMA as f32;
+        let sigma_ir = self.spec.sensor.noise as f32;
         let sigma_rgb = RGB_NOISE_SIGMA as f32;
         let mut out_ir = vec![0u8; h * w];
         let mut out_rgb = vec![0u8; h * w * 3];

@@ -1,12 +1,16 @@
-//! The five scenes: who walks or drives where, how they look in IR and RGB, the sun (cast
-//! shadows) and the cloud. Everything is in reference coordinates (320 x 240 pixels) and
-//! frames (30 frames per second), mapped to the requested frame size by the renderer.
+//! The seven scenes: who walks or drives where, how they look in IR and RGB, the sun (cast
+//! shadows), the cloud and the IR sensor's noise. Everything is in reference coordinates
+//! (320 x 240 pixels) and frames (30 frames per second), mapped to the requested frame
+//! size by the renderer.
 
 use std::f64::consts::PI;
 
-use super::layout::value_noise;
+use super::layout::{value_noise, SIDEWALK_IR};
 use super::shapes::{Rect, Shape};
-use super::{ObjectClass, SceneName, REF_HEIGHT, REF_WIDTH};
+use super::{
+    ObjectClass, SceneName, IR_FPN_SIGMA, IR_NOISE_SIGMA, NOISY_IR_FPN_SIGMA, NOISY_IR_NOISE_SIGMA,
+    REF_HEIGHT, REF_WIDTH,
+};
 
 pub(super) const HALO_REACH: f64 = 7.0;
 
@@ -78,6 +82,20 @@ pub(super) enum Camouflage {
     IrFaint,
     /// Colour matching the background; strong IR contrast.
     ColourMatched,
+    /// Only modestly warmer than the background (the `noisy` scene's walkers); normal
+    /// colours.
+    IrLow,
+    /// IR contrast split by a torso at the ground's temperature, inverted, or fading for a
+    /// while (the `cold` scene); strong colours.
+    IrIrregular,
+}
+
+impl Camouflage {
+    /// Whether the instances get the seed's small variations of colour and IR contrast:
+    /// not where a test relies on the exact contrasts.
+    pub fn jittered(self) -> bool {
+        matches!(self, Camouflage::None | Camouflage::IrLow)
+    }
 }
 
 /// IR contrasts of a person's parts over the ambient temperature, grey levels.
@@ -164,12 +182,69 @@ impl Cloud {
     }
 }
 
-/// A scene: its actors, sunlight and cloud.
+/// The IR sensor's noise: per-frame noise and a static per-column offset (fixed-pattern
+/// noise), both standard deviations in grey levels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Sensor {
+    pub noise: f64,
+    pub fpn: f64,
+}
+
+impl Sensor {
+    /// Every scene's but `noisy`'s.
+    pub const NORMAL: Sensor = Sensor {
+        noise: IR_NOISE_SIGMA,
+        fpn: IR_FPN_SIGMA,
+    };
+}
+
+/// Sequence length the fade's frames are given for; it scales with the sequence.
+const FADE_FRAMES: f64 = 120.0;
+
+/// A stretch of frames in which one actor's IR contrast over the ground fades to `level`
+/// (clothing that has taken the ground's temperature, or a sensor recalibrating), then
+/// returns. The frames are those of a [`FADE_FRAMES`]-frame sequence, scaled to the
+/// rendered one: the fade falls at the same point of a sequence of any length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Fade {
+    /// Index of the actor (all its instances fade).
+    pub actor: usize,
+    /// First and last frame at `level`.
+    pub from: f64,
+    pub to: f64,
+    /// Frames of the linear ramps down before `from` and up after `to`.
+    pub ramp: f64,
+    /// What remains of the contrast over the ground.
+    pub level: f64,
+    /// IR offset of the ground over the temperature field, which the contrast fades to.
+    pub ground: f64,
+}
+
+impl Fade {
+    /// The fraction of the contrast kept in frame `t` of `n_frames`.
+    pub fn gain(&self, t: usize, n_frames: usize) -> f64 {
+        let k = n_frames as f64 / FADE_FRAMES;
+        let (from, to, ramp) = (self.from * k, self.to * k, (self.ramp * k).max(1e-9));
+        let t = t as f64;
+        let depth = if t < from {
+            1.0 - (from - t) / ramp
+        } else if t > to {
+            1.0 - (t - to) / ramp
+        } else {
+            1.0
+        };
+        1.0 - depth.clamp(0.0, 1.0) * (1.0 - self.level)
+    }
+}
+
+/// A scene: its actors, sunlight, cloud, IR sensor and IR fade.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct SceneSpec {
     pub actors: Vec<Actor>,
     pub sun: Option<Sun>,
     pub cloud: Option<Cloud>,
+    pub sensor: Sensor,
+    pub fade: Option<Fade>,
 }
 
 /// One part of a body: a shape, its IR contrast over the body's ambient level, its colour.
@@ -208,6 +283,15 @@ impl Body {
     /// The topmost part covering `(x, y)`.
     pub fn part_at(&self, x: f64, y: f64) -> Option<&Part> {
         self.parts.iter().rev().find(|p| p.shape.sdf(x, y) <= 0.0)
+    }
+
+    /// Moves the parts' IR contrasts towards `ground` (`gain` 1 keeps them, 0 puts the body
+    /// at the ground's level) and scales the halo alike.
+    pub fn fade_ir(&mut self, ground: f64, gain: f64) {
+        for p in &mut self.parts {
+            p.ir = ground + gain * (p.ir - ground);
+        }
+        self.halo *= gain;
     }
 
     /// Where this body can change pixels: itself, its halo and its cast shadow.
@@ -250,14 +334,27 @@ const WARM: PersonIr = PersonIr {
 const SKIN: Rgb = [200.0, 160.0, 130.0];
 
 const fn walker(shirt: Rgb, trousers: Rgb) -> Look {
+    dressed(shirt, trousers, WARM, Camouflage::None)
+}
+
+const fn dressed(shirt: Rgb, trousers: Rgb, ir: PersonIr, camouflage: Camouflage) -> Look {
     Look::Person(PersonLook {
         skin: SKIN,
         shirt,
         trousers,
-        ir: WARM,
-        camouflage: Camouflage::None,
+        ir,
+        camouflage,
     })
 }
+
+/// A pedestrian only modestly warmer than the ground (the `noisy` scene): about a third of
+/// [`WARM`]'s contrast over the sidewalk.
+const MODEST: PersonIr = PersonIr {
+    head: 18.0,
+    torso: 12.0,
+    arms: 13.0,
+    legs: 11.0,
+};
 
 /// Car (`van = false`) or van: body, hood, cabin, windows, wheels contrasts in IR.
 const fn car(paint: Rgb, van: bool) -> Look {
@@ -311,6 +408,8 @@ pub(super) fn spec(name: SceneName) -> SceneSpec {
             ],
             sun: Some(low_sun),
             cloud: None,
+            sensor: Sensor::NORMAL,
+            fade: None,
         },
         SceneName::SideBySide => SceneSpec {
             actors: vec![
@@ -336,6 +435,8 @@ pub(super) fn spec(name: SceneName) -> SceneSpec {
             ],
             sun: Some(low_sun),
             cloud: None,
+            sensor: Sensor::NORMAL,
+            fade: None,
         },
         SceneName::Shadows => SceneSpec {
             actors: vec![
@@ -370,6 +471,8 @@ pub(super) fn spec(name: SceneName) -> SceneSpec {
                 depth: 0.45,
                 soft: 0.35,
             }),
+            sensor: Sensor::NORMAL,
+            fade: None,
         },
         SceneName::Camouflage => SceneSpec {
             actors: vec![
@@ -407,6 +510,8 @@ pub(super) fn spec(name: SceneName) -> SceneSpec {
             // Overcast: no cast shadow gives the green walker away.
             sun: None,
             cloud: None,
+            sensor: Sensor::NORMAL,
+            fade: None,
         },
         SceneName::Traffic => SceneSpec {
             actors: vec![
@@ -437,7 +542,117 @@ pub(super) fn spec(name: SceneName) -> SceneSpec {
                 dark: [0.55, 0.58, 0.66],
             }),
             cloud: None,
+            sensor: Sensor::NORMAL,
+            fade: None,
         },
+        SceneName::Noisy => noisy(low_sun),
+        SceneName::Cold => cold(),
+    }
+}
+
+/// Three walkers only modestly warmer than the sidewalk, seen by a noisy IR sensor with a
+/// strong column pattern; normal colours. Their feet are low enough (rows 138 to 162)
+/// that the whole body is over the sidewalk, and they do not meet before frame 120: the
+/// scene is about the SNR, not occlusion.
+fn noisy(sun: Sun) -> SceneSpec {
+    SceneSpec {
+        actors: vec![
+            Actor {
+                path: Path::straight(40.0, 150.0, RIGHT, 1.0),
+                look: dressed(
+                    [40.0, 70.0, 160.0],
+                    [45.0, 45.0, 55.0],
+                    MODEST,
+                    Camouflage::IrLow,
+                ),
+                period: 340,
+            },
+            Actor {
+                path: Path::straight(290.0, 138.0, LEFT, 0.9),
+                look: dressed(
+                    [220.0, 130.0, 40.0],
+                    [60.0, 60.0, 80.0],
+                    MODEST,
+                    Camouflage::IrLow,
+                ),
+                period: 380,
+            },
+            Actor {
+                path: Path::straight(-20.0, 162.0, RIGHT, 1.3),
+                look: dressed(
+                    [150.0, 40.0, 120.0],
+                    [50.0, 50.0, 50.0],
+                    MODEST,
+                    Camouflage::IrLow,
+                ),
+                period: 280,
+            },
+        ],
+        sun: Some(sun),
+        cloud: None,
+        sensor: Sensor {
+            noise: NOISY_IR_NOISE_SIGMA,
+            fpn: NOISY_IR_FPN_SIGMA,
+        },
+        fade: None,
+    }
+}
+
+/// Three walkers that are hard in IR and plain in colour (overcast, bright clothes on the
+/// light sidewalk): one whose torso and arms are at the sidewalk's temperature (warm head
+/// and legs: the IR blob splits in two), one colder than the ground, and one whose contrast
+/// fades to 5 % in frames 40 to 100 (of 120, scaled with the sequence) and returns.
+fn cold() -> SceneSpec {
+    let irregular = Camouflage::IrIrregular;
+    SceneSpec {
+        actors: vec![
+            Actor {
+                path: Path::straight(30.0, 150.0, RIGHT, 1.0),
+                look: dressed(
+                    [200.0, 40.0, 40.0],
+                    [40.0, 40.0, 60.0],
+                    PersonIr {
+                        head: 44.0,
+                        torso: SIDEWALK_IR,
+                        arms: SIDEWALK_IR,
+                        legs: 27.0,
+                    },
+                    irregular,
+                ),
+                period: 315,
+            },
+            Actor {
+                path: Path::straight(290.0, 136.0, LEFT, 0.9),
+                look: dressed(
+                    [230.0, 190.0, 30.0],
+                    [30.0, 50.0, 140.0],
+                    PersonIr {
+                        head: -10.0,
+                        torso: -18.0,
+                        arms: -16.0,
+                        legs: -15.0,
+                    },
+                    irregular,
+                ),
+                period: 380,
+            },
+            Actor {
+                path: Path::straight(-10.0, 160.0, RIGHT, 1.1),
+                look: dressed([40.0, 150.0, 60.0], [50.0, 40.0, 30.0], WARM, irregular),
+                period: 340,
+            },
+        ],
+        sun: None,
+        cloud: None,
+        sensor: Sensor::NORMAL,
+        fade: Some(Fade {
+            actor: 2,
+            from: 40.0,
+            to: 100.0,
+            ramp: 8.0,
+            level: 0.05,
+            ground: SIDEWALK_IR,
+        }),
     }
 }
 
@@ -471,6 +686,21 @@ pub(super) fn bodies(spec: &SceneSpec, t: usize, seed: u64) -> Vec<Body> {
     }
     out.sort_by(|a, b| a.foot.total_cmp(&b.foot).then(a.id.cmp(&b.id)));
     out
+}
+
+/// Applies the scene's IR fade of frame `t` (of `n_frames`) to the bodies of that frame.
+pub(super) fn fade(spec: &SceneSpec, objects: &mut [Body], t: usize, n_frames: usize) {
+    let Some(f) = spec.fade else { return };
+    let gain = f.gain(t, n_frames);
+    if gain == 1.0 {
+        return;
+    }
+    let n = spec.actors.len().max(1);
+    for b in objects.iter_mut() {
+        if (b.id as usize).wrapping_sub(1) % n == f.actor {
+            b.fade_ir(f.ground, gain);
+        }
+    }
 }
 
 #[cfg(test)]

@@ -6,6 +6,8 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use std::sync::OnceLock;
 
+mod ir_scenes;
+
 const T: usize = 100;
 const H: usize = 72;
 const W: usize = 96;
@@ -22,13 +24,8 @@ struct Renders {
 }
 
 fn renders(name: SceneName) -> &'static Renders {
-    static CACHE: [OnceLock<Renders>; 5] = [
-        OnceLock::new(),
-        OnceLock::new(),
-        OnceLock::new(),
-        OnceLock::new(),
-        OnceLock::new(),
-    ];
+    static CACHE: [OnceLock<Renders>; SceneName::ALL.len()] =
+        [const { OnceLock::new() }; SceneName::ALL.len()];
     let i = SceneName::ALL.iter().position(|&n| n == name).unwrap();
     CACHE[i].get_or_init(|| {
         let all = render::Layers::ALL;
@@ -206,6 +203,16 @@ fn objects_show_in_the_modality_that_should_show_them() {
                     assert!(c.ir_mean > 15.0 && c.ir_differs > 0.9, "{what}");
                     assert!(c.rgb_mean < 15.0, "{what}");
                 }
+                // Modest IR contrast: visible, but not as clearly as a warm walker.
+                Camouflage::IrLow => {
+                    assert!(c.ir_mean > 4.0 && c.ir_mean < 16.0, "{what}");
+                    assert!(c.ir_differs > 0.8 && c.rgb_differs > 0.9, "{what}");
+                }
+                // Split, inverted or fading in IR (checked by the cold scene's test);
+                // plain in colour.
+                Camouflage::IrIrregular => {
+                    assert!(c.rgb_mean > 30.0 && c.rgb_differs > 0.9, "{what}");
+                }
             }
         }
     }
@@ -289,7 +296,7 @@ fn the_cloud_darkens_much_of_the_frame_in_rgb_only() {
 fn labels_cdnet_and_boxes_agree() {
     for name in SceneName::ALL {
         let s = &renders(name).full;
-        let (n, h, w) = s.labels.dim();
+        let (_, h, w) = s.labels.dim();
         let f = flat(s);
         let fg = |i: usize| f.labels[i] != 0;
         for (i, &code) in f.cdnet.iter().enumerate() {
@@ -311,36 +318,43 @@ fn labels_cdnet_and_boxes_agree() {
                 "{name} frame {t} ({x}, {y}): code {code}"
             );
         }
-        // Boxes: exactly the extents of each id's pixels, one per id and frame.
-        let mut extents: BTreeMap<(usize, u32), [usize; 5]> = BTreeMap::new();
-        for (i, &id) in f.labels.iter().enumerate() {
-            let (t, y, x) = (i / (h * w), i / w % h, i % w);
-            if id != 0 {
-                let e = extents.entry((t, id)).or_insert([x, y, x, y, 0]);
-                *e = [e[0].min(x), e[1].min(y), e[2].max(x), e[3].max(y), e[4] + 1];
-            }
+        assert_boxes_are_the_extents(name, s);
+    }
+}
+
+/// The boxes are exactly the extents of each id's pixels, one per id and frame, in order,
+/// with the actor's class.
+fn assert_boxes_are_the_extents(name: SceneName, s: &Scene) {
+    let (n, h, w) = s.labels.dim();
+    let f = flat(s);
+    let mut extents: BTreeMap<(usize, u32), [usize; 5]> = BTreeMap::new();
+    for (i, &id) in f.labels.iter().enumerate() {
+        let (t, y, x) = (i / (h * w), i / w % h, i % w);
+        if id != 0 {
+            let e = extents.entry((t, id)).or_insert([x, y, x, y, 0]);
+            *e = [e[0].min(x), e[1].min(y), e[2].max(x), e[3].max(y), e[4] + 1];
         }
-        assert_eq!(s.boxes.len(), extents.len(), "{name}");
-        let mut prev = (0, 0);
-        for b in &s.boxes {
-            assert!(
-                (b.frame, b.id) > prev || prev == (0, 0),
-                "{name}: boxes out of order"
-            );
-            prev = (b.frame, b.id);
-            let e = extents[&(b.frame, b.id)];
-            assert_eq!(
-                (b.x, b.y, b.x + b.w - 1, b.y + b.h - 1),
-                (e[0], e[1], e[2], e[3])
-            );
-            assert!(b.visibility > 0.0 && b.visibility <= 1.0);
-            assert!(b.frame < n);
-            let kind = match spec(name).actors[actor_of(name, b.id)].look {
-                Look::Person(_) => ObjectClass::Person,
-                Look::Vehicle(_) => ObjectClass::Vehicle,
-            };
-            assert_eq!(b.class, kind);
-        }
+    }
+    assert_eq!(s.boxes.len(), extents.len(), "{name}");
+    let mut prev = (0, 0);
+    for b in &s.boxes {
+        assert!(
+            (b.frame, b.id) > prev || prev == (0, 0),
+            "{name}: boxes out of order"
+        );
+        prev = (b.frame, b.id);
+        let e = extents[&(b.frame, b.id)];
+        assert_eq!(
+            (b.x, b.y, b.x + b.w - 1, b.y + b.h - 1),
+            (e[0], e[1], e[2], e[3])
+        );
+        assert!(b.visibility > 0.0 && b.visibility <= 1.0);
+        assert!(b.frame < n);
+        let kind = match spec(name).actors[actor_of(name, b.id)].look {
+            Look::Person(_) => ObjectClass::Person,
+            Look::Vehicle(_) => ObjectClass::Vehicle,
+        };
+        assert_eq!(b.class, kind);
     }
 }
 
@@ -540,9 +554,10 @@ fn every_scene_has_static_hot_spots_and_low_ir_snr() {
             .sum::<f64>()
             / n as f64;
         let sigma = (var / 2.0).sqrt();
+        let want = spec(name).sensor.noise;
         assert!(
-            (sigma - IR_NOISE_SIGMA).abs() < 0.3,
-            "{name}: sigma {sigma}"
+            (sigma - want).abs() < 0.3,
+            "{name}: sigma {sigma}, want {want}"
         );
     }
 }

@@ -73,7 +73,10 @@ enum Command {
     /// Scenes: crossing (two people cross: occlusion, merge, split), side_by_side (two
     /// people walk as one blob, then separate), shadows (long moving cast shadows and a
     /// sweeping cloud shadow in RGB), camouflage (one person faint in IR, one in the
-    /// background's colour), traffic (vehicles at different speeds and a pedestrian).
+    /// background's colour), traffic (vehicles at different speeds and a pedestrian), noisy
+    /// (people modestly warmer than the ground, strong IR noise and column pattern), cold
+    /// (people hard in IR: torso at the ground's temperature, colder than the ground, a
+    /// contrast fading for a while).
     /// Writes DIR/ir/, DIR/rgb/, DIR/gt_masks/ (CDnet codes 0/50/170/255), named NNNNNN.png
     /// from 000001, DIR/gt/gt.txt (MOTChallenge: frame, id, bb_left, bb_top, bb_width,
     /// bb_height, conf, class, visibility; 1-based frames, 0-based pixel coordinates,

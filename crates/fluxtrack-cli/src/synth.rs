@@ -37,7 +37,7 @@ pub fn synth_error(e: synth::Error) -> CliError {
 /// Options of `fluxtrack synth`.
 #[derive(Args, Debug, Clone)]
 pub struct SynthArgs {
-    /// Scene: crossing, side_by_side, shadows, camouflage or traffic
+    /// Scene: crossing, side_by_side, shadows, camouflage, traffic, noisy or cold
     #[arg(value_name = "NAME")]
     pub name: String,
     /// Output folder (created if needed): ir/, rgb/, gt_masks/ (NNNNNN.png from

@@ -167,6 +167,8 @@ fn synth_rejects_bad_names_and_sizes_writing_nothing() {
         "shadows",
         "camouflage",
         "traffic",
+        "noisy",
+        "cold",
     ] {
         assert!(err.contains(name), "{name} not listed: {err}");
     }
