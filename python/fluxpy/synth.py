@@ -5,8 +5,9 @@ and a two-lane road. People (head, torso, swinging arms and legs) and vehicles m
 different speeds; the scenes reproduce what the paper (Sections I and VII) says makes real
 recordings hard: moving cast shadows and a sweeping cloud shadow in RGB only, static IR hot
 spots (lit windows, lamp posts, warm ground), a dark halo around warm objects, low IR SNR
-(noise sigma 3.5 grey levels, 8 in the "noisy" scene), objects that are not warmer than their surroundings or that
-have the background's colour, people walking side by side, and people crossing.
+(noise sigma 3.5 grey levels, 8 in the "noisy" scene), objects that are not warmer than
+their surroundings or that have the background's colour, people walking side by side, and
+people crossing.
 
 >>> from fluxpy import synth
 >>> s = synth.scene("crossing", n_frames=8, size=(72, 96), seed=1)
