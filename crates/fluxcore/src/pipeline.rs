@@ -105,6 +105,20 @@ pub struct OwnedFrameOutput {
     pub segment_stats: SegmentStats,
 }
 
+impl OwnedFrameOutput {
+    /// The result as the borrowed form that [`Pipeline::update`] returns.
+    pub fn view(&self) -> FrameOutput<'_> {
+        FrameOutput {
+            index: self.index,
+            motion: self.motion.view(),
+            regions: self.regions.view(),
+            ids: self.ids.view(),
+            objects: &self.objects,
+            segment_stats: self.segment_stats,
+        }
+    }
+}
+
 impl FrameOutput<'_> {
     /// Copies the result into owned arrays.
     pub fn to_owned(&self) -> OwnedFrameOutput {

@@ -59,11 +59,23 @@ impl PyFluxFrame {
     }
 }
 
-/// The detector's config from its keyword arguments, those not given (None) at the
-/// defaults of [`FluxConfig`].
-fn make_config(options: &[(&str, Option<&Bound<'_, PyAny>>)]) -> PyResult<FluxConfig> {
+/// The keyword arguments of `FluxTensor` and `flux_video`, in their signatures' order.
+const FLUX_KEYWORDS: [&str; 8] = [
+    "n_ds",
+    "n_dt",
+    "n_as",
+    "n_at",
+    "threshold",
+    "closing_radius",
+    "fill_holes",
+    "min_area",
+];
+
+/// The detector's config from its keyword arguments (in [`FLUX_KEYWORDS`] order), those
+/// not given (None) at the defaults of [`FluxConfig`].
+fn flux_config(values: [Option<&Bound<'_, PyAny>>; 8]) -> PyResult<FluxConfig> {
     let mut table = toml::Table::new();
-    for (key, value) in options {
+    for (key, value) in FLUX_KEYWORDS.iter().zip(values) {
         if let Some(v) = value.filter(|v| !v.is_none()) {
             table.insert((*key).to_string(), config::to_value(v, key)?);
         }
@@ -208,15 +220,15 @@ impl PyFluxTensor {
         fill_holes: Option<&Bound<'_, PyAny>>,
         min_area: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let cfg = make_config(&[
-            ("n_ds", n_ds),
-            ("n_dt", n_dt),
-            ("n_as", n_as),
-            ("n_at", n_at),
-            ("threshold", threshold),
-            ("closing_radius", closing_radius),
-            ("fill_holes", fill_holes),
-            ("min_area", min_area),
+        let cfg = flux_config([
+            n_ds,
+            n_dt,
+            n_as,
+            n_at,
+            threshold,
+            closing_radius,
+            fill_holes,
+            min_area,
         ])?;
         let inner = FluxTensor::new(cfg).map_err(from_core)?;
         Ok(PyFluxTensor {
@@ -325,15 +337,15 @@ pub fn flux_video<'py>(
     fill_holes: Option<&Bound<'py, PyAny>>,
     min_area: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<VideoResult<'py>> {
-    let cfg = make_config(&[
-        ("n_ds", n_ds),
-        ("n_dt", n_dt),
-        ("n_as", n_as),
-        ("n_at", n_at),
-        ("threshold", threshold),
-        ("closing_radius", closing_radius),
-        ("fill_holes", fill_holes),
-        ("min_area", min_area),
+    let cfg = flux_config([
+        n_ds,
+        n_dt,
+        n_as,
+        n_at,
+        threshold,
+        closing_radius,
+        fill_holes,
+        min_area,
     ])?;
     let mut ft = FluxTensor::new(cfg).map_err(from_core)?;
     let arr = PixelArray::extract(video, 3, "video")?;

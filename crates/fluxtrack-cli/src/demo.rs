@@ -222,14 +222,7 @@ fn run_pipeline(scene: &Scene, config: PipelineConfig) -> Result<PipelineRun> {
     }
     let (tail, summary) = pipeline.finish()?;
     for f in &tail {
-        keep(&FrameOutput {
-            index: f.index,
-            motion: f.motion.view(),
-            regions: f.regions.view(),
-            ids: f.ids.view(),
-            objects: &f.objects,
-            segment_stats: f.segment_stats,
-        })?;
+        keep(&f.view())?;
     }
     Ok(PipelineRun {
         motion,

@@ -438,15 +438,7 @@ fn track_frames(
         let (tail, summary): (Vec<OwnedFrameOutput>, TrackingSummary) = pipeline.finish()?;
         for f in &tail {
             let bg = next_background(&mut backgrounds, args.overlays);
-            let view = FrameOutput {
-                index: f.index,
-                motion: f.motion.view(),
-                regions: f.regions.view(),
-                ids: f.ids.view(),
-                objects: &f.objects,
-                segment_stats: f.segment_stats,
-            };
-            out.write(&view, &bg)?;
+            out.write(&f.view(), &bg)?;
             progress.inc(1);
         }
         Ok(summary)
