@@ -302,13 +302,7 @@ fn write_png(
 
 /// Writes an 8-bit grey PNG through a temporary sibling, renamed into place when complete.
 pub fn write_gray8_atomic(path: &Path, width: usize, height: usize, pixels: &[u8]) -> Result<()> {
-    let tmp = partial_sibling(path);
-    let result = write_gray8(&tmp, width, height, pixels)
-        .and_then(|()| fs::rename(&tmp, path).map_err(|e| CliError::io("cannot write", path, e)));
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result
+    StagedFile::write_with(path, |tmp| write_gray8(tmp, width, height, pixels))?.commit()
 }
 
 /// Writes a text file through a temporary sibling, renamed into place when complete.
@@ -329,16 +323,24 @@ pub struct StagedFile {
 impl StagedFile {
     /// Writes `bytes` to the temporary sibling of `path` and syncs it to the disk.
     pub fn write(path: &Path, bytes: &[u8]) -> Result<Self> {
+        Self::write_with(path, |tmp| {
+            File::create(tmp)
+                .and_then(|mut f| f.write_all(bytes))
+                .map_err(|e| CliError::io("cannot write", path, e))
+        })
+    }
+
+    /// Lets `write` create the temporary sibling of `path`, then syncs it to the disk.
+    pub fn write_with(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<Self> {
         let staged = StagedFile {
             tmp: partial_sibling(path),
             path: path.to_path_buf(),
             done: false,
         };
-        let written = File::create(&staged.tmp).and_then(|mut f| {
-            f.write_all(bytes)?;
-            f.sync_all()
-        });
-        written.map_err(|e| CliError::io("cannot write", path, e))?;
+        write(&staged.tmp)?;
+        File::open(&staged.tmp)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| CliError::io("cannot write", path, e))?;
         Ok(staged)
     }
 

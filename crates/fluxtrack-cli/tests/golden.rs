@@ -10,9 +10,12 @@
 //! `FLUXTRACK_GOLDEN=print`.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+use common::{assert_ok, fluxtrack};
 
 const EXPECTED: &[(&str, u64)] = &[
     ("crossing-320x240 synth ir", 0xef11643901c0d1fd),
@@ -137,16 +140,9 @@ fn hash_file(path: &Path) -> u64 {
     h
 }
 
-fn fluxtrack(args: &[&str]) {
-    let out = Command::new(env!("CARGO_BIN_EXE_fluxtrack"))
-        .args(args)
-        .output()
-        .expect("run fluxtrack");
-    assert!(
-        out.status.success(),
-        "fluxtrack {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+/// Runs the binary and requires success.
+fn run_ok(args: &[&str]) {
+    assert_ok(&fluxtrack(args));
 }
 
 fn s(p: &Path) -> &str {
@@ -166,7 +162,7 @@ fn record_track(
     if let Some(rgb) = rgb {
         args.extend(["--rgb", s(rgb)]);
     }
-    fluxtrack(&args);
+    run_ok(&args);
     for sub in ["masks", "motion", "overlays"] {
         rows.push((format!("{name} track {sub}"), hash_images(&out.join(sub))));
     }
@@ -174,7 +170,7 @@ fn record_track(
         rows.push((format!("{name} track {file}"), hash_file(&out.join(file))));
     }
     let mout = tmp.join(format!("{name}-motion"));
-    fluxtrack(&["motion", "--input", s(ir), "--out", s(&mout)]);
+    run_ok(&["motion", "--input", s(ir), "--out", s(&mout)]);
     rows.push((format!("{name} motion"), hash_images(&mout.join("motion"))));
 }
 
@@ -214,7 +210,7 @@ fn every_output_is_unchanged() {
     for (scene, size, frames) in scenes {
         let name = format!("{scene}-{size}");
         let dir = tmp.join(&name);
-        fluxtrack(&[
+        run_ok(&[
             "synth",
             scene,
             "--out",

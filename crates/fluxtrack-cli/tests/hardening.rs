@@ -3,19 +3,15 @@
 //! hidden partial folders behind.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::fluxtrack;
 use image::{GrayImage, Luma};
-
-fn fluxtrack(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fluxtrack"))
-        .args(args)
-        .output()
-        .expect("run fluxtrack")
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
