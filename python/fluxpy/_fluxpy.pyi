@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, final
+from typing import Any, Literal, final
 
 import numpy as np
 import numpy.typing as npt
@@ -72,6 +72,12 @@ class FluxFrame:
     @property
     def mask(self) -> npt.NDArray[np.bool_]:
         """Motion mask FGM, shape (H, W)."""
+    @property
+    def threshold(self) -> float:
+        """The threshold T the mask was cut at (fixed, or estimated from the noise)."""
+    @property
+    def noise_sigma(self) -> float:
+        """The sensor's noise as the detector sees it (input units)."""
 
 @final
 class FluxTensor:
@@ -83,12 +89,15 @@ class FluxTensor:
         n_dt: int | None = None,
         n_as: int | None = None,
         n_at: int | None = None,
-        threshold: float | None = None,
+        threshold: float | Literal["auto"] | None = None,
         closing_radius: int | None = None,
         fill_holes: bool | None = None,
         min_area: int | None = None,
+        noise_factor: float | None = None,
+        preset: Literal["default", "paper"] | None = None,
     ) -> FluxTensor:
-        """Options left out (or None) take the paper's defaults, which `config` shows."""
+        """Options left out (or None) take the values of `preset` (`"default"`: the
+        automatic threshold; `"paper"`: the paper's `T = 4`), which `config` shows."""
     @property
     def latency(self) -> int:
         """Frames between an input and its result: (n_dt - 1)/2 + (n_at - 1)/2."""
@@ -96,7 +105,7 @@ class FluxTensor:
     def frames_in(self) -> int:
         """Input frames accepted in the current stream."""
     @property
-    def config(self) -> dict[str, int | float | bool]:
+    def config(self) -> dict[str, int | float | bool | str]:
         """The configuration."""
     def push(self, frame: npt.NDArray[np.uint8 | np.uint16 | np.float32]) -> FluxFrame | None:
         """Feeds one (H, W) frame; returns the result `latency` frames back, or None.
@@ -117,10 +126,12 @@ def flux_video(
     n_dt: int | None = None,
     n_as: int | None = None,
     n_at: int | None = None,
-    threshold: float | None = None,
+    threshold: float | Literal["auto"] | None = None,
     closing_radius: int | None = None,
     fill_holes: bool | None = None,
     min_area: int | None = None,
+    noise_factor: float | None = None,
+    preset: Literal["default", "paper"] | None = None,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
     """Runs the detector over a (T, H, W) video; returns (trace, mask), both (T, H, W)."""
 
@@ -244,6 +255,10 @@ class _Frame:
     def regions(self) -> npt.NDArray[np.uint32]: ...
     @property
     def objects(self) -> list[_Object]: ...
+    @property
+    def threshold(self) -> float: ...
+    @property
+    def noise_sigma(self) -> float: ...
 
 @final
 class _Trajectory:

@@ -101,6 +101,11 @@ class FrameResult:
         FGR, the refined regions of the segmentation (its own labels, not ids).
     objects : list of TrackedObject
         The objects seen in the frame (occluded members of a group are absent).
+    threshold : float
+        The motion threshold T of the frame (estimated from the noise with
+        ``threshold="auto"``, the default), in squared input units.
+    noise_sigma : float
+        The IR sensor's noise as the detector sees it (input units).
     """
 
     index: int
@@ -108,6 +113,8 @@ class FrameResult:
     labels: npt.NDArray[np.uint32]
     regions: npt.NDArray[np.uint32]
     objects: list[TrackedObject]
+    threshold: float
+    noise_sigma: float
 
 
 @dataclass(frozen=True)
@@ -183,6 +190,8 @@ def _frame(raw: _Frame) -> FrameResult:
         labels=raw.labels,
         regions=raw.regions,
         objects=[_object(o) for o in raw.objects],
+        threshold=float(raw.threshold),
+        noise_sigma=float(raw.noise_sigma),
     )
 
 
@@ -208,11 +217,14 @@ class Tracker:
     Parameters
     ----------
     **config
-        Up to three sections, each a dict of one stage's options; missing options keep the
-        paper's defaults and unknown ones raise :class:`~fluxpy.ConfigError`:
+        ``preset`` (``"default"`` or ``"paper"``: exactly the paper's system, IR-only
+        motion and T = 4) and up to three sections, each a dict of one stage's options;
+        missing options keep the preset's values and unknown ones raise
+        :class:`~fluxpy.ConfigError`:
 
         - ``flux``: the options of :class:`fluxpy.FluxTensor` (n_ds, n_dt, n_as, n_at,
-          threshold, closing_radius, fill_holes, min_area);
+          threshold — ``"auto"`` or a number —, noise_factor, closing_radius, fill_holes,
+          min_area);
         - ``segment``: the keywords of :class:`fluxpy.Segmenter` (listed with their
           defaults by :meth:`fluxpy.Segmenter.default_config`), or the nested
           ``edges`` / ``contour`` / ``split`` / ``stage`` tables of :attr:`config`);
@@ -226,6 +238,7 @@ class Tracker:
     Examples
     --------
     >>> t = fluxpy.Tracker(flux={"threshold": 6.0}, track={"max_coast": 5})  # doctest: +SKIP
+    >>> paper = fluxpy.Tracker(preset="paper")  # doctest: +SKIP
     """
 
     def __init__(self, **config: Any) -> None:

@@ -4,7 +4,8 @@
 //! Tracking", J. Multimedia 2(4), 2007. Section and equation numbers in the docs are the
 //! paper's.
 //!
-//! Stages are plain types with a serde config whose `Default` holds the paper's values. They
+//! Stages are plain types with a serde config whose `Default` holds the recommended values
+//! and whose `paper()` (or [`Preset::Paper`]) the paper's. They
 //! take borrowed [`ndarray`] views and never set the global rayon pool: run them inside
 //! `ThreadPool::install` to choose the thread count.
 #![deny(missing_docs)]
@@ -24,10 +25,12 @@ pub mod track;
 
 pub use edges::{ColorEdge, EdgeConfig, EdgeIndicators, EdgeMaps, Fusion};
 pub use error::{Error, Result};
-pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor};
+pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor, Threshold};
 pub use frame::{ColorView, FrameView, OwnedColor, OwnedFrame, Pixel, PixelType, Pixels, Rect};
 pub use levelset::ContourConfig;
-pub use pipeline::{FrameOutput, OwnedFrameOutput, Pipeline, PipelineConfig, StageTimes};
+pub use pipeline::{
+    FrameOutput, MotionStats, OwnedFrameOutput, Pipeline, PipelineConfig, Preset, StageTimes,
+};
 pub use segment::{SegmentConfig, SegmentStats, Segmenter, StageConfig};
 pub use shape::SplitConfig;
 pub use track::{

@@ -18,9 +18,63 @@ use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
 use crate::segment::{SegmentConfig, SegmentStats, Segmenter};
 use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
 
+/// A named starting point for a [`PipelineConfig`].
+///
+/// ```rust
+/// use fluxcore::{PipelineConfig, Preset};
+/// use fluxcore::flux::Threshold;
+///
+/// assert_eq!("paper".parse::<Preset>()?, Preset::Paper);
+/// let paper = PipelineConfig::preset(Preset::Paper);
+/// assert_eq!(paper.flux.threshold, Threshold::Fixed(4.0));
+/// assert_eq!(PipelineConfig::default().flux.threshold, Threshold::Auto);
+/// # Ok::<(), fluxcore::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// The recommended settings: the paper's system with the automatic threshold and the
+    /// extensions that make it work on other sensors.
+    #[default]
+    Default,
+    /// Exactly the paper's system (IR-only motion, `T = 4`), so that its experiments stay
+    /// reproducible.
+    Paper,
+}
+
+impl Preset {
+    /// The presets' names, as configs and the command line spell them.
+    pub const NAMES: [&'static str; 2] = ["default", "paper"];
+}
+
+impl std::fmt::Display for Preset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Preset::Default => "default",
+            Preset::Paper => "paper",
+        })
+    }
+}
+
+impl std::str::FromStr for Preset {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "default" => Ok(Preset::Default),
+            "paper" => Ok(Preset::Paper),
+            _ => Err(Error::Config(format!(
+                "preset must be one of {}, got {s:?}",
+                Preset::NAMES.join(", ")
+            ))),
+        }
+    }
+}
+
 /// The configuration of every stage; a TOML file with `[flux]`, `[segment.edges]`,
 /// `[segment.contour]`, `[segment.split]`, `[segment.stage]` and `[track]` tables maps onto
-/// it (missing keys keep the paper's defaults, unknown keys are an error).
+/// it. A top-level `preset = "paper"` starts from [`Preset::Paper`]; missing keys keep the
+/// preset's values, unknown keys are an error.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PipelineConfig {
@@ -33,6 +87,18 @@ pub struct PipelineConfig {
 }
 
 impl PipelineConfig {
+    /// The configuration of a preset.
+    pub fn preset(preset: Preset) -> Self {
+        match preset {
+            Preset::Default => PipelineConfig::default(),
+            Preset::Paper => PipelineConfig {
+                flux: FluxConfig::paper(),
+                segment: SegmentConfig::paper(),
+                track: TrackConfig::paper(),
+            },
+        }
+    }
+
     /// Checks every stage's values.
     ///
     /// # Errors
@@ -43,20 +109,65 @@ impl PipelineConfig {
         self.track.validate()
     }
 
-    /// Parses and validates a TOML document.
+    /// Parses and validates a TOML document, starting from its `preset` (or `base`, when
+    /// the document names none).
+    ///
+    /// # Errors
+    /// [`Error::Config`] with the parser's message (line, unknown key, wrong type).
+    pub fn from_toml_str_with(text: &str, base: Preset) -> Result<Self> {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| Error::Config(format!("TOML: {e}")))?;
+        let preset = match table.remove("preset") {
+            Some(toml::Value::String(name)) => name.parse()?,
+            Some(other) => {
+                return Err(Error::Config(format!(
+                    "preset must be one of {}, got {other}",
+                    Preset::NAMES.join(", ")
+                )))
+            }
+            None => base,
+        };
+        let cfg = PipelineConfig::preset(preset).overlaid(table)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// [`from_toml_str_with`](Self::from_toml_str_with) starting from [`Preset::Default`].
     ///
     /// # Errors
     /// [`Error::Config`] with the parser's message (line, unknown key, wrong type).
     pub fn from_toml_str(text: &str) -> Result<Self> {
-        let cfg: PipelineConfig =
-            toml::from_str(text).map_err(|e| Error::Config(format!("TOML: {e}")))?;
-        cfg.validate()?;
-        Ok(cfg)
+        Self::from_toml_str_with(text, Preset::Default)
+    }
+
+    /// This configuration with the keys of `table` (same layout as the TOML file) replaced.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming an unknown key or a value of the wrong type.
+    pub fn overlaid(&self, table: toml::Table) -> Result<Self> {
+        let mut base =
+            toml::Table::try_from(self).map_err(|e| Error::Config(format!("TOML: {e}")))?;
+        merge_tables(&mut base, table);
+        toml::Value::Table(base)
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::Config(format!("TOML: {e}")))
     }
 
     /// The configuration as a TOML document.
     pub fn to_toml_string(&self) -> String {
         toml::to_string(self).unwrap_or_default()
+    }
+}
+
+/// Replaces the values of `base` by those of `over`, table by table.
+fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
     }
 }
 
@@ -69,6 +180,26 @@ pub struct StageTimes {
     pub segment: Duration,
     /// Tracking.
     pub track: Duration,
+}
+
+/// What the motion detector used for one frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MotionStats {
+    /// The threshold `T` of the motion mask (input units squared).
+    pub threshold: f32,
+    /// The sensor's noise as the detector sees it (input units; [`FluxFrame::noise_sigma`]).
+    ///
+    /// [`FluxFrame::noise_sigma`]: crate::FluxFrame::noise_sigma
+    pub noise_sigma: f32,
+}
+
+impl MotionStats {
+    fn of(r: &FluxFrameRef<'_>) -> Self {
+        MotionStats {
+            threshold: r.threshold,
+            noise_sigma: r.noise_sigma,
+        }
+    }
 }
 
 /// One frame's result, borrowed from the pipeline (valid until the next call).
@@ -86,6 +217,8 @@ pub struct FrameOutput<'a> {
     pub objects: &'a [TrackedObject],
     /// Segmentation counters.
     pub segment_stats: SegmentStats,
+    /// The motion detector's threshold and noise estimate for the frame.
+    pub motion_stats: MotionStats,
 }
 
 /// One frame's result, owned.
@@ -103,6 +236,8 @@ pub struct OwnedFrameOutput {
     pub objects: Vec<TrackedObject>,
     /// Segmentation counters.
     pub segment_stats: SegmentStats,
+    /// The motion detector's threshold and noise estimate for the frame.
+    pub motion_stats: MotionStats,
 }
 
 impl OwnedFrameOutput {
@@ -115,6 +250,7 @@ impl OwnedFrameOutput {
             ids: self.ids.view(),
             objects: &self.objects,
             segment_stats: self.segment_stats,
+            motion_stats: self.motion_stats,
         }
     }
 }
@@ -129,6 +265,7 @@ impl FrameOutput<'_> {
             ids: self.ids.to_owned(),
             objects: self.objects.to_vec(),
             segment_stats: self.segment_stats,
+            motion_stats: self.motion_stats,
         }
     }
 }
@@ -319,6 +456,7 @@ impl Pipeline {
             ids: self.tracker.id_labels(),
             objects: self.tracker.objects(),
             segment_stats,
+            motion_stats: MotionStats::of(&r),
         }))
     }
 
@@ -356,6 +494,7 @@ impl Pipeline {
             let rgb_t = ring_rgb[slot].as_ref().map(OwnedColor::view);
             match back.run(r, ir_t.view(), rgb_t) {
                 Ok(segment_stats) => outputs.push(OwnedFrameOutput {
+                    motion_stats: MotionStats::of(&r),
                     index: r.index,
                     motion: r.mask.to_owned(),
                     regions: back.regions.clone(),

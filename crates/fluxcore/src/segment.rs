@@ -33,6 +33,13 @@ pub struct SegmentConfig {
     pub stage: StageConfig,
 }
 
+impl SegmentConfig {
+    /// The paper's segmentation (Sections III–V); today the same as the default.
+    pub fn paper() -> Self {
+        SegmentConfig::default()
+    }
+}
+
 /// Options of the segmentation stage around its three steps.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -49,7 +49,7 @@ fn scene_value(t: usize, y: usize, x: usize, h: usize, w: usize) -> f32 {
 }
 
 fn run(kind: &str, h: usize, w: usize, frames: usize) -> u64 {
-    let mut ft = FluxTensor::new(FluxConfig::default()).unwrap();
+    let mut ft = FluxTensor::new(FluxConfig::paper()).unwrap();
     let mut hash = FNV_OFFSET;
     let mut record = |trace: ndarray::ArrayView2<f32>, mask: ndarray::ArrayView2<bool>| {
         for v in trace.iter() {

@@ -317,7 +317,7 @@ fn pipeline_config_reads_toml_and_names_unknown_keys() {
         "[flux]\nthreshold = 6.0\n[segment.contour]\nc = 2.0\n[track]\nmax_coast = 3\n",
     )
     .unwrap();
-    assert_eq!(cfg.flux.threshold, 6.0);
+    assert_eq!(cfg.flux.threshold, fluxcore::Threshold::Fixed(6.0));
     assert_eq!(cfg.segment.contour.c, 2.0);
     assert_eq!(cfg.track.max_coast, 3);
     assert_eq!(cfg.track.gate, TrackConfig::default().gate);

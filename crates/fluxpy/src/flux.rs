@@ -1,7 +1,7 @@
 //! Bindings of `fluxcore::flux`: `FluxTensor`, `FluxFrame`, `flux_video`.
 
 use fluxcore::aligned::{elements_to_line, LINE};
-use fluxcore::{FluxConfig, FluxFrame, FluxTensor};
+use fluxcore::{FluxConfig, FluxFrame, FluxTensor, PipelineConfig};
 use numpy::{
     Element, IntoPyArray, PyArray2, PyArray3, PyArrayDescrMethods, PyArrayMethods,
     PyUntypedArrayMethods,
@@ -20,6 +20,8 @@ pub struct PyFluxFrame {
     index: u64,
     trace: Py<PyArray2<f32>>,
     mask: Py<PyArray2<bool>>,
+    threshold: f32,
+    noise_sigma: f32,
 }
 
 impl PyFluxFrame {
@@ -28,6 +30,8 @@ impl PyFluxFrame {
             index: r.index,
             trace: r.trace.into_pyarray(py).unbind(),
             mask: r.mask.into_pyarray(py).unbind(),
+            threshold: r.threshold,
+            noise_sigma: r.noise_sigma,
         }
     }
 }
@@ -49,18 +53,33 @@ impl PyFluxFrame {
     fn mask(&self, py: Python<'_>) -> Py<PyArray2<bool>> {
         self.mask.clone_ref(py)
     }
+    /// The threshold T the mask was cut at (fixed, or estimated from the noise).
+    #[getter]
+    fn threshold(&self) -> f32 {
+        self.threshold
+    }
+    /// The sensor's noise as the detector sees it: the standard deviation (input units) of
+    /// white noise that gives the trace's current null level.
+    #[getter]
+    fn noise_sigma(&self) -> f32 {
+        self.noise_sigma
+    }
     fn __repr__(&self, py: Python<'_>) -> String {
         let (h, w) = {
             let t = self.trace.bind(py);
             let s = t.shape();
             (s[0], s[1])
         };
-        format!("FluxFrame(index={}, shape=({h}, {w}))", self.index)
+        format!(
+            "FluxFrame(index={}, shape=({h}, {w}), threshold={}, noise_sigma={})",
+            self.index, self.threshold, self.noise_sigma
+        )
     }
 }
 
-/// The keyword arguments of `FluxTensor` and `flux_video`, in their signatures' order.
-const FLUX_KEYWORDS: [&str; 8] = [
+/// The keyword arguments of `FluxTensor` and `flux_video`, in their signatures' order
+/// (`preset` aside).
+const FLUX_KEYWORDS: [&str; 9] = [
     "n_ds",
     "n_dt",
     "n_as",
@@ -69,18 +88,26 @@ const FLUX_KEYWORDS: [&str; 8] = [
     "closing_radius",
     "fill_holes",
     "min_area",
+    "noise_factor",
 ];
 
 /// The detector's config from its keyword arguments (in [`FLUX_KEYWORDS`] order), those
-/// not given (None) at the defaults of [`FluxConfig`].
-fn flux_config(values: [Option<&Bound<'_, PyAny>>; 8]) -> PyResult<FluxConfig> {
+/// not given (None) at the values of `preset` (default: [`FluxConfig::default`]).
+fn flux_config(
+    values: [Option<&Bound<'_, PyAny>>; 9],
+    preset: Option<&Bound<'_, PyAny>>,
+) -> PyResult<FluxConfig> {
     let mut table = toml::Table::new();
     for (key, value) in FLUX_KEYWORDS.iter().zip(values) {
         if let Some(v) = value.filter(|v| !v.is_none()) {
             table.insert((*key).to_string(), config::to_value(v, key)?);
         }
     }
-    config::deserialize(table, |path| path.join("."))
+    let base = match preset.filter(|v| !v.is_none()) {
+        Some(p) => PipelineConfig::preset(config::preset(p)?).flux,
+        None => FluxConfig::default(),
+    };
+    config::deserialize_over(&base, table, |path| path.join("."))
 }
 
 /// A config (or any serializable value) shown as `Name(key=value, ...)` with Python reprs.
@@ -205,10 +232,11 @@ pub struct PyFluxTensor {
 
 #[pymethods]
 impl PyFluxTensor {
-    /// Options left out (or None) take the paper's defaults, which `config` shows.
+    /// Options left out (or None) take the values of `preset` (`"default"`: the automatic
+    /// threshold; `"paper"`: the paper's `T = 4`), which `config` shows.
     #[new]
     #[pyo3(signature = (n_ds=None, n_dt=None, n_as=None, n_at=None, threshold=None,
-        closing_radius=None, fill_holes=None, min_area=None))]
+        closing_radius=None, fill_holes=None, min_area=None, noise_factor=None, preset=None))]
     #[allow(clippy::too_many_arguments)] // the Python keyword arguments
     fn new(
         n_ds: Option<&Bound<'_, PyAny>>,
@@ -219,17 +247,23 @@ impl PyFluxTensor {
         closing_radius: Option<&Bound<'_, PyAny>>,
         fill_holes: Option<&Bound<'_, PyAny>>,
         min_area: Option<&Bound<'_, PyAny>>,
+        noise_factor: Option<&Bound<'_, PyAny>>,
+        preset: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let cfg = flux_config([
-            n_ds,
-            n_dt,
-            n_as,
-            n_at,
-            threshold,
-            closing_radius,
-            fill_holes,
-            min_area,
-        ])?;
+        let cfg = flux_config(
+            [
+                n_ds,
+                n_dt,
+                n_as,
+                n_at,
+                threshold,
+                closing_radius,
+                fill_holes,
+                min_area,
+                noise_factor,
+            ],
+            preset,
+        )?;
         let inner = FluxTensor::new(cfg).map_err(from_core)?;
         Ok(PyFluxTensor {
             inner,
@@ -291,6 +325,8 @@ impl PyFluxTensor {
                 index,
                 trace: trace.unbind(),
                 mask: mask.unbind(),
+                threshold: self.inner.last_threshold(),
+                noise_sigma: self.inner.last_noise_sigma(),
             })),
         }
     }
@@ -323,7 +359,7 @@ type VideoResult<'py> = (Bound<'py, PyArray3<f32>>, Bound<'py, PyArray3<bool>>);
 /// Options left out (or None) take the defaults of `FluxTensor`.
 #[pyfunction]
 #[pyo3(signature = (video, n_ds=None, n_dt=None, n_as=None, n_at=None, threshold=None,
-    closing_radius=None, fill_holes=None, min_area=None))]
+    closing_radius=None, fill_holes=None, min_area=None, noise_factor=None, preset=None))]
 #[allow(clippy::too_many_arguments)] // the Python keyword arguments
 pub fn flux_video<'py>(
     py: Python<'py>,
@@ -336,17 +372,23 @@ pub fn flux_video<'py>(
     closing_radius: Option<&Bound<'py, PyAny>>,
     fill_holes: Option<&Bound<'py, PyAny>>,
     min_area: Option<&Bound<'py, PyAny>>,
+    noise_factor: Option<&Bound<'py, PyAny>>,
+    preset: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<VideoResult<'py>> {
-    let cfg = flux_config([
-        n_ds,
-        n_dt,
-        n_as,
-        n_at,
-        threshold,
-        closing_radius,
-        fill_holes,
-        min_area,
-    ])?;
+    let cfg = flux_config(
+        [
+            n_ds,
+            n_dt,
+            n_as,
+            n_at,
+            threshold,
+            closing_radius,
+            fill_holes,
+            min_area,
+            noise_factor,
+        ],
+        preset,
+    )?;
     let mut ft = FluxTensor::new(cfg).map_err(from_core)?;
     let arr = PixelArray::extract(video, 3, "video")?;
     let view = arr.video_view();

@@ -173,6 +173,40 @@ pub(crate) mod config {
         Err(ConfigError::new_err(msg))
     }
 
+    /// Like [`deserialize`], missing fields at the values of `base`.
+    pub fn deserialize_over<T: Serialize + DeserializeOwned>(
+        base: &T,
+        table: Table,
+        name: impl Fn(&[String]) -> String,
+    ) -> PyResult<T> {
+        let mut merged = Table::try_from(base).map_err(|e| ConfigError::new_err(e.to_string()))?;
+        merge(&mut merged, table);
+        deserialize(merged, name)
+    }
+
+    fn merge(base: &mut Table, over: Table) {
+        for (k, v) in over {
+            match (base.get_mut(&k), v) {
+                (Some(Value::Table(b)), Value::Table(o)) => merge(b, o),
+                (_, v) => {
+                    base.insert(k, v);
+                }
+            }
+        }
+    }
+
+    /// The preset named by `v` (a string), for the `preset` keyword.
+    pub fn preset(v: &Bound<'_, PyAny>) -> PyResult<fluxcore::Preset> {
+        let name: String = v.extract().map_err(|_| {
+            ConfigError::new_err(format!(
+                "preset must be one of {}, got {v}",
+                fluxcore::Preset::NAMES.join(", ")
+            ))
+        })?;
+        name.parse()
+            .map_err(|e: fluxcore::Error| ConfigError::new_err(e.to_string()))
+    }
+
     /// Every non-table value under `v`, with its path of keys (an empty table counts as a
     /// value, so that a section given as `{}` is checked too).
     fn collect_leaves(v: &Value, path: &mut Vec<String>, out: &mut Vec<(Vec<String>, Value)>) {

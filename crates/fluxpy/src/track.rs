@@ -17,29 +17,38 @@ use crate::errors::{from_core, ConfigError, FormatError, ShapeError};
 use crate::segment::{segment_config, Inputs};
 use crate::threads;
 
-const SECTIONS: &[&str] = &["flux", "segment", "track"];
+const SECTIONS: &[&str] = &["preset", "flux", "segment", "track"];
 
-/// One stage's config from the dict given for its section `name`.
-fn section<T: serde::de::DeserializeOwned>(name: &str, v: &Bound<'_, PyAny>) -> PyResult<T> {
+/// One stage's config from the dict given for its section `name`, missing options at the
+/// values of `base`.
+fn section<T: serde::Serialize + serde::de::DeserializeOwned>(
+    name: &str,
+    v: &Bound<'_, PyAny>,
+    base: &T,
+) -> PyResult<T> {
     let Ok(d) = v.downcast::<PyDict>() else {
         return Err(ConfigError::new_err(format!(
             "option {name:?} must be a dict of {name} options"
         )));
     };
     let table = config::dict_to_table(d, name)?;
-    config::deserialize(table, |path| format!("{name}.{}", path.join(".")))
+    config::deserialize_over(base, table, |path| format!("{name}.{}", path.join(".")))
 }
 
 fn config_from_kwargs(d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig> {
     let mut cfg = PipelineConfig::default();
     if let Some(d) = d {
+        if let Some(p) = d.get_item("preset")?.filter(|v| !v.is_none()) {
+            cfg = PipelineConfig::preset(config::preset(&p)?);
+        }
         for (k, v) in d.iter() {
             let key: String = k.extract()?;
             if v.is_none() {
                 continue;
             }
             match key.as_str() {
-                "flux" => cfg.flux = section::<FluxConfig>("flux", &v)?,
+                "preset" => {}
+                "flux" => cfg.flux = section::<FluxConfig>("flux", &v, &cfg.flux)?,
                 "segment" => {
                     let Ok(seg) = v.downcast::<PyDict>() else {
                         return Err(ConfigError::new_err(
@@ -48,7 +57,7 @@ fn config_from_kwargs(d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig>
                     };
                     cfg.segment = segment_config(Some(seg), Some("segment."))?;
                 }
-                "track" => cfg.track = section::<TrackConfig>("track", &v)?,
+                "track" => cfg.track = section::<TrackConfig>("track", &v, &cfg.track)?,
                 _ => {
                     return Err(ConfigError::new_err(format!(
                         "unknown option {key:?}; Tracker takes the sections {} (each a dict \
@@ -107,6 +116,10 @@ pub struct PyFrameRow {
     regions: Py<PyArray2<u32>>,
     /// The objects seen in the frame.
     objects: Vec<Py<PyObjectRow>>,
+    /// The motion threshold T of the frame.
+    threshold: f32,
+    /// The detector's noise estimate (input units).
+    noise_sigma: f32,
 }
 
 impl PyFrameRow {
@@ -120,6 +133,8 @@ impl PyFrameRow {
                 labels: f.ids.into_pyarray(py).unbind(),
                 regions: f.regions.into_pyarray(py).unbind(),
                 objects: objects?,
+                threshold: f.motion_stats.threshold,
+                noise_sigma: f.motion_stats.noise_sigma,
             },
         )
     }

@@ -13,12 +13,12 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 use fluxcore::{
-    ColorView, FrameOutput, OwnedFrameOutput, Pipeline, PipelineConfig, TrackingSummary,
+    ColorView, FrameOutput, OwnedFrameOutput, Pipeline, Preset, Threshold, TrackingSummary,
 };
 use ndarray::{Array3, ArrayView2, ArrayView3};
 use rayon::prelude::*;
 
-use crate::config::load_pipeline_config;
+use crate::config::pipeline_config;
 use crate::error::{CliError, Result};
 use crate::io::{self, Frame, Header, Staging};
 
@@ -43,9 +43,18 @@ pub struct TrackArgs {
     #[arg(long, short, value_name = "OUT")]
     pub out: PathBuf,
     /// TOML file with [flux], [segment.edges], [segment.contour], [segment.split],
-    /// [segment.stage] and [track] tables; missing keys keep the paper's defaults
+    /// [segment.stage] and [track] tables and an optional `preset = "paper"`; missing keys
+    /// keep the preset's values
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
+    /// Starting point of the settings: `default`, or `paper` for exactly the paper's system
+    /// (IR-only motion, T = 4); replaces the config file's preset [default: default]
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<Preset>,
+    /// Motion threshold T on trace(J_F): `auto` (from the sensor's noise) or a fixed number
+    /// in squared input units; overrides the preset and the config file [default: auto]
+    #[arg(long, value_name = "auto|T")]
+    pub threshold: Option<Threshold>,
     /// Worker threads (0 = one per core)
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
@@ -70,8 +79,59 @@ pub struct TrackSummary {
     pub pruned: usize,
     /// Events by kind: appearance, disappearance, merge, split.
     pub events: [usize; 4],
+    /// The motion threshold: how it was set, and the range of T and of the noise estimate
+    /// over the frames.
+    pub motion: MotionRange,
     /// The output folder.
     pub out: PathBuf,
+}
+
+/// The range of the detector's threshold and noise estimate over a run.
+#[derive(Debug, Clone, Copy)]
+pub struct MotionRange {
+    /// The configured threshold.
+    pub mode: Threshold,
+    /// Least and largest `T`.
+    pub threshold: (f32, f32),
+    /// Least and largest noise estimate.
+    pub noise_sigma: (f32, f32),
+}
+
+impl MotionRange {
+    fn new(mode: Threshold) -> Self {
+        MotionRange {
+            mode,
+            threshold: (f32::INFINITY, f32::NEG_INFINITY),
+            noise_sigma: (f32::INFINITY, f32::NEG_INFINITY),
+        }
+    }
+
+    fn add(&mut self, s: fluxcore::MotionStats) {
+        let widen = |r: &mut (f32, f32), v: f32| *r = (r.0.min(v), r.1.max(v));
+        widen(&mut self.threshold, s.threshold);
+        widen(&mut self.noise_sigma, s.noise_sigma);
+    }
+}
+
+impl std::fmt::Display for MotionRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let range = |(a, b): (f32, f32)| {
+            if a > b {
+                "-".to_string()
+            } else if (b - a) <= 0.005 * b.abs() {
+                format!("{a:.3}")
+            } else {
+                format!("{a:.3}..{b:.3}")
+            }
+        };
+        write!(
+            f,
+            "motion threshold {}: T = {}, sensor noise sigma = {}",
+            self.mode,
+            range(self.threshold),
+            range(self.noise_sigma)
+        )
+    }
 }
 
 impl std::fmt::Display for TrackSummary {
@@ -90,6 +150,7 @@ impl std::fmt::Display for TrackSummary {
             fps(self.stages[1]),
             fps(self.stages[2]),
         )?;
+        writeln!(f, "{}", self.motion)?;
         let [a, d, m, s] = self.events;
         write!(
             f,
@@ -400,6 +461,7 @@ fn track_frames(
     ir_paths: &[PathBuf],
     rgb_paths: Option<&[PathBuf]>,
     header: Header,
+    motion: &mut MotionRange,
 ) -> Result<TrackingSummary> {
     let progress = io::progress_bar(ir_paths.len() as u64, "track");
     // Backgrounds of the overlays for the frames still in flight.
@@ -430,6 +492,7 @@ fn track_frames(
                 }
                 let rgb_view = rgb.as_ref().map(|a| ColorView::U8(a.view()));
                 if let Some(f) = pipeline.update(ir.view(), rgb_view)? {
+                    motion.add(f.motion_stats);
                     out.write(&f, &next_background(&mut backgrounds, args.overlays))?;
                     progress.inc(1);
                 }
@@ -437,6 +500,7 @@ fn track_frames(
         }
         let (tail, summary): (Vec<OwnedFrameOutput>, TrackingSummary) = pipeline.finish()?;
         for f in &tail {
+            motion.add(f.motion_stats);
             let bg = next_background(&mut backgrounds, args.overlays);
             out.write(&f.view(), &bg)?;
             progress.inc(1);
@@ -475,10 +539,12 @@ fn publish(args: &TrackArgs, out: Outputs, summary: &TrackingSummary) -> Result<
 /// Runs `fluxtrack track`.
 pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     let start = Instant::now();
-    let config = match &args.config {
-        Some(p) => load_pipeline_config(p)?,
-        None => PipelineConfig::default(),
-    };
+    let mut config = pipeline_config(args.config.as_deref(), args.preset)?;
+    if let Some(t) = args.threshold {
+        config.flux.threshold = t;
+        config.validate()?;
+    }
+    let mut motion = MotionRange::new(config.flux.threshold);
     let ir_paths = io::list_images(&args.ir)?;
     let inputs: Vec<&Path> = std::iter::once(args.ir.as_path())
         .chain(args.rgb.as_deref())
@@ -508,6 +574,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         &ir_paths,
         rgb_paths.as_deref(),
         header,
+        &mut motion,
     )?;
     publish(args, out, &summary)?;
     let t = pipeline.stage_times();
@@ -522,6 +589,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         objects: summary.trajectories.len(),
         pruned: summary.pruned.len(),
         events,
+        motion,
         out: args.out.clone(),
     })
 }

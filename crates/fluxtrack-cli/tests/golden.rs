@@ -158,7 +158,16 @@ fn record_track(
     rows: &mut Vec<(String, u64)>,
 ) {
     let out = tmp.join(format!("{name}-out"));
-    let mut args = vec!["track", "--ir", s(ir), "--out", s(&out), "--overlays"];
+    let mut args = vec![
+        "track",
+        "--ir",
+        s(ir),
+        "--out",
+        s(&out),
+        "--overlays",
+        "--preset",
+        "paper",
+    ];
     if let Some(rgb) = rgb {
         args.extend(["--rgb", s(rgb)]);
     }
@@ -170,7 +179,15 @@ fn record_track(
         rows.push((format!("{name} track {file}"), hash_file(&out.join(file))));
     }
     let mout = tmp.join(format!("{name}-motion"));
-    run_ok(&["motion", "--input", s(ir), "--out", s(&mout)]);
+    run_ok(&[
+        "motion",
+        "--input",
+        s(ir),
+        "--out",
+        s(&mout),
+        "--preset",
+        "paper",
+    ]);
     rows.push((format!("{name} motion"), hash_images(&mout.join("motion"))));
 }
 

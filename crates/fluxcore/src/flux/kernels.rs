@@ -701,7 +701,7 @@ fn block_starts(n: usize) -> impl Iterator<Item = usize> {
 /// Packs `trace > threshold` of one row into bits (bit `x % 64` of word `x / 64`, the bits
 /// past the row's end clear); whole words through fixed-size arrays, which vectorise.
 #[inline(always)]
-fn threshold_row(trace: &[f32], threshold: f32, bits: &mut [u64]) {
+pub(super) fn threshold_row(trace: &[f32], threshold: f32, bits: &mut [u64]) {
     let mut chunks = trace.chunks_exact(64);
     for (chunk, word) in (&mut chunks).zip(bits.iter_mut()) {
         if let Ok(c) = <&[f32; 64]>::try_from(chunk) {

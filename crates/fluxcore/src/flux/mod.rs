@@ -63,6 +63,7 @@ mod kernels;
 mod layout;
 #[cfg(test)]
 mod tests;
+mod threshold;
 
 use ndarray::{Array2, Array3, ArrayView2};
 use rayon::iter::Either;
@@ -74,18 +75,20 @@ use crate::error::{Error, Result};
 use crate::filters::Kernel;
 use crate::frame::{FrameView, PixelType};
 use crate::morphology::{packed_words, postprocess_packed, unpack, MorphScratch};
-use kernels::{run_band, BandContext};
+use kernels::{run_band, threshold_row, BandContext};
 use layout::{band_rows, column_tiles, padded_width, BandScratch, RawLayout, RawRing};
+use threshold::{white_noise_gain, NoiseLevel};
 
 pub use crate::frame::VideoView;
+pub use threshold::Threshold;
 
-/// Configuration of [`FluxTensor`]; `Default` holds the paper's values.
+/// Configuration of [`FluxTensor`]. `Default` holds the paper's filters and windows with
+/// the automatic threshold; [`FluxConfig::paper`] the paper's fixed `T = 4`.
 ///
-/// The threshold `T` is in squared input units per pixel per frame: `T = 4` is the paper's
-/// value for 8-bit video. For other units scale it by the square of the gain: 16-bit thermal
-/// whose useful range is `g` times wider than 8 bits wants `T = 4 g^2` (e.g. `4 * 256^2` for a
-/// full 16-bit range, or `4 * (span / 255)^2` for a camera whose scene spans `span` counts);
-/// float32 video scaled to `[0, 1]` wants `T = 4 / 255^2`.
+/// A fixed threshold `T` is in squared input units per pixel per frame: `T = 4` is the
+/// paper's value for its 8-bit sensor. For other units it scales with the square of the
+/// gain (`4 * 256^2` for the same sensor at 16 bits, `4 / 255^2` for float video in
+/// `[0, 1]`); the automatic threshold ([`Threshold::Auto`]) finds it from the noise instead.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FluxConfig {
@@ -97,8 +100,12 @@ pub struct FluxConfig {
     pub n_as: usize,
     /// n_at: length of the temporal averaging window (odd).
     pub n_at: usize,
-    /// T: trace threshold (input units squared; 4 for 8-bit input).
-    pub threshold: f32,
+    /// T: the trace threshold, `"auto"` (from the sensor's noise) or a fixed number (input
+    /// units squared; the paper's 4 for 8-bit input).
+    pub threshold: Threshold,
+    /// With the automatic threshold, `T` is this many times the trace's noise level (its
+    /// median over the frame); see [`Threshold::Auto`].
+    pub noise_factor: f32,
     /// Radius r of the square `(2r+1) x (2r+1)` closing that joins fragments; 0 disables it.
     pub closing_radius: usize,
     /// Whether holes inside motion blobs are filled.
@@ -110,19 +117,29 @@ pub struct FluxConfig {
 impl Default for FluxConfig {
     fn default() -> Self {
         FluxConfig {
-            n_ds: 5,
-            n_dt: 5,
-            n_as: 9,
-            n_at: 7,
-            threshold: 4.0,
-            closing_radius: 2,
-            fill_holes: true,
-            min_area: 20,
+            threshold: Threshold::Auto,
+            ..FluxConfig::paper()
         }
     }
 }
 
 impl FluxConfig {
+    /// The paper's configuration (Section II-C): 5-tap filters, a 9 x 9 x 7 average and
+    /// the fixed `T = 4`.
+    pub fn paper() -> Self {
+        FluxConfig {
+            n_ds: 5,
+            n_dt: 5,
+            n_as: 9,
+            n_at: 7,
+            threshold: Threshold::Fixed(4.0),
+            noise_factor: 5.0,
+            closing_radius: 2,
+            fill_holes: true,
+            min_area: 20,
+        }
+    }
+
     /// Checks every field; the error names the field and the allowed values.
     pub fn validate(&self) -> Result<()> {
         for (name, v) in [("n_ds", self.n_ds), ("n_dt", self.n_dt)] {
@@ -137,10 +154,11 @@ impl FluxConfig {
                 )));
             }
         }
-        if !self.threshold.is_finite() || self.threshold < 0.0 {
+        self.threshold.validate()?;
+        if !self.noise_factor.is_finite() || self.noise_factor <= 0.0 {
             return Err(Error::Config(format!(
-                "threshold must be finite and >= 0, got {}",
-                self.threshold
+                "noise_factor must be a finite number > 0, got {}",
+                self.noise_factor
             )));
         }
         if self.closing_radius > 64 {
@@ -167,6 +185,11 @@ pub struct FluxFrame {
     pub trace: Array2<f32>,
     /// Motion mask `FGM`, `H x W`.
     pub mask: Array2<bool>,
+    /// The threshold `T` the mask was cut at.
+    pub threshold: f32,
+    /// The sensor's noise as the detector sees it: the standard deviation of white noise
+    /// that gives the trace's current null level (input units; see [`Threshold::Auto`]).
+    pub noise_sigma: f32,
 }
 
 /// One result of the detector, borrowed from the detector's buffers (valid until the next call).
@@ -178,6 +201,10 @@ pub struct FluxFrameRef<'a> {
     pub trace: ArrayView2<'a, f32>,
     /// Motion mask `FGM`, `H x W`.
     pub mask: ArrayView2<'a, bool>,
+    /// The threshold `T` the mask was cut at.
+    pub threshold: f32,
+    /// The sensor's noise as the detector sees it (see [`FluxFrame::noise_sigma`]).
+    pub noise_sigma: f32,
 }
 
 impl FluxFrameRef<'_> {
@@ -187,6 +214,8 @@ impl FluxFrameRef<'_> {
             index: self.index,
             trace: self.trace.to_owned(),
             mask: self.mask.to_owned(),
+            threshold: self.threshold,
+            noise_sigma: self.noise_sigma,
         }
     }
 }
@@ -288,23 +317,41 @@ pub struct FluxTensor {
     frames_in: u64,
     /// Results produced in this stream.
     frames_out: u64,
+    /// The trace's null level, for the automatic threshold and the noise report.
+    noise: NoiseLevel,
+    /// Whether the stream's end is being padded (`flush`): the replicated frames have no
+    /// noise in time, so the level is kept as it was.
+    flushing: bool,
+    /// `T` and the noise of the latest result.
+    last_threshold: f32,
+    last_noise_sigma: f32,
 }
 
 impl FluxTensor {
     /// Builds a detector after validating `config`.
     pub fn new(config: FluxConfig) -> Result<Self> {
         config.validate()?;
+        let dx = Kernel::derivative(config.n_ds)?;
+        let px = Kernel::smoothing(config.n_ds)?;
+        let dt1 = Kernel::derivative(config.n_dt)?;
+        let dt2 = Kernel::second_derivative(config.n_dt)?;
+        let gain = white_noise_gain(&dx.weights, &px.weights, &dt1.weights, &dt2.weights);
+        let warmup = 2 * config.latency() as u64 + 1;
         Ok(FluxTensor {
-            dx: Kernel::derivative(config.n_ds)?,
-            px: Kernel::smoothing(config.n_ds)?,
-            dt1: Kernel::derivative(config.n_dt)?,
-            dt2: Kernel::second_derivative(config.n_dt)?,
+            dx,
+            px,
+            dt1,
+            dt2,
             config,
             buffers: None,
             raw_count: 0,
             energy_count: 0,
             frames_in: 0,
             frames_out: 0,
+            noise: NoiseLevel::new(gain, warmup),
+            flushing: false,
+            last_threshold: 0.0,
+            last_noise_sigma: 0.0,
         })
     }
 
@@ -321,6 +368,17 @@ impl FluxTensor {
     /// Input frames accepted since the stream started.
     pub fn frames_in(&self) -> u64 {
         self.frames_in
+    }
+
+    /// The threshold `T` of the latest result (0 before the first).
+    pub fn last_threshold(&self) -> f32 {
+        self.last_threshold
+    }
+
+    /// The noise estimate of the latest result ([`FluxFrame::noise_sigma`]; 0 before the
+    /// first).
+    pub fn last_noise_sigma(&self) -> f32 {
+        self.last_noise_sigma
     }
 
     /// `(height, width)` of the current stream, if it has started.
@@ -363,6 +421,7 @@ impl FluxTensor {
 
     /// Makes the buffers fit the new stream's first frame and clears the FIFO state.
     fn start_stream(&mut self, h: usize, w: usize, pixel_type: PixelType) {
+        self.noise.start(pixel_type);
         if let Some(b) = &mut self.buffers {
             if b.height == h && b.width == w {
                 if b.raw.pixel_type() != pixel_type {
@@ -472,6 +531,7 @@ impl FluxTensor {
 
     /// Like [`flush`](FluxTensor::flush) but hands each result to `f` without copying.
     pub fn flush_each(&mut self, mut f: impl FnMut(FluxFrameRef<'_>)) {
+        self.flushing = true;
         while self.frames_out < self.frames_in {
             self.write_raw(None);
             if self.advance(None, None) {
@@ -480,6 +540,7 @@ impl FluxTensor {
                 }
             }
         }
+        self.flushing = false;
         self.reset();
     }
 
@@ -491,6 +552,8 @@ impl FluxTensor {
             index: self.frames_out - 1,
             trace,
             mask,
+            threshold: self.last_threshold,
+            noise_sigma: self.last_noise_sigma,
         })
     }
 
@@ -554,6 +617,16 @@ impl FluxTensor {
         } else {
             Vec::new()
         };
+        let produce = self.energy_count + 1 >= n_at;
+        // The automatic threshold of a result is the level of the results before it; the
+        // first result of a stream has none yet and is cut once its own trace is known.
+        let threshold = match self.config.threshold {
+            Threshold::Fixed(t) => t,
+            Threshold::Auto => self
+                .noise
+                .level()
+                .map_or(f32::INFINITY, |l| self.config.noise_factor * l),
+        };
         let ctx = BandContext {
             h,
             w,
@@ -569,23 +642,24 @@ impl FluxTensor {
             n_as: self.config.n_as,
             inv_box_area: 1.0 / (self.config.n_as * self.config.n_as) as f32,
             inv_n_at: 1.0 / n_at as f32,
-            threshold: self.config.threshold,
+            threshold,
             others: &others,
             recompute,
         };
         let chunk = b.band_rows * w;
         let rows = b.band_rows;
         let words = packed_words(w);
+        let (mut out_trace, mask_out) = match out {
+            Some((t, m)) => (Some(t), Some(m)),
+            None => (None, None),
+        };
         // While the energy FIFO fills there is no result to write out; then the result goes
         // to `out`, or to the detector's own trace and mask.
         let n_bands = b.bands.len();
-        let (trace_out, mask_out) = match out {
-            _ if self.energy_count + 1 < n_at => (
-                Either::Right((0..n_bands).into_par_iter().map(|_| None)),
-                None,
-            ),
-            Some((t, m)) => (Either::Left(t.par_chunks_mut(chunk).map(Some)), Some(m)),
-            None => (Either::Left(b.trace.par_chunks_mut(chunk).map(Some)), None),
+        let trace_out = match out_trace.as_deref_mut() {
+            _ if !produce => Either::Right((0..n_bands).into_par_iter().map(|_| None)),
+            Some(t) => Either::Left(t.par_chunks_mut(chunk).map(Some)),
+            None => Either::Left(b.trace.par_chunks_mut(chunk).map(Some)),
         };
         // Band i copies its blocks of the new frame into its part of the raw FIFO's slot.
         let copy_to = match copy {
@@ -614,9 +688,25 @@ impl FluxTensor {
                 },
             );
         self.energy_count += 1;
-        if self.energy_count < n_at {
+        if !produce {
             return false;
         }
+        let trace: &[f32] = out_trace.as_deref().unwrap_or(&b.trace[..]);
+        let level = match self.noise.level() {
+            Some(l) if self.flushing => l,
+            _ => self.noise.update(trace, h, w),
+        };
+        self.last_threshold = if threshold.is_finite() {
+            threshold
+        } else {
+            let t = self.config.noise_factor * level;
+            b.mask_bits
+                .par_chunks_mut(words)
+                .zip(trace.par_chunks(w))
+                .for_each(|(bits, row)| threshold_row(row, t, bits));
+            t
+        };
+        self.last_noise_sigma = self.noise.sigma().unwrap_or(0.0);
         b.finish_mask(&self.config, mask_out);
         self.frames_out += 1;
         true

@@ -240,7 +240,7 @@ fn config_is_validated() {
             ..Default::default()
         },
         FluxConfig {
-            threshold: f32::NAN,
+            threshold: super::Threshold::Fixed(f32::NAN),
             ..Default::default()
         },
     ] {

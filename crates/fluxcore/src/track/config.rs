@@ -82,6 +82,12 @@ impl Default for TrackConfig {
 }
 
 impl TrackConfig {
+    /// The paper's tracker (Section VI), as first implemented here; today the same as the
+    /// default.
+    pub fn paper() -> Self {
+        TrackConfig::default()
+    }
+
     /// Checks every value's range.
     ///
     /// # Errors

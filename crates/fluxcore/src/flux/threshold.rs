@@ -1,0 +1,470 @@
+//! The threshold `T` of the motion mask: fixed (the paper's `T = 4`) or estimated from the
+//! sensor's noise, frame by frame.
+//!
+//! # The automatic threshold
+//!
+//! On a static scene with white noise of standard deviation `sigma`, every derivative in
+//! eq. 13 is a linear filter of the noise, so `E[trace(J_F)] = K sigma^2` with
+//!
+//! ```text
+//! K = |d_t|^2 (|d_x|^2 |p_y|^2 + |p_x|^2 |d_y|^2) + |d2_t|^2 |p_x|^2 |p_y|^2
+//! ```
+//!
+//! (`|k|^2` the sum of a kernel's squared taps; the averages do not change the mean). The
+//! trace averages `W^2 n_at` correlated squares, so its null distribution is narrow: on white
+//! Gaussian noise with the default windows its median is 0.98 of its mean and the largest of
+//! 3 million values 3.3 times the mean. Most pixels of a surveillance frame are not moving,
+//! so the median of the trace over the frame is the null level `L` whatever the noise's
+//! spectrum, the camera's gain, the units or the fixed-pattern noise (which does not change
+//! in time); `T = noise_factor * L` then sits above the whole null distribution. With the
+//! default `noise_factor = 5` and a sensor of noise 3.5 grey levels this is `T = 3.9`,
+//! the paper's `T = 4`.
+//!
+//! The level follows the camera slowly: it drops at once to a lower frame median (the true
+//! noise is the lowest level seen; a frame full of motion or a gain jump only raises it),
+//! and rises by at most a factor `2^(1/RISE_HALVING_FRAMES)` per frame. While the first
+//! results of a stream are computed on start padding (replicated first frame, which has no
+//! noise in time) it follows the frame median directly.
+//!
+//! A stream without noise (synthetic, or a dead sensor) has a median trace of 0 or of the
+//! filters' rounding residue; the level is then at least the trace of one quantisation step
+//! (`K / 12`) for integer input, so integer changes of one level still count as motion.
+
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::frame::PixelType;
+
+/// How the motion mask's threshold `T` on `trace(J_F)` is chosen.
+///
+/// In a config it is the string `"auto"` or a number (TOML `threshold = "auto"`,
+/// `threshold = 4.0`; Python `threshold="auto"`, `threshold=4.0`).
+///
+/// ```rust
+/// use fluxcore::flux::Threshold;
+///
+/// assert_eq!("auto".parse::<Threshold>()?, Threshold::Auto);
+/// assert_eq!("4".parse::<Threshold>()?, Threshold::Fixed(4.0));
+/// assert_eq!(Threshold::Fixed(4.0).to_string(), "4");
+/// # Ok::<(), fluxcore::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Threshold {
+    /// Estimated from the sensor's noise (the module docs): `T = noise_factor * L`, with
+    /// `L` the null level of the trace.
+    #[default]
+    Auto,
+    /// A fixed `T`, in squared input units per pixel per frame (the paper's 4 for its 8-bit
+    /// sensor).
+    Fixed(f32),
+}
+
+impl Threshold {
+    /// Checks a fixed value (finite, >= 0).
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming `threshold`.
+    pub fn validate(&self) -> Result<()> {
+        match *self {
+            Threshold::Fixed(t) if !t.is_finite() || t < 0.0 => Err(Error::Config(format!(
+                "threshold must be \"auto\" or a finite number >= 0, got {t}"
+            ))),
+            _ => Ok(()),
+        }
+    }
+}
+
+impl fmt::Display for Threshold {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Threshold::Auto => f.write_str("auto"),
+            Threshold::Fixed(t) => write!(f, "{t}"),
+        }
+    }
+}
+
+impl std::str::FromStr for Threshold {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        let s = s.trim();
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(Threshold::Auto);
+        }
+        let t: f32 = s.parse().map_err(|_| {
+            Error::Config(format!("threshold must be \"auto\" or a number, got {s:?}"))
+        })?;
+        let t = Threshold::Fixed(t);
+        t.validate()?;
+        Ok(t)
+    }
+}
+
+impl Serialize for Threshold {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match *self {
+            Threshold::Auto => s.serialize_str("auto"),
+            Threshold::Fixed(t) => s.serialize_f64(f64::from(t)),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Threshold {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        d.deserialize_any(ThresholdVisitor)
+    }
+}
+
+/// A threshold is written as the string `"auto"` or a number.
+struct ThresholdVisitor;
+
+impl ThresholdVisitor {
+    fn fixed<E: serde::de::Error>(t: f64) -> std::result::Result<Threshold, E> {
+        let t = Threshold::Fixed(t as f32);
+        t.validate().map_err(|e| E::custom(e.to_string()))?;
+        Ok(t)
+    }
+}
+
+impl serde::de::Visitor<'_> for ThresholdVisitor {
+    type Value = Threshold;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("\"auto\" or a number >= 0")
+    }
+
+    fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<Threshold, E> {
+        Self::fixed(v)
+    }
+
+    fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Threshold, E> {
+        Self::fixed(v as f64)
+    }
+
+    fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Threshold, E> {
+        Self::fixed(v as f64)
+    }
+
+    fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Threshold, E> {
+        v.parse().map_err(|e: Error| E::custom(e.to_string()))
+    }
+}
+
+/// The level may rise by at most a factor 2 in this many frames.
+const RISE_HALVING_FRAMES: f32 = 16.0;
+
+/// About this many trace values are sampled per frame for the median.
+const SAMPLES: usize = 4096;
+
+/// The null level `L` of the trace, followed frame by frame (the module docs).
+#[derive(Debug, Clone)]
+pub(super) struct NoiseLevel {
+    /// `E[trace] / sigma^2` for white noise.
+    gain: f32,
+    /// Lowest level: the trace of one quantisation step for integer input.
+    floor: f32,
+    /// Results of this stream that were computed (in part) on start padding.
+    warmup: u64,
+    results: u64,
+    level: Option<f32>,
+    samples: Vec<f32>,
+}
+
+impl NoiseLevel {
+    /// `gain` is `K` above; `warmup` the results whose windows reach the start padding.
+    pub(super) fn new(gain: f32, warmup: u64) -> Self {
+        NoiseLevel {
+            gain,
+            floor: 0.0,
+            warmup,
+            results: 0,
+            level: None,
+            samples: Vec::with_capacity(SAMPLES * 2),
+        }
+    }
+
+    /// Forgets the stream; `pixel_type` is the new stream's.
+    pub(super) fn start(&mut self, pixel_type: PixelType) {
+        self.floor = match pixel_type {
+            PixelType::F32 => 0.0,
+            _ => self.gain / 12.0,
+        };
+        self.results = 0;
+        self.level = None;
+    }
+
+    /// The current level, once a result has been seen.
+    pub(super) fn level(&self) -> Option<f32> {
+        self.level
+    }
+
+    /// The white-noise standard deviation that would give the current level.
+    pub(super) fn sigma(&self) -> Option<f32> {
+        self.level.map(|l| (l / self.gain).sqrt())
+    }
+
+    /// Takes the trace of the next result (`h x w`, row-major) into the level.
+    pub(super) fn update(&mut self, trace: &[f32], h: usize, w: usize) -> f32 {
+        let median = self.sample_median(trace, h, w).max(self.floor);
+        let level = match self.level {
+            Some(l) if self.results >= self.warmup => {
+                if median <= l {
+                    median
+                } else {
+                    (l * 2f32.powf(1.0 / RISE_HALVING_FRAMES)).min(median)
+                }
+            }
+            _ => median,
+        };
+        self.results += 1;
+        self.level = Some(level);
+        level
+    }
+
+    /// The median of the trace on a regular grid of about [`SAMPLES`] pixels (the trace is
+    /// a `W x W` average, so neighbours carry little new information).
+    fn sample_median(&mut self, trace: &[f32], h: usize, w: usize) -> f32 {
+        let stride = ((h * w) as f64 / SAMPLES as f64).sqrt().floor().max(1.0) as usize;
+        self.samples.clear();
+        for y in (stride / 2..h).step_by(stride) {
+            if let Some(row) = trace.get(y * w..(y + 1) * w) {
+                self.samples
+                    .extend(row.iter().skip(stride / 2).step_by(stride).copied());
+            }
+        }
+        if self.samples.is_empty() {
+            return 0.0;
+        }
+        let mid = self.samples.len() / 2;
+        let (_, m, _) = self.samples.select_nth_unstable_by(mid, f32::total_cmp);
+        // Non-finite traces cannot occur (inputs are bounded); guard the level anyway.
+        if m.is_finite() {
+            m.max(0.0)
+        } else {
+            0.0
+        }
+    }
+}
+
+/// `K = E[trace] / sigma^2` for white noise through the kernels of eq. 13.
+pub(super) fn white_noise_gain(dx: &[f32], px: &[f32], dt1: &[f32], dt2: &[f32]) -> f32 {
+    let sq = |k: &[f32]| k.iter().map(|&v| f64::from(v) * f64::from(v)).sum::<f64>();
+    let (dx, px, dt1, dt2) = (sq(dx), sq(px), sq(dt1), sq(dt2));
+    (dt1 * 2.0 * dx * px + dt2 * px * px) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{FluxConfig, FluxTensor};
+    use super::*;
+    use crate::frame::FrameView;
+    use ndarray::{Array2, Array3, Axis};
+
+    /// Deterministic standard normal samples (xorshift + Box-Muller).
+    struct Gauss(u64);
+
+    impl Gauss {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+
+        fn next(&mut self) -> f64 {
+            let (u, v) = (self.uniform(), self.uniform());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        }
+    }
+
+    /// `t` frames of a grey background with white noise of `sigma` levels and a 12 x 12
+    /// square 60 levels warmer moving right by 2 pixels a frame.
+    fn noisy_square(t: usize, h: usize, w: usize, sigma: f64, seed: u64) -> Array3<f32> {
+        let mut g = Gauss(seed);
+        Array3::from_shape_fn((t, h, w), |(f, y, x)| {
+            let x0 = 4 + 2 * f;
+            let inside = (20..32).contains(&y) && (x0..x0 + 12).contains(&x);
+            (100.0 + if inside { 60.0 } else { 0.0 } + sigma * g.next()) as f32
+        })
+    }
+
+    /// Runs a default detector over `video` (converted by `convert`), returning
+    /// `(threshold, noise_sigma, mask)` per frame.
+    fn run(
+        video: &Array3<f32>,
+        cfg: &FluxConfig,
+        frame: impl Fn(ndarray::ArrayView2<'_, f32>) -> Frame,
+    ) -> Vec<(f32, f32, Array2<bool>)> {
+        let mut ft = FluxTensor::new(cfg.clone()).unwrap();
+        let mut out = Vec::new();
+        for f in video.axis_iter(Axis(0)) {
+            let owned = frame(f);
+            if let Some(r) = ft.push(owned.view()).unwrap() {
+                out.push((r.threshold, r.noise_sigma, r.mask.to_owned()));
+            }
+        }
+        out.extend(
+            ft.flush()
+                .into_iter()
+                .map(|r| (r.threshold, r.noise_sigma, r.mask)),
+        );
+        out
+    }
+
+    enum Frame {
+        U8(Array2<u8>),
+        U16(Array2<u16>),
+        F32(Array2<f32>),
+    }
+
+    impl Frame {
+        fn view(&self) -> FrameView<'_> {
+            match self {
+                Frame::U8(a) => FrameView::U8(a.view()),
+                Frame::U16(a) => FrameView::U16(a.view()),
+                Frame::F32(a) => FrameView::F32(a.view()),
+            }
+        }
+    }
+
+    #[test]
+    fn noise_is_estimated_for_every_pixel_type_and_scale() {
+        let video = noisy_square(40, 72, 96, 6.0, 7);
+        let cfg = FluxConfig::default();
+        let u8s = run(&video, &cfg, |f| {
+            Frame::U8(f.mapv(|v| v.round().clamp(0.0, 255.0) as u8))
+        });
+        // counts = a + b * level, a 16-bit copy.
+        let u16s = run(&video, &cfg, |f| {
+            Frame::U16(f.mapv(|v| (1000.0 + 200.0 * v.round().clamp(0.0, 255.0)) as u16))
+        });
+        let floats = run(&video, &cfg, |f| Frame::F32(f.mapv(|v| v / 255.0)));
+        for (name, results, unit) in [
+            ("u8", &u8s, 1.0),
+            ("u16", &u16s, 200.0),
+            ("f32", &floats, 1.0 / 255.0),
+        ] {
+            for (t, (threshold, sigma, mask)) in results.iter().enumerate().skip(12) {
+                let s = sigma / unit;
+                assert!((5.4..6.6).contains(&s), "{name} frame {t}: sigma {s}");
+                assert!(threshold.is_finite() && *threshold > 0.0, "{name} {t}");
+                // The square is found and the noise is not.
+                let n = mask.iter().filter(|&&m| m).count();
+                assert!((100..700).contains(&n), "{name} frame {t}: {n} mask pixels");
+            }
+        }
+        // The 16-bit copy cuts at the same place: masks agree but for ties.
+        let differ: usize = u8s
+            .iter()
+            .zip(&u16s)
+            .map(|(a, b)| a.2.iter().zip(b.2.iter()).filter(|(x, y)| x != y).count())
+            .sum();
+        assert!(differ <= 40 * 72 * 96 / 1000, "{differ} pixels differ");
+    }
+
+    #[test]
+    fn a_fixed_threshold_is_used_as_given() {
+        let video = noisy_square(20, 40, 60, 2.0, 3);
+        let cfg = FluxConfig::paper();
+        for (threshold, sigma, _) in run(&video, &cfg, |f| Frame::F32(f.to_owned())) {
+            assert_eq!(threshold, 4.0);
+            assert!(sigma > 1.0 && sigma < 3.0, "{sigma}");
+        }
+    }
+
+    #[test]
+    fn bad_streams_give_a_finite_threshold_soon() {
+        let cfg = FluxConfig::default();
+        // A dead sensor: constant frames.
+        let dead = Array3::<f32>::from_elem((20, 40, 60), 77.0);
+        for (threshold, sigma, mask) in run(&dead, &cfg, |f| Frame::U8(f.mapv(|v| v as u8))) {
+            assert!(threshold.is_finite() && sigma.is_finite());
+            assert!(!mask.iter().any(|&m| m));
+        }
+        for (threshold, _, mask) in run(&dead, &cfg, |f| Frame::F32(f.to_owned())) {
+            assert!(threshold.is_finite());
+            assert!(!mask.iter().any(|&m| m));
+        }
+        // A stream that starts with a frame of zeros, and one with a hot pixel throughout.
+        let mut video = noisy_square(60, 72, 96, 4.0, 11);
+        video.index_axis_mut(Axis(0), 0).fill(0.0);
+        video.slice_mut(ndarray::s![.., 5, 5]).fill(255.0);
+        let results = run(&video, &cfg, |f| Frame::F32(f.to_owned()));
+        let steady = run(&noisy_square(60, 72, 96, 4.0, 11), &cfg, |f| {
+            Frame::F32(f.to_owned())
+        });
+        for t in 20..60 {
+            let (a, b) = (results[t].0, steady[t].0);
+            assert!((a / b - 1.0).abs() < 0.1, "frame {t}: T {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn the_threshold_follows_a_gain_change() {
+        // The noise doubles at frame 40: T rises to about 4x within 2 * 16 frames.
+        let mut video = noisy_square(120, 72, 96, 3.0, 5);
+        let louder = noisy_square(120, 72, 96, 6.0, 6);
+        video
+            .slice_mut(ndarray::s![40.., .., ..])
+            .assign(&louder.slice(ndarray::s![40.., .., ..]));
+        let r = run(&video, &FluxConfig::default(), |f| Frame::F32(f.to_owned()));
+        let before = r[30].0;
+        let after = r[110].0;
+        assert!((after / before - 4.0).abs() < 0.6, "{before} -> {after}");
+        assert!(r[41].0 < 1.5 * before, "no jump: {} after {before}", r[41].0);
+    }
+
+    #[test]
+    fn threshold_parses_and_round_trips() {
+        assert_eq!("AUTO".parse::<Threshold>().ok(), Some(Threshold::Auto));
+        assert!("-1".parse::<Threshold>().is_err());
+        assert!("nan".parse::<Threshold>().is_err());
+        assert!("fast".parse::<Threshold>().is_err());
+        #[derive(Serialize, Deserialize, PartialEq, Debug)]
+        struct C {
+            threshold: Threshold,
+        }
+        for t in [
+            Threshold::Auto,
+            Threshold::Fixed(4.0),
+            Threshold::Fixed(0.25),
+        ] {
+            let text = toml::to_string(&C { threshold: t }).unwrap_or_default();
+            let back: C = toml::from_str(&text).unwrap_or(C {
+                threshold: Threshold::Fixed(-1.0),
+            });
+            assert_eq!(back.threshold, t, "{text}");
+        }
+        let int: std::result::Result<C, _> = toml::from_str("threshold = 4");
+        assert_eq!(int.ok().map(|c| c.threshold), Some(Threshold::Fixed(4.0)));
+        let bad: std::result::Result<C, _> = toml::from_str("threshold = -3.0");
+        assert!(bad.is_err());
+    }
+
+    #[test]
+    fn level_drops_at_once_and_rises_slowly() {
+        let mut n = NoiseLevel::new(1.0, 2);
+        n.start(PixelType::F32);
+        let flat = |v: f32| vec![v; 64 * 64];
+        assert_eq!(n.update(&flat(100.0), 64, 64), 100.0);
+        // Warm-up: follows the median.
+        assert_eq!(n.update(&flat(1.0), 64, 64), 1.0);
+        assert_eq!(n.update(&flat(0.5), 64, 64), 0.5);
+        // A frame full of motion raises the level by a small step only.
+        let up = n.update(&flat(1000.0), 64, 64);
+        assert!(up > 0.5 && up < 0.53, "{up}");
+        assert_eq!(n.update(&flat(0.4), 64, 64), 0.4);
+    }
+
+    #[test]
+    fn integer_streams_have_a_quantisation_floor() {
+        let mut n = NoiseLevel::new(0.06, 0);
+        n.start(PixelType::U8);
+        assert_eq!(n.update(&vec![0.0; 100], 10, 10), 0.06 / 12.0);
+        n.start(PixelType::F32);
+        assert_eq!(n.update(&vec![0.0; 100], 10, 10), 0.0);
+        assert_eq!(n.sigma(), Some(0.0));
+    }
+}
