@@ -2,7 +2,7 @@
 
 1. CDnet 2014 baseline/highway (frames 1-900, grey): CDnet scores (Recall, Precision,
    F-measure, PWC over the temporal ROI 470-900 and ROI.bmp) of
-   - fluxpy's FluxTensor mask FGM (paper defaults),
+   - fluxpy's FluxTensor mask FGM (the paper's T = 4, and the default automatic threshold),
    - MOG2 raw (shadow label 127 counted as background),
    - MOG2 followed by the same post-processing as FGM (closing, hole filling, minimum area).
 2. OTCBVS 03 person1, IR (223 frames): only one person is labelled (a box per frame), so the
@@ -78,7 +78,8 @@ def run_cdnet(folder: Path) -> dict:
     frames = [read_grey(p) for p in seq.input_paths]
     results = {}
     for name, (masks, fps) in {
-        "flux tensor (grey)": flux_masks(frames),
+        "flux tensor (grey), paper T=4": flux_masks(frames, preset="paper"),
+        "flux tensor (grey), auto T (default)": flux_masks(frames),
         # Not the paper's IR defaults: a smaller window and a higher T suit fast cars in
         # compressed colour video (chosen on this very sequence, so not an independent score).
         "flux, n_as=5 n_at=3 T=64": flux_masks(frames, n_as=5, n_at=3, threshold=64.0),
@@ -101,7 +102,8 @@ def run_otcbvs(folder: Path) -> dict:
     frames = [read_grey(folder / r["ir_file"]) for r in rows]
     results = {}
     for name, (masks, fps) in {
-        "flux tensor (IR)": flux_masks(frames),
+        "flux tensor (IR), paper T=4": flux_masks(frames, preset="paper"),
+        "flux tensor (IR), auto T (default)": flux_masks(frames),
         "MOG2 (IR)": mog2_masks(frames, postprocess=False),
     }.items():
         cover = []

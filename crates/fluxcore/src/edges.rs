@@ -149,6 +149,11 @@ pub struct EdgeConfig {
     pub sigma: f32,
     /// `s_IR`: IR contrast scale, input units per pixel (see the module docs).
     pub ir_contrast: f32,
+    /// Inside the [`Pipeline`](crate::Pipeline), `s_IR` is this many times the IR sensor's
+    /// noise as the motion detector estimates it (`noise_sigma`), so that it follows the
+    /// camera's gain and units (a 16-bit copy of a video gets the same edges); 0 keeps the
+    /// fixed `ir_contrast`. The default 0.7 gives the fixed 2.5 on a sensor of noise 3.5.
+    pub ir_noise_contrast: f32,
     /// `s_RGB`: colour contrast scale, input units per pixel (see the module docs).
     pub rgb_contrast: f32,
     /// Colour edge function (Fig. 2).
@@ -167,6 +172,7 @@ impl Default for EdgeConfig {
         EdgeConfig {
             sigma: 1.0,
             ir_contrast: 2.5,
+            ir_noise_contrast: 0.7,
             rgb_contrast: 25.0,
             color_edge: ColorEdge::Beltrami,
             harris_k: 0.5,
@@ -198,6 +204,12 @@ impl EdgeConfig {
             )));
         }
         finite_pos(self.ir_contrast, "ir_contrast")?;
+        if !(self.ir_noise_contrast.is_finite() && self.ir_noise_contrast >= 0.0) {
+            return Err(Error::Config(format!(
+                "ir_noise_contrast must be a finite number >= 0, got {}",
+                self.ir_noise_contrast
+            )));
+        }
         finite_pos(self.rgb_contrast, "rgb_contrast")?;
         finite_pos(self.ir_weight, "ir_weight")?;
         if !(self.harris_k.is_finite() && self.harris_k >= 0.0) {
@@ -286,6 +298,15 @@ impl EdgeIndicators {
     /// The configuration.
     pub fn config(&self) -> &EdgeConfig {
         &self.config
+    }
+
+    /// Sets `s_IR` from the IR sensor's noise `sigma` when `ir_noise_contrast` asks for it
+    /// (a `sigma` that is not a positive number keeps the current value).
+    pub fn set_ir_noise(&mut self, sigma: f32) {
+        let s = self.config.ir_noise_contrast * sigma;
+        if self.config.ir_noise_contrast > 0.0 && s.is_finite() && s > 0.0 {
+            self.config.ir_contrast = s;
+        }
     }
 
     /// `g_IR`, `g_RGB` and `g_F` of a whole frame. Without `rgb`, `g_RGB` is all ones and

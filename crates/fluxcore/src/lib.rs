@@ -18,6 +18,7 @@ pub mod flux;
 pub mod frame;
 pub mod levelset;
 pub mod morphology;
+pub mod motion;
 pub mod pipeline;
 pub mod segment;
 pub mod shape;
@@ -28,6 +29,7 @@ pub use error::{Error, Result};
 pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor, Threshold};
 pub use frame::{ColorView, FrameView, OwnedColor, OwnedFrame, Pixel, PixelType, Pixels, Rect};
 pub use levelset::ContourConfig;
+pub use motion::{ColorMotion, MotionConfig, MotionSource};
 pub use pipeline::{
     FrameOutput, MotionStats, OwnedFrameOutput, Pipeline, PipelineConfig, Preset, StageTimes,
 };

@@ -15,6 +15,7 @@ use crate::edges::check_inputs;
 use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
 use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
+use crate::motion::{ColorMotion, MotionConfig, MotionSource};
 use crate::segment::{SegmentConfig, SegmentStats, Segmenter};
 use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
 
@@ -71,7 +72,7 @@ impl std::str::FromStr for Preset {
     }
 }
 
-/// The configuration of every stage; a TOML file with `[flux]`, `[segment.edges]`,
+/// The configuration of every stage; a TOML file with `[flux]`, `[motion]`, `[segment.edges]`,
 /// `[segment.contour]`, `[segment.split]`, `[segment.stage]` and `[track]` tables maps onto
 /// it. A top-level `preset = "paper"` starts from [`Preset::Paper`]; missing keys keep the
 /// preset's values, unknown keys are an error.
@@ -80,6 +81,8 @@ impl std::str::FromStr for Preset {
 pub struct PipelineConfig {
     /// Motion detection (Section II).
     pub flux: FluxConfig,
+    /// Which sensors motion comes from, and the visible detector's options.
+    pub motion: MotionConfig,
     /// Segmentation (Sections III–V).
     pub segment: SegmentConfig,
     /// Tracking (Section VI).
@@ -93,6 +96,7 @@ impl PipelineConfig {
             Preset::Default => PipelineConfig::default(),
             Preset::Paper => PipelineConfig {
                 flux: FluxConfig::paper(),
+                motion: MotionConfig::paper(),
                 segment: SegmentConfig::paper(),
                 track: TrackConfig::paper(),
             },
@@ -105,6 +109,7 @@ impl PipelineConfig {
     /// [`Error::Config`] naming the offending field.
     pub fn validate(&self) -> Result<()> {
         self.flux.validate()?;
+        self.motion.validate()?;
         self.segment.validate()?;
         self.track.validate()
     }
@@ -279,9 +284,32 @@ struct Back<'a> {
 }
 
 impl Back<'_> {
+    /// [`run`](Back::run), with the result copied out.
+    fn output(
+        &mut self,
+        index: u64,
+        mask: ArrayView2<'_, bool>,
+        ir: FrameView<'_>,
+        rgb: Option<ColorView<'_>>,
+        motion_stats: MotionStats,
+    ) -> Result<OwnedFrameOutput> {
+        self.segmenter.set_ir_noise(motion_stats.noise_sigma);
+        let segment_stats = self.run(index, mask, ir, rgb)?;
+        Ok(OwnedFrameOutput {
+            index,
+            motion: mask.to_owned(),
+            regions: self.regions.clone(),
+            ids: self.tracker.id_labels().to_owned(),
+            objects: self.tracker.objects().to_vec(),
+            segment_stats,
+            motion_stats,
+        })
+    }
+
     fn run(
         &mut self,
-        r: FluxFrameRef<'_>,
+        index: u64,
+        mask: ArrayView2<'_, bool>,
         ir: FrameView<'_>,
         rgb: Option<ColorView<'_>>,
     ) -> Result<SegmentStats> {
@@ -292,11 +320,11 @@ impl Back<'_> {
         // The inputs were checked once, at `Pipeline::update`.
         let stats = self
             .segmenter
-            .segment_into_unchecked(ir, rgb, r.mask, self.regions)?;
+            .segment_into_unchecked(ir, rgb, mask, self.regions)?;
         let t1 = Instant::now();
         let edges = self.segmenter.fused_edges(ir, rgb);
         self.tracker
-            .update_unchecked(r.index, self.regions.view(), edges)?;
+            .update_unchecked(index, self.regions.view(), edges)?;
         self.times.segment += t1 - t0;
         self.times.track += t1.elapsed();
         Ok(stats)
@@ -331,6 +359,8 @@ impl Back<'_> {
 pub struct Pipeline {
     cfg: PipelineConfig,
     flux: FluxTensor,
+    /// The visible detector, unless motion comes from IR alone.
+    color: Option<ColorMotion>,
     segmenter: Segmenter,
     tracker: ObjectTracker,
     ring_ir: Vec<Option<OwnedFrame>>,
@@ -351,6 +381,10 @@ impl Pipeline {
         let ring = cfg.flux.latency() + 1;
         Ok(Pipeline {
             flux: FluxTensor::new(cfg.flux.clone())?,
+            color: match cfg.motion.source {
+                MotionSource::Ir => None,
+                _ => Some(ColorMotion::new(cfg.motion, &cfg.flux)?),
+            },
             segmenter: Segmenter::new(cfg.segment)?,
             tracker: ObjectTracker::new(cfg.track)?,
             ring_ir: vec![None; ring],
@@ -391,6 +425,9 @@ impl Pipeline {
     /// Starts a new stream (ids start again at 1, any frame size).
     pub fn reset(&mut self) {
         self.flux.reset();
+        if let Some(c) = &mut self.color {
+            c.reset();
+        }
         self.tracker.reset();
         self.with_rgb = None;
         self.frames_in = 0;
@@ -420,6 +457,16 @@ impl Pipeline {
                 });
             }
         }
+        if self.cfg.motion.source == MotionSource::Rgb && rgb.is_none() {
+            return Err(Error::Config(
+                "motion.source = \"rgb\" needs colour frames; give them, or use \"ir\" or \
+                 \"fused\""
+                    .into(),
+            ));
+        }
+        if let (Some(c), Some(rgb)) = (&self.color, rgb) {
+            c.check(rgb)?;
+        }
         let slot = (self.frames_in % self.ring_ir.len() as u64) as usize;
         let t0 = Instant::now();
         // The slot being overwritten holds a frame whose result is already out.
@@ -429,6 +476,10 @@ impl Pipeline {
             None => self.ring_rgb[slot] = None,
         }
         let out = self.flux.push(ir)?;
+        let visible = match (&mut self.color, rgb) {
+            (Some(c), Some(rgb)) => c.push(rgb)?,
+            _ => false,
+        };
         self.times.motion += t0.elapsed();
         self.with_rgb = Some(rgb.is_some());
         self.frames_in += 1;
@@ -448,10 +499,17 @@ impl Pipeline {
             regions: &mut self.regions,
             times: &mut self.times,
         };
-        let segment_stats = back.run(r, ir_t.view(), rgb_t)?;
+        let t1 = Instant::now();
+        let mask = match (&mut self.color, rgb_t) {
+            (Some(c), Some(rgb_t)) if visible => c.fuse(r.mask, rgb_t),
+            _ => r.mask,
+        };
+        back.times.motion += t1.elapsed();
+        back.segmenter.set_ir_noise(r.noise_sigma);
+        let segment_stats = back.run(r.index, mask, ir_t.view(), rgb_t)?;
         Ok(Some(FrameOutput {
             index: r.index,
-            motion: r.mask,
+            motion: mask,
             regions: self.regions.view(),
             ids: self.tracker.id_labels(),
             objects: self.tracker.objects(),
@@ -477,6 +535,10 @@ impl Pipeline {
             times: &mut self.times,
         };
         let t0 = Instant::now();
+        let color = &mut self.color;
+        if let Some(c) = color.as_mut() {
+            c.flush();
+        }
         let mut motion_time = Duration::ZERO;
         let mut last = t0;
         self.flux.flush_each(|r| {
@@ -492,16 +554,18 @@ impl Pipeline {
                 return;
             };
             let rgb_t = ring_rgb[slot].as_ref().map(OwnedColor::view);
-            match back.run(r, ir_t.view(), rgb_t) {
-                Ok(segment_stats) => outputs.push(OwnedFrameOutput {
-                    motion_stats: MotionStats::of(&r),
-                    index: r.index,
-                    motion: r.mask.to_owned(),
-                    regions: back.regions.clone(),
-                    ids: back.tracker.id_labels().to_owned(),
-                    objects: back.tracker.objects().to_vec(),
-                    segment_stats,
-                }),
+            let stats = MotionStats::of(&r);
+            let fused = Instant::now();
+            let output = match (color.as_mut(), rgb_t) {
+                (Some(c), Some(rgb_t)) => {
+                    let mask = c.fuse_next(r.mask, rgb_t);
+                    motion_time += fused.elapsed();
+                    back.output(r.index, mask, ir_t.view(), Some(rgb_t), stats)
+                }
+                _ => back.output(r.index, r.mask, ir_t.view(), rgb_t, stats),
+            };
+            match output {
+                Ok(o) => outputs.push(o),
                 Err(e) => failure = Some(e),
             }
             last = Instant::now();

@@ -34,9 +34,15 @@ pub struct SegmentConfig {
 }
 
 impl SegmentConfig {
-    /// The paper's segmentation (Sections III–V); today the same as the default.
+    /// The paper's segmentation (Sections III–V): fixed contrast scales.
     pub fn paper() -> Self {
-        SegmentConfig::default()
+        SegmentConfig {
+            edges: EdgeConfig {
+                ir_noise_contrast: 0.0,
+                ..EdgeConfig::default()
+            },
+            ..SegmentConfig::default()
+        }
     }
 }
 
@@ -318,6 +324,12 @@ impl Segmenter {
     /// The edge indicator stage this segmenter uses.
     pub fn edge_indicators(&self) -> &EdgeIndicators {
         &self.edges
+    }
+
+    /// Takes the IR sensor's noise for the next frames' edges (see
+    /// [`EdgeConfig::ir_noise_contrast`]).
+    pub fn set_ir_noise(&mut self, sigma: f32) {
+        self.edges.set_ir_noise(sigma);
     }
 
     /// `g_F` of the frame last segmented, as the segmenter computed it around each blob.

@@ -5,8 +5,8 @@
 //! `FrameResult` and `TrackingResult`.
 
 use fluxcore::{
-    FluxConfig, OwnedFrameOutput, Pipeline, PipelineConfig, TrackConfig, TrackedObject,
-    TrackingSummary,
+    FluxConfig, MotionConfig, OwnedFrameOutput, Pipeline, PipelineConfig, TrackConfig,
+    TrackedObject, TrackingSummary,
 };
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
@@ -17,7 +17,7 @@ use crate::errors::{from_core, ConfigError, FormatError, ShapeError};
 use crate::segment::{segment_config, Inputs};
 use crate::threads;
 
-const SECTIONS: &[&str] = &["preset", "flux", "segment", "track"];
+const SECTIONS: &[&str] = &["preset", "flux", "motion", "segment", "track"];
 
 /// One stage's config from the dict given for its section `name`, missing options at the
 /// values of `base`.
@@ -49,6 +49,7 @@ fn config_from_kwargs(d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig>
             match key.as_str() {
                 "preset" => {}
                 "flux" => cfg.flux = section::<FluxConfig>("flux", &v, &cfg.flux)?,
+                "motion" => cfg.motion = section::<MotionConfig>("motion", &v, &cfg.motion)?,
                 "segment" => {
                     let Ok(seg) = v.downcast::<PyDict>() else {
                         return Err(ConfigError::new_err(

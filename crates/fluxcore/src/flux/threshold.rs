@@ -413,7 +413,11 @@ mod tests {
         let before = r[30].0;
         let after = r[110].0;
         assert!((after / before - 4.0).abs() < 0.6, "{before} -> {after}");
-        assert!(r[41].0 < 1.5 * before, "no jump: {} after {before}", r[41].0);
+        assert!(
+            r[41].0 < 1.5 * before,
+            "no jump: {} after {before}",
+            r[41].0
+        );
     }
 
     #[test]

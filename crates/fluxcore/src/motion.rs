@@ -1,0 +1,598 @@
+//! Motion from both sensors: the IR flux tensor's `FGM` joined by a flux tensor on the
+//! visible frames, without the changes that only light makes.
+//!
+//! The paper detects motion on IR alone because visible motion includes moving cast
+//! shadows, cloud shadows and illumination changes. IR alone misses what has no thermal
+//! contrast: a person whose clothes are at the background's temperature, or whose contrast
+//! fades. Here a second [`FluxTensor`] (automatic threshold) runs on the visible luminance
+//! at `1 / rgb_scale` of the resolution, and a pixel it flags joins `FGM` unless the colour
+//! change there is one that light alone makes: compared with a slow per-pixel background,
+//! every channel is scaled by a similar factor (darker in a shadow, whose sky-lit blue
+//! darkens a little less than red, or under a cloud; brighter when the sun comes back). An
+//! object in grey on grey is taken for light too; IR is what finds it. The fused mask is
+//! then post-processed like the IR one.
+//!
+//! The background is a running mean of the colour frames, updated (at rate
+//! `background_rate`) only outside the fused mask, so moving objects do not enter it.
+
+use std::collections::VecDeque;
+
+use ndarray::{Array2, ArrayView2, ArrayView3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::dispatch;
+use crate::error::{Error, Result};
+use crate::flux::{FluxConfig, FluxFrame, FluxTensor, Threshold};
+use crate::frame::{ColorView, FrameView, Pixel, PixelType};
+use crate::morphology::{postprocess_mask, MorphScratch};
+
+/// Which sensors the motion mask `FGM` comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MotionSource {
+    /// IR alone (the paper).
+    Ir,
+    /// The visible frames alone (shadows and light changes removed).
+    Rgb,
+    /// IR, joined by what the visible frames see move (when colour frames are given).
+    #[default]
+    Fused,
+}
+
+/// Options of the visible-light motion and its fusion with IR.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotionConfig {
+    /// Where `FGM` comes from; `fused` and `rgb` need colour frames (`fused` without them
+    /// is IR alone).
+    pub source: MotionSource,
+    /// The visible flux tensor runs on `rgb_scale x rgb_scale` blocks of the luminance
+    /// (1 to 4): motion only needs to be found there, the contours find the outline.
+    pub rgb_scale: usize,
+    /// A visible change is light (a shadow, a cloud, the sun coming back), not an object,
+    /// when every channel's ratio to the background is at least this ...
+    pub light_min_ratio: f32,
+    /// ... and at most this, ...
+    pub light_max_ratio: f32,
+    /// ... and the three ratios are within this factor of each other (light scales the
+    /// channels alike; an object's colour does not).
+    pub max_ratio_spread: f32,
+    /// Rate of the running-mean colour background (per frame).
+    pub background_rate: f32,
+}
+
+impl Default for MotionConfig {
+    fn default() -> Self {
+        MotionConfig {
+            source: MotionSource::Fused,
+            rgb_scale: 2,
+            light_min_ratio: 0.2,
+            light_max_ratio: 3.0,
+            max_ratio_spread: 1.35,
+            background_rate: 0.02,
+        }
+    }
+}
+
+impl MotionConfig {
+    /// The paper's detector: IR alone.
+    pub fn paper() -> Self {
+        MotionConfig {
+            source: MotionSource::Ir,
+            ..MotionConfig::default()
+        }
+    }
+
+    /// Checks every value's range.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the offending field.
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=4).contains(&self.rgb_scale) {
+            return Err(Error::Config(format!(
+                "motion.rgb_scale must be 1 to 4, got {}",
+                self.rgb_scale
+            )));
+        }
+        let ratios = [
+            ("light_min_ratio", self.light_min_ratio, 0.0, 1.0),
+            ("light_max_ratio", self.light_max_ratio, 1.0, 100.0),
+            ("max_ratio_spread", self.max_ratio_spread, 1.0, 10.0),
+            ("background_rate", self.background_rate, 0.0, 1.0),
+        ];
+        for (name, v, lo, hi) in ratios {
+            if !v.is_finite() || v < lo || v > hi {
+                return Err(Error::Config(format!(
+                    "motion.{name} must be between {lo} and {hi}, got {v}"
+                )));
+            }
+        }
+        if self.background_rate == 0.0 {
+            return Err(Error::Config("motion.background_rate must be > 0".into()));
+        }
+        Ok(())
+    }
+}
+
+/// The visible luminance at `1 / scale` resolution: sums of `R + 2G + B` over each block,
+/// integer for 8-bit colour so that the detector's quantisation floor applies.
+#[derive(Debug, Clone)]
+enum Luma {
+    U16(Array2<u16>),
+    F32(Array2<f32>),
+}
+
+/// Visible-light motion and its fusion with the IR motion mask (the module docs).
+#[derive(Debug, Clone)]
+pub struct ColorMotion {
+    cfg: MotionConfig,
+    flux: FluxConfig,
+    tensor: FluxTensor,
+    luma: Option<Luma>,
+    /// Pixel type of the stream's colour frames.
+    rgb_type: Option<PixelType>,
+    /// The visible detector's latest mask, `1 / scale` resolution.
+    rgb_mask: Array2<bool>,
+    /// Its results not yet fused at the end of a stream.
+    tail: VecDeque<FluxFrame>,
+    /// Running-mean background, `H x W x 3`, row-major.
+    background: Vec<[f32; 3]>,
+    fused: Array2<bool>,
+    morph: MorphScratch,
+    /// `T` and noise of the visible detector's latest result.
+    stats: (f32, f32),
+    /// Frames fused in this stream.
+    frames: usize,
+}
+
+/// The background is updated on one row in this many per frame (the rows take turns),
+/// at this many times the rate: it changes slowly, and this is the costliest pass.
+const BACKGROUND_ROWS: usize = 4;
+
+impl ColorMotion {
+    /// The visible detector for IR settings `flux`: the same filters and windows (so the
+    /// same latency), the automatic threshold, areas scaled to its resolution.
+    ///
+    /// # Errors
+    /// [`Error::Config`] for a bad value of `cfg` or `flux`.
+    pub fn new(cfg: MotionConfig, flux: &FluxConfig) -> Result<Self> {
+        cfg.validate()?;
+        let s = cfg.rgb_scale;
+        let visible = FluxConfig {
+            threshold: Threshold::Auto,
+            closing_radius: flux.closing_radius.div_ceil(s),
+            min_area: flux.min_area / (s * s),
+            ..flux.clone()
+        };
+        Ok(ColorMotion {
+            cfg,
+            flux: flux.clone(),
+            tensor: FluxTensor::new(visible)?,
+            luma: None,
+            rgb_type: None,
+            rgb_mask: Array2::from_elem((0, 0), false),
+            tail: VecDeque::new(),
+            background: Vec::new(),
+            fused: Array2::from_elem((0, 0), false),
+            morph: MorphScratch::default(),
+            stats: (0.0, 0.0),
+            frames: 0,
+        })
+    }
+
+    /// The options.
+    pub fn config(&self) -> &MotionConfig {
+        &self.cfg
+    }
+
+    /// `T` and the noise estimate of the visible detector's latest result (in its units:
+    /// sums of `R + 2G + B` over `rgb_scale^2` pixels).
+    pub fn visible_stats(&self) -> (f32, f32) {
+        self.stats
+    }
+
+    /// One colour channel's noise sigma, from the visible detector's estimate for its
+    /// luminance (a sum of `6 rgb_scale^2` channel values: `R + 2G + B` per pixel).
+    fn channel_noise(&self) -> f32 {
+        let s = self.cfg.rgb_scale as f32;
+        self.stats.1 / (6.0 * s * s).sqrt()
+    }
+
+    /// Checks that `rgb` can follow the stream's earlier colour frames (same pixel type).
+    ///
+    /// # Errors
+    /// [`Error::DtypeMismatch`] for a frame of another type than the stream's first.
+    pub fn check(&self, rgb: ColorView<'_>) -> Result<()> {
+        if self.tensor.frames_in() == 0 {
+            return Ok(());
+        }
+        match (&self.rgb_type, rgb.pixel_type()) {
+            (Some(t), got) if *t != got => Err(Error::DtypeMismatch { expected: *t, got }),
+            _ => Ok(()),
+        }
+    }
+
+    /// Forgets the stream.
+    pub fn reset(&mut self) {
+        self.tensor.reset();
+        self.tail.clear();
+        self.background.clear();
+        self.frames = 0;
+    }
+
+    /// Feeds the newest colour frame; true when a visible result is ready (it comes with
+    /// the IR detector's result of the same frame: the latencies are equal).
+    ///
+    /// # Errors
+    /// The detector's errors for a frame of another size than the stream's.
+    pub fn push(&mut self, rgb: ColorView<'_>) -> Result<bool> {
+        self.check(rgb)?;
+        self.rgb_type = Some(rgb.pixel_type());
+        let (h, w) = rgb.dim();
+        let s = self.cfg.rgb_scale;
+        let dim = (h.div_ceil(s), w.div_ceil(s));
+        let fits = match (&self.luma, &rgb) {
+            (Some(Luma::U16(a)), ColorView::U8(_)) => a.dim() == dim,
+            (Some(Luma::F32(a)), ColorView::U16(_) | ColorView::F32(_)) => a.dim() == dim,
+            _ => false,
+        };
+        if !fits {
+            self.luma = Some(match rgb {
+                ColorView::U8(_) => Luma::U16(Array2::zeros(dim)),
+                _ => Luma::F32(Array2::zeros(dim)),
+            });
+        }
+        let result = match (&mut self.luma, &rgb) {
+            (Some(Luma::U16(out)), ColorView::U8(a)) => {
+                match (a.as_slice(), out.as_slice_mut()) {
+                    (Some(px), Some(o)) => block_luma_u8(px, h, w, s, o),
+                    _ => block_luma(a, s, out.view_mut(), |v| v as u16)?,
+                }
+                self.tensor.push(FrameView::U16(out.view()))?
+            }
+            (Some(Luma::F32(out)), _) => {
+                dispatch!(&rgb, a => block_luma(a, s, out.view_mut(), |v| v))?;
+                self.tensor.push(FrameView::F32(out.view()))?
+            }
+            _ => return Err(Error::Config("internal: luminance buffer".into())),
+        };
+        Ok(match result {
+            Some(r) => {
+                if self.rgb_mask.dim() != r.mask.dim() {
+                    self.rgb_mask = Array2::from_elem(r.mask.dim(), false);
+                }
+                self.rgb_mask.assign(&r.mask);
+                self.stats = (r.threshold, r.noise_sigma);
+                true
+            }
+            None => false,
+        })
+    }
+
+    /// Ends the visible stream: its remaining results wait for [`fuse_next`]'s calls.
+    ///
+    /// [`fuse_next`]: ColorMotion::fuse_next
+    pub fn flush(&mut self) {
+        self.tail.extend(self.tensor.flush());
+    }
+
+    /// Fuses the next result of the stream's end ([`flush`](ColorMotion::flush)) with the IR
+    /// mask of the same frame; as [`fuse`](ColorMotion::fuse).
+    pub fn fuse_next(
+        &mut self,
+        ir_mask: ArrayView2<'_, bool>,
+        rgb_t: ColorView<'_>,
+    ) -> ArrayView2<'_, bool> {
+        if let Some(r) = self.tail.pop_front() {
+            self.stats = (r.threshold, r.noise_sigma);
+            self.rgb_mask = r.mask;
+        }
+        self.fuse(ir_mask, rgb_t)
+    }
+
+    /// `FGM` of the frame whose colour frame is `rgb_t` and whose IR mask is `ir_mask`,
+    /// from the latest visible result; updates the background.
+    pub fn fuse(
+        &mut self,
+        ir_mask: ArrayView2<'_, bool>,
+        rgb_t: ColorView<'_>,
+    ) -> ArrayView2<'_, bool> {
+        let (h, w) = ir_mask.dim();
+        if self.fused.dim() != (h, w) {
+            self.fused = Array2::from_elem((h, w), false);
+        }
+        if self.background.len() != h * w {
+            self.background.clear();
+            self.background.resize(h * w, [0.0; 3]);
+            dispatch!(&rgb_t, a => copy_background(a, &mut self.background));
+        }
+        let light = LightTest::new(&self.cfg, self.channel_noise());
+        let source = self.cfg.source;
+        let s = self.cfg.rgb_scale;
+        let seen_width = self.rgb_mask.dim().1;
+        let (ir_owned, seen_owned);
+        let ir = match ir_mask.as_slice() {
+            Some(m) => m,
+            None => {
+                ir_owned = ir_mask.as_standard_layout().into_owned();
+                ir_owned.as_slice().unwrap_or(&[])
+            }
+        };
+        let seen_all = match self.rgb_mask.as_slice() {
+            Some(m) => m,
+            None => {
+                seen_owned = self.rgb_mask.as_standard_layout().into_owned();
+                seen_owned.as_slice().unwrap_or(&[])
+            }
+        };
+        let background = &self.background;
+        let mut added = 0usize;
+        if let Some(fused) = self.fused.as_slice_mut() {
+            added = dispatch!(&rgb_t, a => {
+                let a = contiguous(a);
+                fused
+                    .par_chunks_mut(w)
+                    .zip(background.par_chunks(w))
+                    .enumerate()
+                    .map(|(y, (row, bg))| {
+                        let mut added = 0usize;
+                        let ir = ir.get(y * w..(y + 1) * w).unwrap_or(&[]);
+                        let seen = seen_all
+                            .get((y / s) * seen_width..(y / s + 1) * seen_width)
+                            .unwrap_or(&[]);
+                        let blocks = row.chunks_mut(s).zip(ir.chunks(s)).zip(seen);
+                        for (bx, ((out, ir), &seen)) in blocks.enumerate() {
+                            for (k, (o, &i)) in out.iter_mut().zip(ir).enumerate() {
+                                let x = bx * s + k;
+                                let visible = seen && !light.is_light(a.at(y, x), bg[x]);
+                                *o = match source {
+                                    MotionSource::Ir => i,
+                                    MotionSource::Rgb => visible,
+                                    MotionSource::Fused => i || visible,
+                                };
+                                added += usize::from(*o != i);
+                            }
+                        }
+                        added
+                    })
+                    .sum()
+            });
+        }
+        // Both masks were post-processed already; a union that differs from the IR mask
+        // only needs its holes and specks removed.
+        if added > 0 {
+            postprocess_mask(
+                self.fused.view_mut(),
+                0,
+                self.flux.fill_holes,
+                self.flux.min_area,
+                &mut self.morph,
+            );
+        }
+        let rate = self.cfg.background_rate;
+        let fused = &self.fused;
+        let phase = self.frames % BACKGROUND_ROWS;
+        self.frames += 1;
+        dispatch!(&rgb_t, a => update_background(a, fused.view(), rate, phase, &mut self.background));
+        self.fused.view()
+    }
+}
+
+/// How many noise sigmas a channel's ratio to the background may be off when the spread
+/// of the three ratios is judged: dark channels are noisy ratios.
+const LIGHT_NOISE_SIGMAS: f32 = 3.0;
+
+/// Whether a colour change is one that light alone makes (the module docs).
+struct LightTest {
+    min: f32,
+    max: f32,
+    spread: f32,
+    /// [`LIGHT_NOISE_SIGMAS`] times one channel's noise sigma.
+    noise: f32,
+}
+
+impl LightTest {
+    fn new(c: &MotionConfig, channel_noise: f32) -> Self {
+        LightTest {
+            min: c.light_min_ratio,
+            max: c.light_max_ratio,
+            spread: c.max_ratio_spread,
+            noise: LIGHT_NOISE_SIGMAS * channel_noise,
+        }
+    }
+
+    #[inline]
+    fn is_light(&self, now: [f32; 3], bg: [f32; 3]) -> bool {
+        // +1 keeps black background pixels from dividing by zero.
+        let d = [0, 1, 2].map(|c| 1.0 / (bg[c] + 1.0));
+        let r = [0, 1, 2].map(|c| (now[c] + 1.0) * d[c]);
+        let lo = r[0].min(r[1]).min(r[2]);
+        let hi = r[0].max(r[1]).max(r[2]);
+        // The spread of the ratios, each moved towards the others by its noise.
+        let e = d.map(|d| self.noise * d);
+        let hi_low = (r[0] - e[0]).max(r[1] - e[1]).max(r[2] - e[2]);
+        let lo_high = (r[0] + e[0]).min(r[1] + e[1]).min(r[2] + e[2]);
+        hi_low <= self.spread * lo_high && lo >= self.min && hi <= self.max
+    }
+}
+
+/// Rows of a colour frame, read through a slice when the frame is contiguous.
+struct Rows<'v, 'a, P> {
+    view: &'v ArrayView3<'a, P>,
+    data: Option<&'v [P]>,
+    width: usize,
+}
+
+fn contiguous<'v, 'a, P: Pixel>(view: &'v ArrayView3<'a, P>) -> Rows<'v, 'a, P> {
+    Rows {
+        data: view.as_slice(),
+        width: view.dim().1,
+        view,
+    }
+}
+
+impl<P: Pixel> Rows<'_, '_, P> {
+    /// The (R, G, B) pixel at row `y`, column `x`.
+    #[inline]
+    fn at(&self, y: usize, x: usize) -> [f32; 3] {
+        let i = 3 * (self.width * y + x);
+        match self.data.and_then(|d| d.get(i..i + 3)) {
+            Some(p) => [p[0].to_f32(), p[1].to_f32(), p[2].to_f32()],
+            None => [0, 1, 2].map(|c| self.view[(y, x, c)].to_f32()),
+        }
+    }
+}
+
+/// [`block_luma`] of a contiguous 8-bit frame, in integers.
+fn block_luma_u8(px: &[u8], h: usize, w: usize, s: usize, out: &mut [u16]) {
+    let ow = w.div_ceil(s);
+    out.par_chunks_mut(ow).enumerate().for_each(|(by, row)| {
+        let ys = by * s..((by + 1) * s).min(h);
+        let full = ys.len() == s;
+        for (bx, o) in row.iter_mut().enumerate() {
+            let xs = bx * s..((bx + 1) * s).min(w);
+            let mut sum = 0u32;
+            for y in ys.clone() {
+                let line = &px[3 * (y * w + xs.start)..3 * (y * w + xs.end)];
+                for p in line.chunks_exact(3) {
+                    sum += u32::from(p[0]) + 2 * u32::from(p[1]) + u32::from(p[2]);
+                }
+            }
+            let n = (ys.len() * xs.len()) as u32;
+            *o = if full && xs.len() == s {
+                sum as u16
+            } else {
+                ((sum * (s * s) as u32 + n / 2) / n) as u16
+            };
+        }
+    });
+}
+
+/// `out[by, bx] = sum over the s x s block of R + 2G + B`, blocks clipped at the edges and
+/// scaled to a full block's sum.
+fn block_luma<P: Pixel, T: Copy + Send>(
+    a: &ArrayView3<'_, P>,
+    s: usize,
+    mut out: ndarray::ArrayViewMut2<'_, T>,
+    cast: impl Fn(f32) -> T + Sync,
+) -> Result<()> {
+    let (h, w, _) = a.dim();
+    let ow = out.dim().1;
+    let Some(out) = out.as_slice_mut() else {
+        return Err(Error::Config("internal: luminance buffer layout".into()));
+    };
+    let rows = contiguous(a);
+    let full = (s * s) as f32;
+    out.par_chunks_mut(ow).enumerate().for_each(|(by, row)| {
+        let ys = by * s..((by + 1) * s).min(h);
+        for (bx, o) in row.iter_mut().enumerate() {
+            let xs = bx * s..((bx + 1) * s).min(w);
+            let mut sum = 0.0f32;
+            for y in ys.clone() {
+                for x in xs.clone() {
+                    let [r, g, b] = rows.at(y, x);
+                    sum += r + 2.0 * g + b;
+                }
+            }
+            let n = (ys.len() * xs.len()) as f32;
+            *o = cast((sum * full / n).round_ties_even());
+        }
+    });
+    Ok(())
+}
+
+fn copy_background<P: Pixel>(a: &ArrayView3<'_, P>, bg: &mut [[f32; 3]]) {
+    let w = a.dim().1;
+    let rows = contiguous(a);
+    bg.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, b) in row.iter_mut().enumerate() {
+            *b = rows.at(y, x);
+        }
+    });
+}
+
+fn update_background<P: Pixel>(
+    a: &ArrayView3<'_, P>,
+    fused: ArrayView2<'_, bool>,
+    rate: f32,
+    phase: usize,
+    bg: &mut [[f32; 3]],
+) {
+    let w = a.dim().1;
+    let rows = contiguous(a);
+    let Some(moving) = fused.as_slice() else {
+        return;
+    };
+    let rate = (rate * BACKGROUND_ROWS as f32).min(1.0);
+    bg.par_chunks_mut(w)
+        .zip(moving.par_chunks(w))
+        .enumerate()
+        .skip(phase)
+        .step_by(BACKGROUND_ROWS)
+        .for_each(|(y, (row, moving))| {
+            for (x, (b, &m)) in row.iter_mut().zip(moving).enumerate() {
+                // Branch-free: moving pixels get rate 0.
+                let r = if m { 0.0 } else { rate };
+                let now = rows.at(y, x);
+                for (v, n) in b.iter_mut().zip(now) {
+                    *v += r * (n - *v);
+                }
+            }
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn light_changes_are_recognised() {
+        let t = LightTest::new(&MotionConfig::default(), 0.0);
+        let bg = [120.0, 130.0, 140.0];
+        // A bluish cast shadow, a cloud, the sun coming back.
+        assert!(t.is_light([66.0, 75.0, 92.0], bg));
+        assert!(t.is_light([84.0, 91.0, 98.0], bg));
+        assert!(t.is_light([150.0, 163.0, 175.0], bg));
+        // A red coat, a dark-green one, a white shirt over grey.
+        assert!(!t.is_light([200.0, 40.0, 40.0], bg));
+        assert!(!t.is_light([30.0, 80.0, 35.0], bg));
+        assert!(!t.is_light([250.0, 250.0, 250.0], [60.0, 120.0, 200.0]));
+    }
+
+    #[test]
+    fn dark_channels_are_judged_within_their_noise() {
+        // A shadow keeping 45 % of red, 60 % of blue, on grass whose red is dark: with
+        // noise, the red ratio is uncertain enough for the spread to be that of light.
+        let bg = [30.0, 110.0, 60.0];
+        let shadow = [12.0, 58.0, 37.0];
+        let quiet = LightTest::new(&MotionConfig::default(), 0.0);
+        let noisy = LightTest::new(&MotionConfig::default(), 1.5);
+        assert!(!quiet.is_light(shadow, bg));
+        assert!(noisy.is_light(shadow, bg));
+        // Noise does not make an object's colour light.
+        assert!(!noisy.is_light([200.0, 40.0, 40.0], [120.0, 130.0, 140.0]));
+        assert!(!noisy.is_light([30.0, 80.0, 35.0], [120.0, 130.0, 140.0]));
+    }
+
+    #[test]
+    fn config_is_validated() {
+        for bad in [
+            MotionConfig {
+                rgb_scale: 0,
+                ..Default::default()
+            },
+            MotionConfig {
+                light_min_ratio: f32::NAN,
+                ..Default::default()
+            },
+            MotionConfig {
+                background_rate: 0.0,
+                ..Default::default()
+            },
+        ] {
+            assert!(matches!(bad.validate(), Err(Error::Config(_))));
+        }
+        assert!(MotionConfig::default().validate().is_ok());
+    }
+}

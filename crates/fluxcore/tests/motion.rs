@@ -1,0 +1,154 @@
+//! Motion from both modalities on generated scenes with ground truth: what the visible
+//! camera adds (objects without IR contrast) and what it must not add (cast and cloud
+//! shadows).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use fluxcore::{ColorView, FrameView, MotionConfig, MotionSource, Pipeline, PipelineConfig};
+use fluxsynth::{scene, SceneName, CDNET_OBJECT, CDNET_SHADOW};
+use ndarray::{Array2, Axis};
+
+/// The motion masks of every frame of `name` (120 frames, 240x320, seed 1) from `source`.
+fn motion_masks(name: SceneName, source: MotionSource) -> (fluxsynth::Scene, Vec<Array2<bool>>) {
+    motion_masks_with(
+        name,
+        MotionConfig {
+            source,
+            ..MotionConfig::default()
+        },
+    )
+}
+
+fn motion_masks_with(
+    name: SceneName,
+    motion: MotionConfig,
+) -> (fluxsynth::Scene, Vec<Array2<bool>>) {
+    let s = scene(name, 120, 240, 320, 1).unwrap();
+    let mut cfg = PipelineConfig::default();
+    cfg.motion = motion;
+    let mut p = Pipeline::new(cfg).unwrap();
+    let mut masks = Vec::new();
+    for t in 0..s.ir.len_of(Axis(0)) {
+        let ir = s.ir.index_axis(Axis(0), t);
+        let rgb = s.rgb.index_axis(Axis(0), t);
+        if let Some(f) = p
+            .update(FrameView::U8(ir), Some(ColorView::U8(rgb)))
+            .unwrap()
+        {
+            masks.push(f.motion.to_owned());
+        }
+    }
+    let (tail, _) = p.finish().unwrap();
+    masks.extend(tail.into_iter().map(|f| f.motion));
+    assert_eq!(masks.len(), 120);
+    (s, masks)
+}
+
+/// Fraction of the pixels with CDnet code `code` that the masks mark as moving.
+fn marked(s: &fluxsynth::Scene, masks: &[Array2<bool>], code: u8) -> f64 {
+    let (mut hit, mut all) = (0usize, 0usize);
+    for (t, m) in masks.iter().enumerate() {
+        for (c, &v) in s.cdnet.index_axis(Axis(0), t).iter().zip(m.iter()) {
+            if *c == code {
+                all += 1;
+                hit += usize::from(v);
+            }
+        }
+    }
+    assert!(all > 0, "the scene has pixels of code {code}");
+    hit as f64 / all as f64
+}
+
+/// Fraction of (frame, object) boxes of which at least a fifth of the object's pixels move.
+fn objects_found(s: &fluxsynth::Scene, masks: &[Array2<bool>]) -> f64 {
+    let found = s
+        .boxes
+        .iter()
+        .filter(|b| {
+            let labels = s.labels.index_axis(Axis(0), b.frame);
+            let m = &masks[b.frame];
+            let (mut hit, mut all) = (0usize, 0usize);
+            for (l, &v) in labels.iter().zip(m.iter()) {
+                if *l == b.id {
+                    all += 1;
+                    hit += usize::from(v);
+                }
+            }
+            all > 0 && hit * 5 >= all
+        })
+        .count();
+    found as f64 / s.boxes.len() as f64
+}
+
+#[test]
+fn visible_motion_finds_people_without_ir_contrast() {
+    let (s, ir_only) = motion_masks(SceneName::Cold, MotionSource::Ir);
+    let (_, fused) = motion_masks(SceneName::Cold, MotionSource::Fused);
+    let (r_ir, r_fused) = (
+        marked(&s, &ir_only, CDNET_OBJECT),
+        marked(&s, &fused, CDNET_OBJECT),
+    );
+    let (f_ir, f_fused) = (objects_found(&s, &ir_only), objects_found(&s, &fused));
+    assert!(
+        r_fused > r_ir + 0.2 && r_fused > 0.6,
+        "object pixel recall IR {r_ir:.3}, fused {r_fused:.3}"
+    );
+    assert!(
+        f_fused > 0.9,
+        "objects found IR {f_ir:.3}, fused {f_fused:.3}"
+    );
+    // The visible camera alone finds them too.
+    let (_, rgb) = motion_masks(SceneName::Cold, MotionSource::Rgb);
+    let found_rgb = objects_found(&s, &rgb);
+    assert!(
+        found_rgb > 0.8,
+        "objects found from the visible frames alone: {found_rgb:.3}"
+    );
+    // Fusion adds to the IR mask, it never removes from it.
+    for (a, b) in ir_only.iter().zip(&fused) {
+        assert!(a.iter().zip(b.iter()).all(|(&i, &f)| !i || f));
+    }
+}
+
+#[test]
+fn visible_motion_leaves_cast_and_cloud_shadows_out() {
+    let (s, ir_only) = motion_masks(SceneName::Shadows, MotionSource::Ir);
+    let (_, fused) = motion_masks(SceneName::Shadows, MotionSource::Fused);
+    // Every visible change counts: no ratio is that of light.
+    let no_light_test = MotionConfig {
+        light_min_ratio: 1.0,
+        light_max_ratio: 1.0,
+        ..MotionConfig::default()
+    };
+    let (_, unfiltered) = motion_masks_with(SceneName::Shadows, no_light_test);
+    let sh_ir = marked(&s, &ir_only, CDNET_SHADOW);
+    let sh_fused = marked(&s, &fused, CDNET_SHADOW);
+    let sh_unfiltered = marked(&s, &unfiltered, CDNET_SHADOW);
+    assert!(
+        sh_fused < sh_ir + 0.02,
+        "shadow pixels marked: IR {sh_ir:.3}, fused {sh_fused:.3}"
+    );
+    // The visible flux does see the shadows move: the light test is what removes them.
+    assert!(
+        sh_unfiltered > sh_ir + 0.1,
+        "shadow pixels marked: IR {sh_ir:.3}, without the light test {sh_unfiltered:.3}"
+    );
+    // Background away from objects and shadows stays still (the cloud shadow is a light change).
+    let bg_ir = marked(&s, &ir_only, fluxsynth::CDNET_BACKGROUND);
+    let bg_fused = marked(&s, &fused, fluxsynth::CDNET_BACKGROUND);
+    assert!(
+        bg_fused < bg_ir + 0.01,
+        "background marked: IR {bg_ir:.4}, fused {bg_fused:.4}"
+    );
+    // And the objects stay found.
+    assert!(objects_found(&s, &fused) >= objects_found(&s, &ir_only));
+}
+
+#[test]
+fn rgb_motion_without_colour_frames_is_an_error() {
+    let mut cfg = PipelineConfig::default();
+    cfg.motion.source = MotionSource::Rgb;
+    let mut p = Pipeline::new(cfg).unwrap();
+    let ir = Array2::<u8>::zeros((40, 60));
+    let err = p.update(FrameView::U8(ir.view()), None).unwrap_err();
+    assert!(err.to_string().contains("rgb"), "{err}");
+}
