@@ -23,8 +23,10 @@ fn motion_masks_with(
     motion: MotionConfig,
 ) -> (fluxsynth::Scene, Vec<Array2<bool>>) {
     let s = scene(name, 120, 240, 320, 1).unwrap();
-    let mut cfg = PipelineConfig::default();
-    cfg.motion = motion;
+    let cfg = PipelineConfig {
+        motion,
+        ..PipelineConfig::default()
+    };
     let mut p = Pipeline::new(cfg).unwrap();
     let mut masks = Vec::new();
     for t in 0..s.ir.len_of(Axis(0)) {
