@@ -31,5 +31,6 @@ pub use pipeline::{FrameOutput, OwnedFrameOutput, Pipeline, PipelineConfig, Stag
 pub use segment::{SegmentConfig, SegmentStats, Segmenter, StageConfig};
 pub use shape::SplitConfig;
 pub use track::{
-    Event, EventKind, ObjectTracker, TrackConfig, TrackedObject, TrackingSummary, Trajectory,
+    Event, EventKind, ObjectTracker, Retained, TrackConfig, TrackedObject, TrackingSummary,
+    Trajectory,
 };

@@ -4,7 +4,9 @@
 //! The motion result for frame `t` exists once frame `t + latency` has arrived, so
 //! [`Pipeline`] keeps the raw frames it still needs in a ring of `latency + 1` frames and
 //! runs the later stages on frame `t` then. Every input frame gets exactly one result, in
-//! order; [`Pipeline::finish`] returns the tail with the trajectories and events.
+//! order; [`Pipeline::finish`] returns the tail with the trajectories and events. With
+//! bounded history ([`Pipeline::with_keep_history`]) each result also carries the
+//! trajectories and events that became final, and memory stays constant.
 
 use std::time::{Duration, Instant};
 
@@ -86,6 +88,9 @@ pub struct FrameOutput<'a> {
     pub objects: &'a [TrackedObject],
     /// Segmentation counters.
     pub segment_stats: SegmentStats,
+    /// With bounded history, the trajectories, events and pruned ids that became final
+    /// with this frame ([`ObjectTracker::ended`]); empty when the history is kept.
+    pub ended: &'a TrackingSummary,
 }
 
 /// One frame's result, owned.
@@ -103,6 +108,8 @@ pub struct OwnedFrameOutput {
     pub objects: Vec<TrackedObject>,
     /// Segmentation counters.
     pub segment_stats: SegmentStats,
+    /// With bounded history, what became final with this frame (see [`FrameOutput::ended`]).
+    pub ended: TrackingSummary,
 }
 
 impl OwnedFrameOutput {
@@ -115,6 +122,7 @@ impl OwnedFrameOutput {
             ids: self.ids.view(),
             objects: &self.objects,
             segment_stats: self.segment_stats,
+            ended: &self.ended,
         }
     }
 }
@@ -129,6 +137,7 @@ impl FrameOutput<'_> {
             ids: self.ids.to_owned(),
             objects: self.objects.to_vec(),
             segment_stats: self.segment_stats,
+            ended: self.ended.clone(),
         }
     }
 }
@@ -226,6 +235,44 @@ impl Pipeline {
         })
     }
 
+    /// The pipeline with its tracker's history kept (`true`, the default) or bounded
+    /// (`false`, for endless streams); see [`ObjectTracker::with_keep_history`]. With
+    /// bounded history every [`FrameOutput::ended`] carries what became final, and
+    /// [`finish`](Self::finish) returns only what was still open; memory stays constant
+    /// however long the stream runs.
+    ///
+    /// ```rust
+    /// use fluxcore::{FrameView, Pipeline, PipelineConfig};
+    /// use ndarray::{s, Array2};
+    ///
+    /// let mut pipeline = Pipeline::new(PipelineConfig::default())?.with_keep_history(false);
+    /// let mut ended = Vec::new();
+    /// for t in 0..400 {
+    ///     // A warm square crossing in frames 0..40, then an empty scene.
+    ///     let mut ir = Array2::<u8>::from_elem((60, 100), 40);
+    ///     if t < 40 {
+    ///         let x = 5 + 2 * t;
+    ///         ir.slice_mut(s![24..36, x..x + 12]).fill(200);
+    ///     }
+    ///     if let Some(out) = pipeline.update(FrameView::U8(ir.view()), None)? {
+    ///         ended.extend(out.ended.trajectories.iter().cloned());
+    ///     }
+    /// }
+    /// assert_eq!(ended.len(), 1);
+    /// let (_tail, rest) = pipeline.finish()?;
+    /// assert!(rest.trajectories.is_empty());
+    /// # Ok::<(), fluxcore::Error>(())
+    /// ```
+    pub fn with_keep_history(mut self, keep: bool) -> Self {
+        self.tracker = self.tracker.with_keep_history(keep);
+        self
+    }
+
+    /// Whether the tracker keeps the whole history (see [`Pipeline::with_keep_history`]).
+    pub fn keeps_history(&self) -> bool {
+        self.tracker.keeps_history()
+    }
+
     /// The configuration.
     pub fn config(&self) -> &PipelineConfig {
         &self.cfg
@@ -319,11 +366,14 @@ impl Pipeline {
             ids: self.tracker.id_labels(),
             objects: self.tracker.objects(),
             segment_stats,
+            ended: self.tracker.ended(),
         }))
     }
 
     /// Ends the stream: the results of the frames still in flight, then the trajectories
-    /// and events (after the segment filter). The pipeline is reset afterwards.
+    /// and events (after the segment filter); with bounded history, only those not yet
+    /// handed out by a frame (the tail's results carry some too). The pipeline is reset
+    /// afterwards.
     ///
     /// # Errors
     /// The input errors of the stages (none are expected for frames already accepted).
@@ -362,6 +412,7 @@ impl Pipeline {
                     ids: back.tracker.id_labels().to_owned(),
                     objects: back.tracker.objects().to_vec(),
                     segment_stats,
+                    ended: back.tracker.ended().clone(),
                 }),
                 Err(e) => failure = Some(e),
             }

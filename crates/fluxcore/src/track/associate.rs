@@ -231,6 +231,7 @@ impl ObjectTracker {
                     masks: VecDeque::new(),
                     born_from,
                     absorbed: false,
+                    streamed: Default::default(),
                 });
                 a.push(self.tracks.len() - 1);
             }

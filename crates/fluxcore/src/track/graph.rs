@@ -113,6 +113,32 @@ impl CorrespondenceGraph {
         &mut self.nodes[i]
     }
 
+    /// Forgets the nodes of the frames before `frame` and their edges (bounded history);
+    /// returns how many nodes went, by which every later node index moved down.
+    pub(crate) fn forget_before(&mut self, frame: u64) -> usize {
+        let gone = self.nodes.partition_point(|n| n.frame < frame);
+        if gone == 0 {
+            return 0;
+        }
+        self.nodes.drain(..gone);
+        for n in &mut self.nodes {
+            n.parents.retain(|&p| p >= gone);
+            for p in &mut n.parents {
+                *p -= gone;
+            }
+            for c in &mut n.children {
+                *c -= gone;
+            }
+        }
+        self.edges.retain(|e| e.parent >= gone);
+        for e in &mut self.edges {
+            e.parent -= gone;
+            e.child -= gone;
+        }
+        self.frame_start = self.frame_start.saturating_sub(gone);
+        gone
+    }
+
     /// Removes everything.
     pub fn clear(&mut self) {
         self.nodes.clear();

@@ -53,6 +53,7 @@ pub mod watershed;
 
 mod associate;
 mod config;
+mod history;
 mod revise;
 mod types;
 
@@ -61,6 +62,7 @@ use ndarray::{Array2, ArrayView2};
 pub use config::TrackConfig;
 pub use distance::{multi_stage_distance, DistanceParams, Match, MatchStage};
 pub use graph::{CorrespondenceGraph, GraphEdge, GraphEventKind, GraphNode, TrajectorySegment};
+pub use history::Retained;
 pub use kalman::Kalman;
 pub use region::{Region, RegionExtractor, SupportMap};
 pub use types::{Event, EventKind, Observation, TrackedObject, TrackingSummary, Trajectory};
@@ -70,6 +72,7 @@ use crate::error::{Error, Result};
 use crate::frame::{ColorView, FrameView};
 use crate::segment::FusedEdges;
 use cluster::ClusterScratch;
+use history::HistoryScratch;
 use types::Track;
 
 /// The online tracker: feed it one label image per frame.
@@ -112,6 +115,9 @@ pub struct ObjectTracker {
     cluster: ClusterScratch,
     cut: Vec<u32>,
     frame: Option<u64>,
+    keep_history: bool,
+    ended: TrackingSummary,
+    history: HistoryScratch,
 }
 
 impl ObjectTracker {
@@ -137,7 +143,68 @@ impl ObjectTracker {
             cluster: ClusterScratch::default(),
             cut: Vec::new(),
             frame: None,
+            keep_history: true,
+            ended: TrackingSummary::default(),
+            history: HistoryScratch::default(),
         })
+    }
+
+    /// The tracker with history kept (`true`, the default: everything until
+    /// [`finish`](Self::finish), which revises and filters the whole stream) or bounded
+    /// (`false`, for endless streams: memory stays constant however long the stream runs).
+    ///
+    /// With bounded history every trajectory is revised and filtered as soon as nothing
+    /// can change it any more (at the latest [`history_horizon`](Self::history_horizon)
+    /// frames after it ended), handed out by [`ended`](Self::ended) after the frame in
+    /// which that happened, and forgotten, with its events and graph nodes;
+    /// [`finish`](Self::finish) then returns only what is still open. A track open for
+    /// very long is handed out in pieces with the same id. Ids and per-frame objects are the
+    /// same in both modes; so are the trajectories and events, split between the frames
+    /// and `finish`, unless a revision or a piece had to be decided before the tracks
+    /// involved ended (see the `history` module of the source).
+    ///
+    /// ```rust
+    /// use fluxcore::{EdgeConfig, EdgeIndicators, FrameView, ObjectTracker, TrackConfig};
+    /// use ndarray::Array2;
+    ///
+    /// let edges = EdgeIndicators::new(EdgeConfig::default())?;
+    /// let cfg = TrackConfig { max_coast: 3, ..TrackConfig::default() };
+    /// let mut tracker = ObjectTracker::new(cfg)?.with_keep_history(false);
+    /// let ir = Array2::<u8>::zeros((48, 64));
+    /// let mut ended = Vec::new();
+    /// for t in 0..400u64 {
+    ///     // An 8x8 object crossing in frames 0..20, then an empty scene.
+    ///     let mut labels = Array2::<u32>::zeros((48, 64));
+    ///     if t < 20 {
+    ///         let x = 4 + 2 * t as usize;
+    ///         labels.slice_mut(ndarray::s![20..28, x..x + 8]).fill(1);
+    ///     }
+    ///     tracker.update(t, labels.view(), FrameView::U8(ir.view()), None, &edges)?;
+    ///     ended.extend(tracker.ended().trajectories.iter().cloned());
+    /// }
+    /// // Handed out while streaming, and forgotten.
+    /// assert_eq!(ended.len(), 1);
+    /// assert_eq!(ended[0].observations.len(), 20);
+    /// assert_eq!(tracker.retained().observations, 0);
+    /// assert!(tracker.finish().trajectories.is_empty());
+    /// # Ok::<(), fluxcore::Error>(())
+    /// ```
+    pub fn with_keep_history(mut self, keep: bool) -> Self {
+        self.keep_history = keep;
+        self
+    }
+
+    /// Whether the whole history is kept until [`finish`](Self::finish) (see
+    /// [`with_keep_history`](Self::with_keep_history)).
+    pub fn keeps_history(&self) -> bool {
+        self.keep_history
+    }
+
+    /// With bounded history, what became final after the last frame: the trajectories (or
+    /// pieces of long open ones) and events handed out, and the ids the segment filter
+    /// dropped; always empty when the history is kept.
+    pub fn ended(&self) -> &TrackingSummary {
+        &self.ended
     }
 
     /// The configuration.
@@ -177,6 +244,7 @@ impl ObjectTracker {
         self.events.clear();
         self.objects.clear();
         self.frame = None;
+        self.ended = TrackingSummary::default();
     }
 
     /// Tracks frame `frame` (indices must increase by one from the first): `labels` is its
@@ -249,6 +317,7 @@ impl ObjectTracker {
         }
         self.measure(frame, &assigned, &edges, w);
         self.prev_nodes = nodes;
+        self.release(frame);
         Ok(&self.objects)
     }
 
@@ -266,7 +335,14 @@ impl ObjectTracker {
     /// tracks seen in fewer than `min_duration` frames, moving less than
     /// `min_displacement` or smaller than `min_mean_area` on average, with their events.
     /// Ids already reported online keep their meaning; only the pruned ones vanish.
+    ///
+    /// With bounded history ([`with_keep_history`](Self::with_keep_history) off) only the
+    /// tracks not yet handed out by [`ended`](Self::ended) are here, revised and filtered
+    /// the same way.
     pub fn finish(&mut self) -> TrackingSummary {
+        if !self.keep_history {
+            return self.finish_open();
+        }
         let mut all: Vec<Track> = std::mem::take(&mut self.finished);
         all.append(&mut self.tracks);
         all.sort_by_key(|t| t.id);

@@ -1,5 +1,7 @@
 //! The offline part of the tracker, at [`ObjectTracker::finish`]: the backward pass that
-//! re-reads a group that appeared as one region, and the trajectory segment filter.
+//! re-reads a group that appeared as one region, and the trajectory segment filter. With
+//! bounded history (`history.rs`) the same steps run on each pair and track as soon as
+//! they are final.
 
 use std::collections::HashMap;
 
@@ -14,8 +16,6 @@ use super::ObjectTracker;
 /// A track `b` born at frame `s` by a split of track `a`'s region, whose earlier frames
 /// are to be re-read as a group of both.
 struct GroupBirth {
-    a: usize,
-    b: usize,
     /// `b`'s id.
     id_b: u64,
     s: u64,
@@ -65,43 +65,63 @@ impl ObjectTracker {
         }
         let index: HashMap<u64, usize> = all.iter().enumerate().map(|(i, t)| (t.id, i)).collect();
         for b in 0..all.len() {
-            let Some(birth) = self.group_birth(all, &index, b) else {
+            let Some(&a) = all[b].born_from.and_then(|id| index.get(&id)) else {
                 continue;
             };
-            let cut = self.cut_backwards(&all[birth.a], &birth);
-            self.apply_revision(all, &birth, cut);
+            let (ta, tb) = match a.cmp(&b) {
+                std::cmp::Ordering::Less => {
+                    let (l, r) = all.split_at_mut(b);
+                    (&mut l[a], &mut r[0])
+                }
+                std::cmp::Ordering::Greater => {
+                    let (l, r) = all.split_at_mut(a);
+                    (&mut r[0], &mut l[b])
+                }
+                std::cmp::Ordering::Equal => continue,
+            };
+            self.revise_pair(ta, tb, false);
         }
     }
 
-    /// Whether track `b` was born by a split of a group that entered as one region.
-    fn group_birth(
-        &self,
-        all: &[Track],
-        index: &HashMap<u64, usize>,
-        b: usize,
-    ) -> Option<GroupBirth> {
+    /// The revision of one pair: `b`, born by a split of `a`'s region, takes the frames of
+    /// `a`'s group before the split when [`group_birth`](Self::group_birth) says it was one.
+    /// `b_open`: `b` is still being tracked, so the frames it gains are kept apart
+    /// (`Streamed::head`) instead of changing what the online association reads.
+    pub(super) fn revise_pair(&mut self, a: &mut Track, b: &mut Track, b_open: bool) {
+        let Some(birth) = self.group_birth(a, b) else {
+            return;
+        };
+        let cut = self.cut_backwards(a, &birth);
+        self.apply_revision(a, b, &birth, cut, b_open);
+    }
+
+    /// Whether track `b` was born by a split of a group (`a`'s region) that entered as one
+    /// region.
+    fn group_birth(&self, a: &Track, b: &Track) -> Option<GroupBirth> {
         let c = self.cfg;
         let probe = c.min_duration.clamp(2, 10);
-        let &a = all[b].born_from.and_then(|id| index.get(&id))?;
-        let s = all[b].observations.first().map(|o| o.frame)?;
-        let after_a: Vec<Observation> = all[a]
+        if b.born_from != Some(a.id) {
+            return None;
+        }
+        let s = b.observations.first().map(|o| o.frame)?;
+        let after_a: Vec<Observation> = a
             .observations
             .iter()
             .filter(|o| o.frame >= s)
             .take(probe)
             .copied()
             .collect();
-        let after_b: Vec<Observation> = all[b].observations.iter().take(probe).copied().collect();
+        let after_b: Vec<Observation> = b.observations.iter().take(probe).copied().collect();
         let lives = |t: &Track| t.observations.iter().filter(|o| o.frame >= s).count();
-        if a == b
+        if a.id == b.id
             || after_a.len() < 2
             || after_b.len() < 2
-            || lives(&all[a]) < c.min_duration
-            || lives(&all[b]) < c.min_duration
+            || lives(a) < c.min_duration
+            || lives(b) < c.min_duration
         {
             return None;
         }
-        let before: Vec<f64> = all[a]
+        let before: Vec<f64> = a
             .observations
             .iter()
             .rev()
@@ -115,16 +135,14 @@ impl ObjectTracker {
         if before.is_empty() || median(before) < f64::from(c.group_area_ratio) * larger {
             return None;
         }
-        let (Some(ta), Some(tb)) = (template(&all[a], s), template(&all[b], s)) else {
+        let (Some(ta), Some(tb)) = (template(a, s), template(b, s)) else {
             return None;
         };
         let (Some(ca), Some(cb)) = (ta.centroid(), tb.centroid()) else {
             return None;
         };
         Some(GroupBirth {
-            a,
-            b,
-            id_b: all[b].id,
+            id_b: b.id,
             s,
             after_a,
             after_b,
@@ -250,23 +268,34 @@ impl ObjectTracker {
 
     /// Gives `b` the frames the backward pass found and `a` its share of them; moves `b`'s
     /// appearance to the start of the group and records the split.
-    fn apply_revision(&mut self, all: &mut [Track], birth: &GroupBirth, cut: BackwardCut) {
-        let (a, b) = (birth.a, birth.b);
+    fn apply_revision(
+        &mut self,
+        a: &mut Track,
+        b: &mut Track,
+        birth: &GroupBirth,
+        cut: BackwardCut,
+        b_open: bool,
+    ) {
         let BackwardCut { revised, mut added } = cut;
         let Some(start) = added.last().map(|o| o.frame) else {
             return;
         };
         let revised: HashMap<u64, TrackedObject> = revised.into_iter().collect();
-        for o in &mut all[a].observations {
+        for o in &mut a.observations {
             if let Some(r) = revised.get(&o.frame) {
                 o.object = *r;
             }
         }
-        let (id_a, id_b) = (all[a].id, all[b].id);
+        let (id_a, id_b) = (a.id, b.id);
         added.reverse();
-        added.append(&mut all[b].observations);
-        all[b].observations = added;
-        all[b].born_from = None;
+        if b_open {
+            added.append(&mut b.streamed.head);
+            b.streamed.head = added;
+        } else {
+            added.append(&mut b.observations);
+            b.observations = added;
+        }
+        b.born_from = None;
         for e in &mut self.events {
             if e.kind == EventKind::Appearance && e.ids == [id_b] {
                 e.frame = start;
@@ -282,55 +311,78 @@ impl ObjectTracker {
     /// The second revision of [`ObjectTracker::finish`]: the trajectory segment filter,
     /// and the events of the tracks it keeps.
     pub(super) fn segment_filter(&mut self, all: Vec<Track>) -> TrackingSummary {
-        let c = self.cfg;
         let mut trajectories = Vec::new();
         let mut pruned = Vec::new();
         for t in all {
-            let obs = &t.observations;
-            let Some(first) = obs.first() else {
+            if self.keeps(&t.observations) {
+                trajectories.push(into_trajectory(t));
+            } else {
                 pruned.push(t.id);
-                continue;
-            };
-            let (x0, y0) = first.object.centroid;
-            let displacement = obs
-                .iter()
-                .map(|o| {
-                    let (x, y) = o.object.centroid;
-                    ((x - x0).powi(2) + (y - y0).powi(2)).sqrt()
-                })
-                .fold(0.0f64, f64::max);
-            let mean_area =
-                obs.iter().map(|o| o.object.area as f64).sum::<f64>() / obs.len() as f64;
-            if obs.len() < c.min_duration
-                || displacement < f64::from(c.min_displacement)
-                || mean_area < f64::from(c.min_mean_area)
-            {
-                pruned.push(t.id);
-                continue;
             }
-            let mut observations = t.observations;
-            observations.sort_by_key(|o| o.frame);
-            trajectories.push(Trajectory {
-                id: t.id,
-                observations,
-            });
         }
         let mut events = Vec::new();
-        for mut e in std::mem::take(&mut self.events) {
-            e.ids.retain(|id| pruned.binary_search(id).is_err());
-            let keep = match e.kind {
-                EventKind::Merge | EventKind::Split => e.ids.len() > 1,
-                _ => !e.ids.is_empty(),
-            };
-            if keep {
-                events.push(e);
-            }
-        }
+        filter_events(std::mem::take(&mut self.events), &pruned, &mut events);
         events.sort_by_key(|e| e.frame);
         TrackingSummary {
             trajectories,
             events,
             pruned,
         }
+    }
+
+    /// Whether the segment filter keeps a track seen in `obs`: at least `min_duration`
+    /// frames, moving at least `min_displacement` from where it started, at least
+    /// `min_mean_area` pixels on average.
+    pub(super) fn keeps(&self, obs: &[Observation]) -> bool {
+        let c = self.cfg;
+        let Some(first) = obs.first() else {
+            return false;
+        };
+        let (x0, y0) = first.object.centroid;
+        let displacement = obs
+            .iter()
+            .map(|o| {
+                let (x, y) = o.object.centroid;
+                ((x - x0).powi(2) + (y - y0).powi(2)).sqrt()
+            })
+            .fold(0.0f64, f64::max);
+        let mean_area = obs.iter().map(|o| o.object.area as f64).sum::<f64>() / obs.len() as f64;
+        obs.len() >= c.min_duration
+            && displacement >= f64::from(c.min_displacement)
+            && mean_area >= f64::from(c.min_mean_area)
+    }
+}
+
+/// A kept track's trajectory, in frame order.
+pub(super) fn into_trajectory(t: Track) -> Trajectory {
+    let mut observations = t.observations;
+    observations.sort_by_key(|o| o.frame);
+    Trajectory {
+        id: t.id,
+        observations,
+    }
+}
+
+/// Appends to `out` the events of `events` without the `pruned` ids (sorted), keeping a merge
+/// or split only while it still joins two objects and any other event while it names one.
+pub(super) fn filter_events(
+    events: impl IntoIterator<Item = Event>,
+    pruned: &[u64],
+    out: &mut Vec<Event>,
+) {
+    for mut e in events {
+        e.ids.retain(|id| pruned.binary_search(id).is_err());
+        if event_stands(&e) {
+            out.push(e);
+        }
+    }
+}
+
+/// Whether an event still says something: a merge or split joins two objects, any other
+/// event names one.
+pub(super) fn event_stands(e: &Event) -> bool {
+    match e.kind {
+        EventKind::Merge | EventKind::Split => e.ids.len() > 1,
+        _ => !e.ids.is_empty(),
     }
 }

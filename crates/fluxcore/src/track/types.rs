@@ -4,6 +4,7 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
+use super::history::Streamed;
 use super::kalman::Kalman;
 use super::region::SupportMap;
 use crate::frame::Rect;
@@ -112,6 +113,8 @@ pub(super) struct Track {
     pub(super) born_from: Option<u64>,
     /// Taken into an older track as one of its pieces; ends without an event.
     pub(super) absorbed: bool,
+    /// What bounded history (`history.rs`) keeps apart for it.
+    pub(super) streamed: Streamed,
 }
 
 impl Track {
