@@ -279,3 +279,129 @@ def test_two_trackers_on_two_threads_match_sequential_runs(workers: int) -> None
     fluxpy.set_num_threads(0)
     for w, g in zip(want, got):
         assert g is not None and np.array_equal(w, g)
+
+
+# --- bounded history (keep_history=False) ----------------------------------------------
+
+
+def _run_modes(
+    ir: np.ndarray, rgb: np.ndarray | None, **config: object
+) -> tuple[
+    list[fluxpy.FrameResult], fluxpy.TrackingResult, list[fluxpy.FrameResult], fluxpy.TrackingResult
+]:
+    """Both modes over the same frames: the default's frames and result, the bounded one's
+    frames and result, checking on the way that the bounded tracker stays small."""
+    out = []
+    for keep in (True, False):
+        t = fluxpy.Tracker(keep_history=keep, **config)
+        assert t.keep_history is keep
+        frames = []
+        for k in range(len(ir)):
+            r = t.update(ir[k], None if rgb is None else rgb[k])
+            if r is not None:
+                frames.append(r)
+        result = t.finish()
+        out += [frames + result.frames, result]
+    return out[0], out[1], out[2], out[3]
+
+
+def _gathered(frames: list[fluxpy.FrameResult], result: fluxpy.TrackingResult):
+    """What a bounded run handed out: per id the observations of all its pieces, the events
+    and the pruned ids, sorted."""
+    obs: dict[int, list[np.ndarray]] = {}
+    events: list[fluxpy.Event] = []
+    pruned: list[int] = []
+    for part in [f.ended for f in frames] + [result]:
+        for k, v in part.observations.items():
+            obs.setdefault(k, []).append(v)
+        events += part.events
+        pruned += part.pruned
+    return {k: np.concatenate(v) for k, v in obs.items()}, sorted(events), sorted(pruned)
+
+
+@pytest.mark.parametrize("name", ["crossing", "side_by_side", "traffic"])
+def test_keep_history_false_hands_out_what_finish_returns_by_default(name: str) -> None:
+    sc = scene(name)
+    frames, result, bframes, bresult = _run_modes(sc.ir, sc.rgb)
+    # The same objects online in both modes.
+    assert [[o for o in f.objects] for f in frames] == [[o for o in f.objects] for f in bframes]
+    assert all(not f.ended.observations and not f.ended.events for f in frames)
+    obs, events, pruned = _gathered(bframes, bresult)
+    assert sorted(obs) == sorted(result.observations)
+    for k, v in result.observations.items():
+        assert np.array_equal(obs[k], v), f"id {k}"
+    assert events == sorted(result.events)
+    assert pruned == sorted(result.pruned)
+    if name == "side_by_side":
+        # The revision of the pair that entered as one region happened in both modes.
+        starts = sorted(int(v[0, 0]) for v in obs.values())
+        assert starts[:2] == [starts[0], starts[0]], starts
+
+
+def test_keep_history_false_hands_out_everything_while_streaming() -> None:
+    # Every object stops at once: the scene, then its background alone (nothing moves).
+    n, pad = 120, 140
+    sc = scene("crossing", n)
+    bg = synth.scene("crossing", n_frames=n + pad, objects=False)
+    ir = np.concatenate([sc.ir, bg.ir[n:]])
+    rgb = np.concatenate([sc.rgb, bg.rgb[n:]])
+    track = {"revise_window": 100}
+    frames, result, bframes, bresult = _run_modes(ir, rgb, track=track)
+    horizon = fluxpy.Tracker(keep_history=False, track=track).history_horizon
+    assert horizon == 100 + 15 + 10 + 1
+    assert bresult.observations == {} and bresult.events == [] and bresult.pruned == []
+    obs, events, _ = _gathered(bframes, bresult)
+    assert sorted(obs) == sorted(result.observations) and len(obs) >= 3
+    for k, v in result.observations.items():
+        assert np.array_equal(obs[k], v)
+    assert events == sorted(result.events)
+    # Each handed out within the horizon after its last frame, with its last events.
+    for f in bframes:
+        for k, v in f.ended.observations.items():
+            assert 0 < f.index - v[-1, 0] <= horizon, k
+    t = fluxpy.Tracker(keep_history=False, track=track)
+    for k in range(len(ir)):
+        t.update(ir[k], rgb[k])
+    held = t.retained()
+    assert held["open_tracks"] == held["ended_tracks"] == held["observations"] == 0
+    assert held["events"] == 0 and held["graph_nodes"] <= 2 * horizon
+
+
+def _walkers(n: int, h: int = 60, w: int = 80):
+    """Warm blocks crossing on three lanes, two in opposite directions on overlapping rows;
+    the middle one stops half way for 40 frames (the flux tensor loses it)."""
+    rng = np.random.default_rng(1)
+    noise = rng.integers(0, 6, size=(8, h, w), dtype=np.uint8)
+    lanes = [(4, 110, 0, 1), (24, 150, 40, 1), (30, 130, 0, -1)]
+    for t in range(n):
+        f = 40 + noise[t % 8]
+        for k, (y, period, stop, d) in enumerate(lanes):
+            age = (t + 37 * k) % period
+            walked = age if age < w // 2 else max(w // 2, age - stop)
+            x = walked - 6 if d > 0 else w - walked
+            if -6 < x < w:
+                f[y : y + 14, max(x, 0) : max(x + 6, 0)] = 200
+        yield f
+
+
+def test_keep_history_false_memory_stays_bounded_over_a_long_stream() -> None:
+    track = {"revise_window": 60}
+    t = fluxpy.Tracker(keep_history=False, track=track)
+    default = fluxpy.Tracker(track=track)
+    h = t.history_horizon
+    held, out = [], 0
+    for k, f in enumerate(_walkers(3000)):
+        r = t.update(f)
+        if k < 1500:
+            default.update(f)
+        if r is not None:
+            out += len(r.ended.observations)
+            held.append(t.retained())
+    # The default keeps every observation; the bounded one what is in view and recent.
+    assert default.retained()["observations"] > 2500
+    late = held[len(held) // 2 :]
+    assert max(r["graph_nodes"] for r in late) <= 4 * 2 * h
+    assert max(r["open_tracks"] + r["ended_tracks"] for r in late) <= 10
+    assert max(r["observations"] for r in late) <= 10 * h
+    assert max(r["events"] for r in late) <= 40
+    assert out >= 3000 // 150, out

@@ -18,7 +18,7 @@ from typing import Any, NamedTuple, Union
 import numpy as np
 import numpy.typing as npt
 
-from ._fluxpy import _Frame, _Object, _Tracker
+from ._fluxpy import _Finished, _Frame, _Object, _Tracker
 
 __all__ = [
     "TRAJECTORY_COLUMNS",
@@ -101,6 +101,12 @@ class FrameResult:
         FGR, the refined regions of the segmentation (its own labels, not ids).
     objects : list of TrackedObject
         The objects seen in the frame (occluded members of a group are absent).
+    ended : TrackingResult
+        With ``Tracker(keep_history=False)``: the trajectories (``observations``), events
+        and pruned ids that became final with this frame, revised and filtered as
+        :meth:`Tracker.finish` would, and then forgotten by the tracker (``frames`` is
+        empty). A track open for very long comes in several pieces with its id, in order.
+        Always empty with the default ``keep_history=True``.
     """
 
     index: int
@@ -108,6 +114,7 @@ class FrameResult:
     labels: npt.NDArray[np.uint32]
     regions: npt.NDArray[np.uint32]
     objects: list[TrackedObject]
+    ended: TrackingResult = field(default_factory=lambda: TrackingResult([], {}, []))
 
 
 @dataclass(frozen=True)
@@ -177,12 +184,31 @@ def _object(o: _Object) -> TrackedObject:
 
 
 def _frame(raw: _Frame) -> FrameResult:
+    ended = raw.ended
     return FrameResult(
         index=int(raw.index),
         motion_mask=raw.motion_mask,
         labels=raw.labels,
         regions=raw.regions,
         objects=[_object(o) for o in raw.objects],
+        ended=TrackingResult([], {}, []) if ended is None else _result(ended),
+    )
+
+
+def _result(done: _Finished) -> TrackingResult:
+    """The Python form of what ``_Tracker.finish`` (or one frame's ``ended``) returned."""
+    observations = {}
+    for t in done.trajectories:
+        rows = [_observation_row(f, o) for f, o in zip(t.frames, t.objects)]
+        obs = np.array(rows, np.float64).reshape(len(rows), len(TRAJECTORY_COLUMNS))
+        observations[int(t.id)] = obs
+    return TrackingResult(
+        frames=[_frame(f) for f in done.frames],
+        observations=observations,
+        events=[
+            Event(int(e.frame), str(e.kind), tuple(int(i) for i in e.ids)) for e in done.events
+        ],
+        pruned=[int(i) for i in done.pruned],
     )
 
 
@@ -207,6 +233,16 @@ class Tracker:
 
     Parameters
     ----------
+    keep_history : bool, default True
+        True keeps every trajectory, event and correspondence-graph node until
+        :meth:`finish`, which revises and filters the whole stream (batch behaviour).
+        False bounds the memory for endless streams: each trajectory is revised and filtered
+        as soon as nothing can change it (at the latest :attr:`history_horizon` frames
+        after it ended), handed out in :attr:`FrameResult.ended` and forgotten, and
+        :meth:`finish` returns only what is still open. Ids and per-frame objects are the
+        same in both modes, and so is everything handed out (split between the frames and
+        :meth:`finish`) unless a revision had to be decided while its tracks were still
+        open or a track stayed open for very long (it then comes in pieces).
     **config
         Up to three sections, each a dict of one stage's options; missing options keep the
         paper's defaults and unknown ones raise :class:`~fluxpy.ConfigError`:
@@ -226,19 +262,38 @@ class Tracker:
     Examples
     --------
     >>> t = fluxpy.Tracker(flux={"threshold": 6.0}, track={"max_coast": 5})  # doctest: +SKIP
+    >>> live = fluxpy.Tracker(keep_history=False)  # doctest: +SKIP
     """
 
-    def __init__(self, **config: Any) -> None:
-        self._inner = _Tracker(**config)
+    def __init__(self, *, keep_history: bool = True, **config: Any) -> None:
+        self._inner = _Tracker(keep_history=keep_history, **config)
 
     @classmethod
-    def from_toml(cls, path: PathLike) -> Tracker:
+    def from_toml(cls, path: PathLike, *, keep_history: bool = True) -> Tracker:
         """A tracker configured by a TOML file with ``[flux]``, ``[segment.edges]``,
         ``[segment.contour]``, ``[segment.split]``, ``[segment.stage]`` and ``[track]``
         tables (the form :meth:`config_toml` writes)."""
         self = cls.__new__(cls)
-        self._inner = _Tracker.from_toml(os.fspath(path))
+        self._inner = _Tracker.from_toml(os.fspath(path), keep_history=keep_history)
         return self
+
+    @property
+    def keep_history(self) -> bool:
+        """Whether the whole history is kept until :meth:`finish` (see the parameters)."""
+        return bool(self._inner.keep_history)
+
+    @property
+    def history_horizon(self) -> int:
+        """With ``keep_history=False``: frames after its end by which a trajectory is
+        handed out (``revise_window + max_coast + max(min_duration, 10) + 1``)."""
+        return int(self._inner.history_horizon)
+
+    def retained(self) -> dict[str, int]:
+        """What the tracker holds now, the measures of its memory: ``open_tracks``,
+        ``ended_tracks`` (waiting for their revision), ``observations``, ``masks``,
+        ``events`` and ``graph_nodes``."""
+        keys = ("open_tracks", "ended_tracks", "observations", "masks", "events", "graph_nodes")
+        return dict(zip(keys, (int(v) for v in self._inner.retained())))
 
     @property
     def config(self) -> dict[str, Any]:
@@ -289,21 +344,12 @@ class Tracker:
 
     def finish(self) -> TrackingResult:
         """Ends the stream: the remaining frames, the trajectories and the events, after the
-        trajectory segment filter. The tracker is then ready for a new stream."""
-        done = self._inner.finish()
-        observations = {}
-        for t in done.trajectories:
-            rows = [_observation_row(f, o) for f, o in zip(t.frames, t.objects)]
-            obs = np.array(rows, np.float64).reshape(len(rows), len(TRAJECTORY_COLUMNS))
-            observations[int(t.id)] = obs
-        return TrackingResult(
-            frames=[_frame(f) for f in done.frames],
-            observations=observations,
-            events=[
-                Event(int(e.frame), str(e.kind), tuple(int(i) for i in e.ids)) for e in done.events
-            ],
-            pruned=[int(i) for i in done.pruned],
-        )
+        trajectory segment filter. The tracker is then ready for a new stream.
+
+        With ``keep_history=False`` only what is still open is here (revised and filtered
+        the same way): what became final earlier went out in :attr:`FrameResult.ended`,
+        including that of the returned ``frames``."""
+        return _result(self._inner.finish())
 
     def reset(self) -> None:
         """Starts a new stream (ids start again at 1)."""

@@ -107,11 +107,19 @@ pub struct PyFrameRow {
     regions: Py<PyArray2<u32>>,
     /// The objects seen in the frame.
     objects: Vec<Py<PyObjectRow>>,
+    /// With keep_history off, the trajectories, events and pruned ids that became final
+    /// with this frame (`frames` empty); None when there are none.
+    ended: Option<Py<PyFinished>>,
 }
 
 impl PyFrameRow {
     fn new(py: Python<'_>, f: OwnedFrameOutput) -> PyResult<Py<Self>> {
         let objects: PyResult<Vec<_>> = f.objects.iter().map(|o| PyObjectRow::new(py, o)).collect();
+        let ended = if f.ended == TrackingSummary::default() {
+            None
+        } else {
+            Some(PyFinished::new(py, Vec::new(), f.ended)?)
+        };
         Py::new(
             py,
             PyFrameRow {
@@ -120,6 +128,7 @@ impl PyFrameRow {
                 labels: f.ids.into_pyarray(py).unbind(),
                 regions: f.regions.into_pyarray(py).unbind(),
                 objects: objects?,
+                ended,
             },
         )
     }
@@ -218,18 +227,21 @@ pub struct PyTracker {
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (**config))]
-    fn new(config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    #[pyo3(signature = (*, keep_history=true, **config))]
+    fn new(keep_history: bool, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let cfg = config_from_kwargs(config)?;
         Ok(PyTracker {
-            inner: Pipeline::new(cfg).map_err(from_core)?,
+            inner: Pipeline::new(cfg)
+                .map_err(from_core)?
+                .with_keep_history(keep_history),
         })
     }
 
     /// A tracker configured by a TOML file (tables [flux], [segment.edges],
     /// [segment.contour], [segment.split], [segment.stage], [track]).
     #[staticmethod]
-    fn from_toml(path: std::path::PathBuf) -> PyResult<Self> {
+    #[pyo3(signature = (path, *, keep_history=true))]
+    fn from_toml(path: std::path::PathBuf, keep_history: bool) -> PyResult<Self> {
         let text = std::fs::read_to_string(&path).map_err(|e| {
             FormatError::new_err(format!(
                 "cannot read the config file {}: {e}",
@@ -244,8 +256,36 @@ impl PyTracker {
             ))
         })?;
         Ok(PyTracker {
-            inner: Pipeline::new(cfg).map_err(from_core)?,
+            inner: Pipeline::new(cfg)
+                .map_err(from_core)?
+                .with_keep_history(keep_history),
         })
+    }
+
+    /// Whether the whole history is kept until finish (False: bounded, for endless streams).
+    #[getter]
+    fn keep_history(&self) -> bool {
+        self.inner.keeps_history()
+    }
+
+    /// With keep_history off: frames after its end by which a trajectory is handed out.
+    #[getter]
+    fn history_horizon(&self) -> u64 {
+        self.inner.tracker().history_horizon()
+    }
+
+    /// What the tracker holds now: (open tracks, ended tracks waiting, observations, masks,
+    /// events, graph nodes).
+    fn retained(&self) -> (usize, usize, usize, usize, usize, usize) {
+        let r = self.inner.tracker().retained();
+        (
+            r.open_tracks,
+            r.ended_tracks,
+            r.observations,
+            r.masks,
+            r.events,
+            r.graph_nodes,
+        )
     }
 
     /// The configuration, nested by stage (the TOML form).

@@ -364,6 +364,50 @@ impl Drop for StagedFile {
     }
 }
 
+/// A file written piece by piece under the temporary sibling name of a [`StagedFile`] (for
+/// results streamed while a run goes on); [`finish`](StagedWriter::finish) flushes and syncs
+/// it and gives the staged file to commit. Dropped unfinished, the temporary file is removed.
+#[derive(Debug)]
+pub struct StagedWriter {
+    // Dropped before `staged`, which then removes the file.
+    out: BufWriter<File>,
+    staged: StagedFile,
+}
+
+impl StagedWriter {
+    /// Creates the temporary sibling of `path` (its folder must exist).
+    pub fn create(path: &Path) -> Result<Self> {
+        let staged = StagedFile {
+            tmp: partial_sibling(path),
+            path: path.to_path_buf(),
+            done: false,
+        };
+        let file = File::create(&staged.tmp).map_err(|e| CliError::io("cannot write", path, e))?;
+        Ok(StagedWriter {
+            out: BufWriter::new(file),
+            staged,
+        })
+    }
+
+    /// Appends `bytes`.
+    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        self.out
+            .write_all(bytes)
+            .map_err(|e| CliError::io("cannot write", &self.staged.path, e))
+    }
+
+    /// Flushes and syncs the file; commit the result to rename it into place.
+    pub fn finish(self) -> Result<StagedFile> {
+        let StagedWriter { out, staged } = self;
+        let file = out
+            .into_inner()
+            .map_err(|e| CliError::io("cannot write", &staged.path, e.into_error()))?;
+        file.sync_all()
+            .map_err(|e| CliError::io("cannot write", &staged.path, e))?;
+        Ok(staged)
+    }
+}
+
 fn partial_sibling(path: &Path) -> PathBuf {
     let mut name = OsString::from(".");
     name.push(path.file_name().unwrap_or_default());

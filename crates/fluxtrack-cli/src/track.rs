@@ -3,7 +3,9 @@
 //! Every check that can fail on the inputs (folders, counts, sizes, depths) runs before the
 //! first frame is processed. Output folders are staged and appear only when complete;
 //! `tracks.txt` and `events.json` are written last, each atomically, so an error leaves no
-//! half-written result.
+//! half-written result. With `--no-history` (bounded memory for endless inputs) the two
+//! files are streamed into their staged copies as trajectories become final, and are still
+//! published only at the end.
 
 use std::collections::{HashMap, VecDeque};
 use std::ffi::OsString;
@@ -53,6 +55,14 @@ pub struct TrackArgs {
     /// (over the IR frame without --rgb), like the paper's Fig. 11
     #[arg(long)]
     pub overlays: bool,
+    /// Bounded memory for endless inputs: each trajectory is revised and filtered as soon
+    /// as nothing can change it any more, written out and forgotten. tracks.txt and
+    /// events.json are then streamed (rows in the order trajectories end, each one's in
+    /// frame order; events in the order they become final) into staged files that are
+    /// still published only when the run completes. Without it everything is kept until
+    /// the end and both files are sorted by frame
+    #[arg(long)]
+    pub no_history: bool,
 }
 
 /// What a run did, for the summary.
@@ -158,6 +168,18 @@ impl Outputs {
             },
         );
         a.and(b).and(c)
+    }
+}
+
+impl Outputs {
+    /// With `--no-history`: forgets the trails of the objects handed out and out of view.
+    fn forget_trails(&mut self, f: &FrameOutput<'_>) {
+        let e = f.ended;
+        for id in e.trajectories.iter().map(|t| t.id).chain(e.pruned.iter().copied()) {
+            if !f.objects.iter().any(|o| o.id == id) {
+                self.trails.remove(&id);
+            }
+        }
     }
 }
 
@@ -317,26 +339,30 @@ fn json_string(s: &str) -> String {
 pub(crate) fn events_json(s: &TrackingSummary, names: &[OsString]) -> String {
     let mut out = String::from("[\n");
     for (k, e) in s.events.iter().enumerate() {
-        let image = names
-            .get(e.frame as usize)
-            .map(|n| {
-                let n = n.to_string_lossy();
-                n.strip_suffix(".png").unwrap_or(&n).to_string()
-            })
-            .unwrap_or_default();
-        let ids: Vec<String> = e.ids.iter().map(u64::to_string).collect();
-        let _ = writeln!(
-            out,
-            "  {{\"frame\": {}, \"image\": {}, \"kind\": \"{}\", \"ids\": [{}]}}{}",
-            e.frame,
-            json_string(&image),
-            e.kind.as_str(),
-            ids.join(", "),
-            if k + 1 < s.events.len() { "," } else { "" }
-        );
+        out.push_str(&event_line(e, names));
+        out.push_str(if k + 1 < s.events.len() { ",\n" } else { "\n" });
     }
     out.push_str("]\n");
     out
+}
+
+/// One event of [`events_json`], without the comma and newline after it.
+fn event_line(e: &fluxcore::Event, names: &[OsString]) -> String {
+    let image = names
+        .get(e.frame as usize)
+        .map(|n| {
+            let n = n.to_string_lossy();
+            n.strip_suffix(".png").unwrap_or(&n).to_string()
+        })
+        .unwrap_or_default();
+    let ids: Vec<String> = e.ids.iter().map(u64::to_string).collect();
+    format!(
+        "  {{\"frame\": {}, \"image\": {}, \"kind\": \"{}\", \"ids\": [{}]}}",
+        e.frame,
+        json_string(&image),
+        e.kind.as_str(),
+        ids.join(", "),
+    )
 }
 
 /// The trajectories as MOTChallenge rows (1-based frames), by frame then id.
@@ -354,6 +380,78 @@ pub(crate) fn mot_text(s: &TrackingSummary) -> String {
         let _ = writeln!(out, "{},{id},{x},{y},{w},{h},1,-1,-1", frame + 1);
     }
     out
+}
+
+/// With `--no-history`: `tracks.txt` and `events.json` written as trajectories become final,
+/// and the counts of the summary.
+struct Streamed {
+    tracks: io::StagedWriter,
+    events: io::StagedWriter,
+    /// Events written so far (the first one has no comma before it).
+    written_events: usize,
+    /// Trajectories handed out (a long one handed out in pieces counts once).
+    objects: usize,
+    pruned: usize,
+    by_kind: [usize; 4],
+    /// Ids handed out while still in view: their next pieces are not new objects.
+    in_pieces: std::collections::HashSet<u64>,
+}
+
+impl Streamed {
+    fn create(out: &Path) -> Result<Self> {
+        let mut events = io::StagedWriter::create(&out.join("events.json"))?;
+        events.write_all(b"[")?;
+        Ok(Streamed {
+            tracks: io::StagedWriter::create(&out.join("tracks.txt"))?,
+            events,
+            written_events: 0,
+            objects: 0,
+            pruned: 0,
+            by_kind: [0; 4],
+            in_pieces: std::collections::HashSet::new(),
+        })
+    }
+
+    /// Appends what became final (`visible`: the ids in view in that frame).
+    fn add(
+        &mut self,
+        s: &TrackingSummary,
+        visible: &[fluxcore::TrackedObject],
+        names: &[OsString],
+    ) -> Result<()> {
+        if s.trajectories.is_empty() && s.events.is_empty() && s.pruned.is_empty() {
+            return Ok(());
+        }
+        self.tracks.write_all(mot_text(s).as_bytes())?;
+        let mut text = String::new();
+        for e in &s.events {
+            text.push_str(if self.written_events == 0 { "\n" } else { ",\n" });
+            text.push_str(&event_line(e, names));
+            self.written_events += 1;
+            self.by_kind[e.kind as usize] += 1;
+        }
+        self.events.write_all(text.as_bytes())?;
+        for t in &s.trajectories {
+            let open = visible.iter().any(|o| o.id == t.id);
+            let continued = if open {
+                !self.in_pieces.insert(t.id)
+            } else {
+                self.in_pieces.remove(&t.id)
+            };
+            if !continued {
+                self.objects += 1;
+            }
+        }
+        self.pruned += s.pruned.len();
+        Ok(())
+    }
+
+    /// Closes both files; commit the results to publish them.
+    fn finish(mut self) -> Result<(io::StagedFile, io::StagedFile)> {
+        let close: &[u8] = if self.written_events == 0 { b"]\n" } else { b"\n]\n" };
+        self.events.write_all(close)?;
+        Ok((self.tracks.finish()?, self.events.finish()?))
+    }
 }
 
 /// The RGB frames paired with `ir_paths`: the same count and the same size as the IR frames.
@@ -392,11 +490,13 @@ fn rgb_inputs(
     Ok(Some(paths))
 }
 
-/// Decodes, tracks and writes every frame into the staging folders of `out`.
+/// Decodes, tracks and writes every frame into the staging folders of `out` (and, with
+/// `--no-history`, what became final into `streamed`).
 fn track_frames(
     args: &TrackArgs,
     pipeline: &mut Pipeline,
     out: &mut Outputs,
+    mut streamed: Option<&mut Streamed>,
     ir_paths: &[PathBuf],
     rgb_paths: Option<&[PathBuf]>,
     header: Header,
@@ -431,6 +531,10 @@ fn track_frames(
                 let rgb_view = rgb.as_ref().map(|a| ColorView::U8(a.view()));
                 if let Some(f) = pipeline.update(ir.view(), rgb_view)? {
                     out.write(&f, &next_background(&mut backgrounds, args.overlays))?;
+                    if let Some(st) = streamed.as_deref_mut() {
+                        st.add(f.ended, f.objects, &out.names)?;
+                        out.forget_trails(&f);
+                    }
                     progress.inc(1);
                 }
             }
@@ -439,7 +543,13 @@ fn track_frames(
         for f in &tail {
             let bg = next_background(&mut backgrounds, args.overlays);
             out.write(&f.view(), &bg)?;
+            if let Some(st) = streamed.as_deref_mut() {
+                st.add(&f.ended, &f.objects, &out.names)?;
+            }
             progress.inc(1);
+        }
+        if let Some(st) = streamed {
+            st.add(&summary, &[], &out.names)?;
         }
         Ok(summary)
     })();
@@ -447,9 +557,14 @@ fn track_frames(
     result
 }
 
-/// Writes `tracks.txt` and `events.json`, then publishes everything: all is written and
-/// synced before anything appears in OUT.
-fn publish(args: &TrackArgs, out: Outputs, summary: &TrackingSummary) -> Result<()> {
+/// Writes `tracks.txt` and `events.json` (or closes their streamed copies), then publishes
+/// everything: all is written and synced before anything appears in OUT.
+fn publish(
+    args: &TrackArgs,
+    out: Outputs,
+    summary: &TrackingSummary,
+    streamed: Option<Streamed>,
+) -> Result<()> {
     let Outputs {
         masks,
         motion,
@@ -457,11 +572,16 @@ fn publish(args: &TrackArgs, out: Outputs, summary: &TrackingSummary) -> Result<
         names,
         ..
     } = out;
-    let tracks = io::StagedFile::write(&args.out.join("tracks.txt"), mot_text(summary).as_bytes())?;
-    let events_file = io::StagedFile::write(
-        &args.out.join("events.json"),
-        events_json(summary, &names).as_bytes(),
-    )?;
+    let (tracks, events_file) = match streamed {
+        Some(st) => st.finish()?,
+        None => (
+            io::StagedFile::write(&args.out.join("tracks.txt"), mot_text(summary).as_bytes())?,
+            io::StagedFile::write(
+                &args.out.join("events.json"),
+                events_json(summary, &names).as_bytes(),
+            )?,
+        ),
+    };
     io::check_interrupted()?;
     masks.commit()?;
     motion.commit()?;
@@ -487,7 +607,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     let header = io::check_headers(&ir_paths)?;
     let rgb_paths = rgb_inputs(args, &ir_paths, header)?;
     let names = io::output_names(&ir_paths, "masks")?;
-    let mut pipeline = Pipeline::new(config)?;
+    let mut pipeline = Pipeline::new(config)?.with_keep_history(!args.no_history);
     let mut out = Outputs {
         masks: Staging::create(&args.out, "masks")?,
         motion: Staging::create(&args.out, "motion")?,
@@ -501,26 +621,37 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         height: header.height as usize,
         trails: HashMap::new(),
     };
+    let mut streamed = if args.no_history {
+        Some(Streamed::create(&args.out)?)
+    } else {
+        None
+    };
     let summary = track_frames(
         args,
         &mut pipeline,
         &mut out,
+        streamed.as_mut(),
         &ir_paths,
         rgb_paths.as_deref(),
         header,
     )?;
-    publish(args, out, &summary)?;
-    let t = pipeline.stage_times();
     let mut events = [0usize; 4];
     for e in &summary.events {
         events[e.kind as usize] += 1;
     }
+    let (mut objects, mut pruned) = (summary.trajectories.len(), summary.pruned.len());
+    if let Some(st) = &streamed {
+        // `summary` was streamed too.
+        (objects, pruned, events) = (st.objects, st.pruned, st.by_kind);
+    }
+    publish(args, out, &summary, streamed)?;
+    let t = pipeline.stage_times();
     Ok(TrackSummary {
         frames: ir_paths.len(),
         wall: start.elapsed(),
         stages: [t.motion, t.segment, t.track],
-        objects: summary.trajectories.len(),
-        pruned: summary.pruned.len(),
+        objects,
+        pruned,
         events,
         out: args.out.clone(),
     })

@@ -388,3 +388,104 @@ fn track_rejects_bad_pairs_and_configs_leaving_nothing() {
     assert!(stdout(&o).contains("0 objects"), "{}", stdout(&o));
     assert_eq!(fs::read_to_string(out.join("tracks.txt")).unwrap(), "");
 }
+
+/// The events of an `events.json` written one per line: the lines without their commas,
+/// sorted.
+fn event_lines(path: &Path) -> Vec<String> {
+    let text = fs::read_to_string(path).unwrap();
+    assert!(text.starts_with('[') && text.ends_with("]\n"), "{text}");
+    let mut lines: Vec<String> = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with('{'))
+        .map(|l| l.trim_end_matches(',').to_string())
+        .collect();
+    // Commas between the events, none after the last.
+    let n = text.matches("\"frame\"").count();
+    assert_eq!(text.matches("},\n").count(), n.saturating_sub(1), "{text}");
+    lines.sort();
+    lines
+}
+
+#[test]
+fn track_no_history_writes_the_same_tracks_and_events_streamed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 90);
+    let (kept, bounded) = (tmp.path().join("kept"), tmp.path().join("bounded"));
+    let rgb = scene.join("rgb");
+    let a = track(&scene.join("ir"), Some(&rgb), &kept, &[]);
+    assert_ok(&a);
+    let b = track(
+        &scene.join("ir"),
+        Some(&rgb),
+        &bounded,
+        &["--no-history", "--overlays"],
+    );
+    assert_ok(&b);
+    assert!(stdout(&b).contains("3 objects"), "{}", stdout(&b));
+    // The same summary counts.
+    let counts = |o: &Output| stdout(o).lines().last().unwrap_or("").split(';').next().map(str::to_string);
+    assert_eq!(counts(&a), counts(&b));
+    let sorted = |p: &Path| {
+        let mut r = mot_rows(p);
+        r.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        r
+    };
+    let rows = sorted(&kept.join("tracks.txt"));
+    assert!(rows.len() > 150, "{}", rows.len());
+    assert_eq!(rows, sorted(&bounded.join("tracks.txt")));
+    let events = event_lines(&kept.join("events.json"));
+    assert!(events.len() >= 5, "{events:?}");
+    assert_eq!(events, event_lines(&bounded.join("events.json")));
+    assert_eq!(
+        fs::read(kept.join("masks/000045.png")).unwrap(),
+        fs::read(bounded.join("masks/000045.png")).unwrap()
+    );
+    // Nothing staged is left behind.
+    assert_eq!(
+        names(&bounded),
+        ["events.json", "masks", "motion", "overlays", "tracks.txt"]
+    );
+}
+
+#[test]
+fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
+    // A short revision window: the people who leave are written while the run goes on.
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 90);
+    let cfg = tmp.path().join("short.toml");
+    fs::write(&cfg, "[track]\nrevise_window = 5\nmax_coast = 3\n").unwrap();
+    let out = tmp.path().join("out");
+    let args = ["--no-history", "--config", cfg.to_str().unwrap()];
+    let o = track(&scene.join("ir"), None, &out, &args);
+    assert_ok(&o);
+    let events = event_lines(&out.join("events.json"));
+    assert!(!events.is_empty());
+    let kept = tmp.path().join("kept");
+    assert_ok(&track(&scene.join("ir"), None, &kept, &args[1..]));
+    let sorted = |p: &Path| {
+        let mut r = mot_rows(p);
+        r.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        r
+    };
+    assert_eq!(sorted(&out.join("tracks.txt")), sorted(&kept.join("tracks.txt")));
+    assert_eq!(events, event_lines(&kept.join("events.json")));
+    // A bad input frame mid-way: nothing is published, no staged file remains.
+    let broken = tmp.path().join("broken");
+    fs::create_dir(&broken).unwrap();
+    for (k, name) in names(&scene.join("ir")).iter().enumerate() {
+        let src = scene.join("ir").join(name);
+        if k == 60 {
+            // A valid header (the checks before the run pass), a truncated body.
+            let png = fs::read(&src).unwrap();
+            fs::write(broken.join(name), &png[..png.len().min(80)]).unwrap();
+        } else {
+            fs::copy(&src, broken.join(name)).unwrap();
+        }
+    }
+    let bad = tmp.path().join("bad");
+    let o = track(&broken, None, &bad, &args);
+    assert!(!o.status.success());
+    assert!(!bad.exists() || names(&bad).is_empty(), "{:?}", names(&bad));
+}
