@@ -175,7 +175,12 @@ impl Outputs {
     /// With `--no-history`: forgets the trails of the objects handed out and out of view.
     fn forget_trails(&mut self, f: &FrameOutput<'_>) {
         let e = f.ended;
-        for id in e.trajectories.iter().map(|t| t.id).chain(e.pruned.iter().copied()) {
+        for id in e
+            .trajectories
+            .iter()
+            .map(|t| t.id)
+            .chain(e.pruned.iter().copied())
+        {
             if !f.objects.iter().any(|o| o.id == id) {
                 self.trails.remove(&id);
             }
@@ -425,7 +430,11 @@ impl Streamed {
         self.tracks.write_all(mot_text(s).as_bytes())?;
         let mut text = String::new();
         for e in &s.events {
-            text.push_str(if self.written_events == 0 { "\n" } else { ",\n" });
+            text.push_str(if self.written_events == 0 {
+                "\n"
+            } else {
+                ",\n"
+            });
             text.push_str(&event_line(e, names));
             self.written_events += 1;
             self.by_kind[e.kind as usize] += 1;
@@ -448,7 +457,11 @@ impl Streamed {
 
     /// Closes both files; commit the results to publish them.
     fn finish(mut self) -> Result<(io::StagedFile, io::StagedFile)> {
-        let close: &[u8] = if self.written_events == 0 { b"]\n" } else { b"\n]\n" };
+        let close: &[u8] = if self.written_events == 0 {
+            b"]\n"
+        } else {
+            b"\n]\n"
+        };
         self.events.write_all(close)?;
         Ok((self.tracks.finish()?, self.events.finish()?))
     }

@@ -424,7 +424,15 @@ fn track_no_history_writes_the_same_tracks_and_events_streamed() {
     assert_ok(&b);
     assert!(stdout(&b).contains("3 objects"), "{}", stdout(&b));
     // The same summary counts.
-    let counts = |o: &Output| stdout(o).lines().last().unwrap_or("").split(';').next().map(str::to_string);
+    let counts = |o: &Output| {
+        stdout(o)
+            .lines()
+            .last()
+            .unwrap_or("")
+            .split(';')
+            .next()
+            .map(str::to_string)
+    };
     assert_eq!(counts(&a), counts(&b));
     let sorted = |p: &Path| {
         let mut r = mot_rows(p);
@@ -450,10 +458,19 @@ fn track_no_history_writes_the_same_tracks_and_events_streamed() {
 
 #[test]
 fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
-    // A short revision window: the people who leave are written while the run goes on.
+    // Traffic (a fast car leaves early) and a short revision window: the vehicles that
+    // leave are written while the run goes on.
     let tmp = tempfile::tempdir().unwrap();
     let scene = tmp.path().join("scene");
-    synth_scene(&scene, 90);
+    let o = fluxtrack(&[
+        "synth",
+        "traffic",
+        "--out",
+        scene.to_str().unwrap(),
+        "--frames",
+        "90",
+    ]);
+    assert_ok(&o);
     let cfg = tmp.path().join("short.toml");
     fs::write(&cfg, "[track]\nrevise_window = 5\nmax_coast = 3\n").unwrap();
     let out = tmp.path().join("out");
@@ -462,6 +479,10 @@ fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
     assert_ok(&o);
     let events = event_lines(&out.join("events.json"));
     assert!(!events.is_empty());
+    // Written in the order trajectories became final: not all at the end (`finish` alone
+    // would have written its rows sorted by frame).
+    let rows = mot_rows(&out.join("tracks.txt"));
+    assert!(rows.windows(2).any(|w| w[1].0 < w[0].0), "{rows:?}");
     let kept = tmp.path().join("kept");
     assert_ok(&track(&scene.join("ir"), None, &kept, &args[1..]));
     let sorted = |p: &Path| {
@@ -469,7 +490,10 @@ fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
         r.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
         r
     };
-    assert_eq!(sorted(&out.join("tracks.txt")), sorted(&kept.join("tracks.txt")));
+    assert_eq!(
+        sorted(&out.join("tracks.txt")),
+        sorted(&kept.join("tracks.txt"))
+    );
     assert_eq!(events, event_lines(&kept.join("events.json")));
     // A bad input frame mid-way: nothing is published, no staged file remains.
     let broken = tmp.path().join("broken");
