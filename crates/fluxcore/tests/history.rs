@@ -16,6 +16,9 @@ const W: usize = 120;
 /// Rectangles (x, y, w, h) of one frame.
 type Rects = Vec<(i64, i64, i64, i64)>;
 
+/// A scripted scene: the rectangles of each frame.
+type Script<'a> = &'a dyn Fn(usize) -> Rects;
+
 /// The label image of `rects`: touching or overlapping rectangles are one region.
 fn labels(rects: &Rects) -> Array2<u32> {
     let mut mask = Array2::<bool>::from_elem((H, W), false);
@@ -159,7 +162,7 @@ fn bounded_history_hands_out_the_default_result_over_the_frames() {
         }
         v
     };
-    let scripts: [(&str, &dyn Fn(usize) -> Rects, usize); 3] = [
+    let scripts: [(&str, Script<'_>, usize); 3] = [
         ("crossing", &crossing, 70),
         ("side_by_side", &side_by_side, 60),
         ("blips", &blips, 40),

@@ -389,6 +389,13 @@ fn track_rejects_bad_pairs_and_configs_leaving_nothing() {
     assert_eq!(fs::read_to_string(out.join("tracks.txt")).unwrap(), "");
 }
 
+/// The rows of a `tracks.txt`, sorted by frame and id.
+fn sorted_rows(p: &Path) -> Vec<(u32, u32, f64, f64, f64, f64)> {
+    let mut r = mot_rows(p);
+    r.sort_by_key(|x| (x.0, x.1));
+    r
+}
+
 /// The events of an `events.json` written one per line: the lines without their commas,
 /// sorted.
 fn event_lines(path: &Path) -> Vec<String> {
@@ -434,14 +441,9 @@ fn track_no_history_writes_the_same_tracks_and_events_streamed() {
             .map(str::to_string)
     };
     assert_eq!(counts(&a), counts(&b));
-    let sorted = |p: &Path| {
-        let mut r = mot_rows(p);
-        r.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
-        r
-    };
-    let rows = sorted(&kept.join("tracks.txt"));
+    let rows = sorted_rows(&kept.join("tracks.txt"));
     assert!(rows.len() > 150, "{}", rows.len());
-    assert_eq!(rows, sorted(&bounded.join("tracks.txt")));
+    assert_eq!(rows, sorted_rows(&bounded.join("tracks.txt")));
     let events = event_lines(&kept.join("events.json"));
     assert!(events.len() >= 5, "{events:?}");
     assert_eq!(events, event_lines(&bounded.join("events.json")));
@@ -485,14 +487,9 @@ fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
     assert!(rows.windows(2).any(|w| w[1].0 < w[0].0), "{rows:?}");
     let kept = tmp.path().join("kept");
     assert_ok(&track(&scene.join("ir"), None, &kept, &args[1..]));
-    let sorted = |p: &Path| {
-        let mut r = mot_rows(p);
-        r.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
-        r
-    };
     assert_eq!(
-        sorted(&out.join("tracks.txt")),
-        sorted(&kept.join("tracks.txt"))
+        sorted_rows(&out.join("tracks.txt")),
+        sorted_rows(&kept.join("tracks.txt"))
     );
     assert_eq!(events, event_lines(&kept.join("events.json")));
     // A bad input frame mid-way: nothing is published, no staged file remains.

@@ -101,7 +101,7 @@ fn pair_mut<'a>(
     a: Slot,
     b: Slot,
 ) -> Option<(&'a mut Track, &'a mut Track)> {
-    fn two<'a>(v: &'a mut [Track], i: usize, j: usize) -> Option<(&'a mut Track, &'a mut Track)> {
+    fn two(v: &mut [Track], i: usize, j: usize) -> Option<(&mut Track, &mut Track)> {
         if i < j {
             let (l, r) = v.split_at_mut(j);
             Some((l.get_mut(i)?, r.get_mut(0)?))
