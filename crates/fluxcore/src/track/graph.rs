@@ -241,6 +241,45 @@ mod tests {
     }
 
     #[test]
+    fn forgetting_old_frames_keeps_the_later_links() {
+        let m = Match {
+            distance: 0.1,
+            confidence: 0.9,
+            stage: MatchStage::Support,
+            overlap: 1,
+        };
+        // Frames 0..6, two nodes a frame, each linked to both of the previous frame.
+        let mut g = CorrespondenceGraph::default();
+        let mut prev: Vec<usize> = Vec::new();
+        for frame in 0..6u64 {
+            g.begin_frame();
+            let cur: Vec<usize> = (0..2).map(|_| g.add_node(node(frame))).collect();
+            for &p in &prev {
+                for &c in &cur {
+                    g.link(p, c, &m);
+                }
+            }
+            prev = cur;
+        }
+        assert_eq!(g.forget_before(0), 0);
+        assert_eq!(g.forget_before(4), 8);
+        assert_eq!(g.nodes().len(), 4);
+        assert!(g.nodes().iter().all(|n| n.frame >= 4));
+        // Frame 4 lost its parents; frame 5 still has both of frame 4.
+        assert!(g.nodes()[0].parents.is_empty());
+        assert_eq!(g.nodes()[2].parents, vec![0, 1]);
+        assert_eq!(g.nodes()[0].children, vec![2, 3]);
+        assert_eq!(g.edges().len(), 4);
+        assert!(g.edges().iter().all(|e| e.parent < 2 && (2..4).contains(&e.child)));
+        // New frames link onto the shifted indices.
+        g.begin_frame();
+        let n = g.add_node(node(6));
+        g.link(3, n, &m);
+        assert_eq!(n, 4);
+        assert_eq!(g.nodes()[3].children, vec![4]);
+    }
+
+    #[test]
     fn merge_then_split_gives_five_segments_and_the_events() {
         // Frames 0-1: a and b apart; 2-3: merged m; 4-5: apart again.
         let m = Match {
