@@ -270,7 +270,10 @@ mod tests {
         assert_eq!(g.nodes()[2].parents, vec![0, 1]);
         assert_eq!(g.nodes()[0].children, vec![2, 3]);
         assert_eq!(g.edges().len(), 4);
-        assert!(g.edges().iter().all(|e| e.parent < 2 && (2..4).contains(&e.child)));
+        assert!(g
+            .edges()
+            .iter()
+            .all(|e| e.parent < 2 && (2..4).contains(&e.child)));
         // New frames link onto the shifted indices.
         g.begin_frame();
         let n = g.add_node(node(6));

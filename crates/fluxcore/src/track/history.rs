@@ -221,7 +221,8 @@ impl ObjectTracker {
                 continue;
             };
             let Some(sa) = find(live, ended, id_a) else {
-                // As at `finish`: a parent that is not there revises nothing.
+                // Not there (a parent stays until its children's births are decided, so
+                // never): as at `finish`, nothing to revise.
                 if let Some(b) = get_mut(live, ended, sb) {
                     b.born_from = None;
                 }
@@ -236,6 +237,10 @@ impl ObjectTracker {
                 continue;
             }
             let Some((a, b)) = pair_mut(live, ended, sa, sb) else {
+                // Born from itself (never made by the association): nothing to revise.
+                if let Some(b) = get_mut(live, ended, sb) {
+                    b.born_from = None;
+                }
                 continue;
             };
             if self.cfg.revise_window > 0 {
