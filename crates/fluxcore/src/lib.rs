@@ -36,5 +36,6 @@ pub use pipeline::{
 pub use segment::{SegmentConfig, SegmentStats, Segmenter, StageConfig};
 pub use shape::SplitConfig;
 pub use track::{
-    Event, EventKind, ObjectTracker, TrackConfig, TrackedObject, TrackingSummary, Trajectory,
+    Event, EventKind, ObjectTracker, Retained, TrackConfig, TrackedObject, TrackingSummary,
+    Trajectory,
 };

@@ -388,3 +388,125 @@ fn track_rejects_bad_pairs_and_configs_leaving_nothing() {
     assert!(stdout(&o).contains("0 objects"), "{}", stdout(&o));
     assert_eq!(fs::read_to_string(out.join("tracks.txt")).unwrap(), "");
 }
+
+/// The rows of a `tracks.txt`, sorted by frame and id.
+fn sorted_rows(p: &Path) -> Vec<(u32, u32, f64, f64, f64, f64)> {
+    let mut r = mot_rows(p);
+    r.sort_by_key(|x| (x.0, x.1));
+    r
+}
+
+/// The events of an `events.json` written one per line: the lines without their commas,
+/// sorted.
+fn event_lines(path: &Path) -> Vec<String> {
+    let text = fs::read_to_string(path).unwrap();
+    assert!(text.starts_with('[') && text.ends_with("]\n"), "{text}");
+    let mut lines: Vec<String> = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with('{'))
+        .map(|l| l.trim_end_matches(',').to_string())
+        .collect();
+    // Commas between the events, none after the last.
+    let n = text.matches("\"frame\"").count();
+    assert_eq!(text.matches("},\n").count(), n.saturating_sub(1), "{text}");
+    lines.sort();
+    lines
+}
+
+#[test]
+fn track_no_history_writes_the_same_tracks_and_events_streamed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 90);
+    let (kept, bounded) = (tmp.path().join("kept"), tmp.path().join("bounded"));
+    let rgb = scene.join("rgb");
+    let a = track(&scene.join("ir"), Some(&rgb), &kept, &[]);
+    assert_ok(&a);
+    let b = track(
+        &scene.join("ir"),
+        Some(&rgb),
+        &bounded,
+        &["--no-history", "--overlays"],
+    );
+    assert_ok(&b);
+    assert!(stdout(&b).contains("3 objects"), "{}", stdout(&b));
+    // The same summary counts.
+    let counts = |o: &Output| {
+        stdout(o)
+            .lines()
+            .last()
+            .unwrap_or("")
+            .split(';')
+            .next()
+            .map(str::to_string)
+    };
+    assert_eq!(counts(&a), counts(&b));
+    let rows = sorted_rows(&kept.join("tracks.txt"));
+    assert!(rows.len() > 150, "{}", rows.len());
+    assert_eq!(rows, sorted_rows(&bounded.join("tracks.txt")));
+    let events = event_lines(&kept.join("events.json"));
+    assert!(events.len() >= 5, "{events:?}");
+    assert_eq!(events, event_lines(&bounded.join("events.json")));
+    assert_eq!(
+        fs::read(kept.join("masks/000045.png")).unwrap(),
+        fs::read(bounded.join("masks/000045.png")).unwrap()
+    );
+    // Nothing staged is left behind.
+    assert_eq!(
+        names(&bounded),
+        ["events.json", "masks", "motion", "overlays", "tracks.txt"]
+    );
+}
+
+#[test]
+fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
+    // Traffic (a fast car leaves early) and a short revision window: the vehicles that
+    // leave are written while the run goes on.
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    let o = fluxtrack(&[
+        "synth",
+        "traffic",
+        "--out",
+        scene.to_str().unwrap(),
+        "--frames",
+        "90",
+    ]);
+    assert_ok(&o);
+    let cfg = tmp.path().join("short.toml");
+    fs::write(&cfg, "[track]\nrevise_window = 5\nmax_coast = 3\n").unwrap();
+    let out = tmp.path().join("out");
+    let args = ["--no-history", "--config", cfg.to_str().unwrap()];
+    let o = track(&scene.join("ir"), None, &out, &args);
+    assert_ok(&o);
+    let events = event_lines(&out.join("events.json"));
+    assert!(!events.is_empty());
+    // Written in the order trajectories became final: not all at the end (`finish` alone
+    // would have written its rows sorted by frame).
+    let rows = mot_rows(&out.join("tracks.txt"));
+    assert!(rows.windows(2).any(|w| w[1].0 < w[0].0), "{rows:?}");
+    let kept = tmp.path().join("kept");
+    assert_ok(&track(&scene.join("ir"), None, &kept, &args[1..]));
+    assert_eq!(
+        sorted_rows(&out.join("tracks.txt")),
+        sorted_rows(&kept.join("tracks.txt"))
+    );
+    assert_eq!(events, event_lines(&kept.join("events.json")));
+    // A bad input frame mid-way: nothing is published, no staged file remains.
+    let broken = tmp.path().join("broken");
+    fs::create_dir(&broken).unwrap();
+    for (k, name) in names(&scene.join("ir")).iter().enumerate() {
+        let src = scene.join("ir").join(name);
+        if k == 60 {
+            // A valid header (the checks before the run pass), a truncated body.
+            let png = fs::read(&src).unwrap();
+            fs::write(broken.join(name), &png[..png.len().min(80)]).unwrap();
+        } else {
+            fs::copy(&src, broken.join(name)).unwrap();
+        }
+    }
+    let bad = tmp.path().join("bad");
+    let o = track(&broken, None, &bad, &args);
+    assert!(!o.status.success());
+    assert!(!bad.exists() || names(&bad).is_empty(), "{:?}", names(&bad));
+}

@@ -113,6 +113,32 @@ impl CorrespondenceGraph {
         &mut self.nodes[i]
     }
 
+    /// Forgets the nodes of the frames before `frame` and their edges (bounded history);
+    /// returns how many nodes went, by which every later node index moved down.
+    pub(crate) fn forget_before(&mut self, frame: u64) -> usize {
+        let gone = self.nodes.partition_point(|n| n.frame < frame);
+        if gone == 0 {
+            return 0;
+        }
+        self.nodes.drain(..gone);
+        for n in &mut self.nodes {
+            n.parents.retain(|&p| p >= gone);
+            for p in &mut n.parents {
+                *p -= gone;
+            }
+            for c in &mut n.children {
+                *c -= gone;
+            }
+        }
+        self.edges.retain(|e| e.parent >= gone);
+        for e in &mut self.edges {
+            e.parent -= gone;
+            e.child -= gone;
+        }
+        self.frame_start = self.frame_start.saturating_sub(gone);
+        gone
+    }
+
     /// Removes everything.
     pub fn clear(&mut self) {
         self.nodes.clear();
@@ -212,6 +238,48 @@ mod tests {
             parents: Vec::new(),
             children: Vec::new(),
         }
+    }
+
+    #[test]
+    fn forgetting_old_frames_keeps_the_later_links() {
+        let m = Match {
+            distance: 0.1,
+            confidence: 0.9,
+            stage: MatchStage::Support,
+            overlap: 1,
+        };
+        // Frames 0..6, two nodes a frame, each linked to both of the previous frame.
+        let mut g = CorrespondenceGraph::default();
+        let mut prev: Vec<usize> = Vec::new();
+        for frame in 0..6u64 {
+            g.begin_frame();
+            let cur: Vec<usize> = (0..2).map(|_| g.add_node(node(frame))).collect();
+            for &p in &prev {
+                for &c in &cur {
+                    g.link(p, c, &m);
+                }
+            }
+            prev = cur;
+        }
+        assert_eq!(g.forget_before(0), 0);
+        assert_eq!(g.forget_before(4), 8);
+        assert_eq!(g.nodes().len(), 4);
+        assert!(g.nodes().iter().all(|n| n.frame >= 4));
+        // Frame 4 lost its parents; frame 5 still has both of frame 4.
+        assert!(g.nodes()[0].parents.is_empty());
+        assert_eq!(g.nodes()[2].parents, vec![0, 1]);
+        assert_eq!(g.nodes()[0].children, vec![2, 3]);
+        assert_eq!(g.edges().len(), 4);
+        assert!(g
+            .edges()
+            .iter()
+            .all(|e| e.parent < 2 && (2..4).contains(&e.child)));
+        // New frames link onto the shifted indices.
+        g.begin_frame();
+        let n = g.add_node(node(6));
+        g.link(3, n, &m);
+        assert_eq!(n, 4);
+        assert_eq!(g.nodes()[3].children, vec![4]);
     }
 
     #[test]
