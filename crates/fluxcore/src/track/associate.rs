@@ -4,14 +4,16 @@
 
 use std::collections::VecDeque;
 
+use ndarray::ArrayView2;
+
 use super::cluster::{split_cluster_on, Projection};
 use super::distance::{multi_stage_distance, Match, MatchStage};
 use super::graph::GraphNode;
 use super::kalman::Kalman;
-use super::region::SupportMap;
+use super::region::{Region, SupportMap};
 use super::types::{Event, EventKind, Observation, Track, TrackedObject};
 use super::ObjectTracker;
-use crate::frame::Rect;
+use crate::frame::{ColorView, FrameView, Rect};
 use crate::segment::FusedEdges;
 
 /// Track-region pairs that `D_MOD` matches, best first.
@@ -164,7 +166,9 @@ impl ObjectTracker {
                 // of each other.
                 let t = &self.tracks[k];
                 let young = t.observations.len() < self.cfg.fragment_age
-                    && (t.template.area as f32) < 2.0 * self.cfg.max_fragment_fraction * keep_area;
+                    && (self.cfg.absorb_any_size
+                        || (t.template.area as f32)
+                            < 2.0 * self.cfg.max_fragment_fraction * keep_area);
                 if k != keep && young {
                     self.tracks[k].absorbed = true;
                 }
@@ -515,4 +519,342 @@ impl ObjectTracker {
             }
         }
     }
+}
+
+/// Robust level of the background around a group of regions: the median and the spread
+/// (1.4826 MAD, at least 1 grey level) of each channel (IR, then R, G, B when given).
+struct Background {
+    median: [f32; 4],
+    sigma: [f32; 4],
+    channels: usize,
+}
+
+/// Median and scaled MAD of `v` (reordered); `None` when empty.
+fn median_mad(v: &mut [f32]) -> Option<(f32, f32)> {
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    v.select_nth_unstable_by(mid, f32::total_cmp);
+    let med = v[mid];
+    for x in v.iter_mut() {
+        *x = (*x - med).abs();
+    }
+    v.select_nth_unstable_by(mid, f32::total_cmp);
+    Some((med, (1.4826 * v[mid]).max(1.0)))
+}
+
+/// The pixel's IR and colour values, as many as `channels`.
+fn values(ir: FrameView<'_>, rgb: Option<ColorView<'_>>, y: usize, x: usize) -> [f32; 4] {
+    let c = rgb.map_or([0.0; 3], |c| c.value(y, x));
+    [ir.value(y, x), c[0], c[1], c[2]]
+}
+
+/// How two boxes face each other: the bridge between them (the rows, or columns, both
+/// cover, across the gap that separates them), the gap and the extent they share across it.
+fn bridge_between(a: &Rect, b: &Rect) -> Option<(Rect, usize, usize)> {
+    let ox = a.x1.min(b.x1) as i64 - a.x0.max(b.x0) as i64;
+    let oy = a.y1.min(b.y1) as i64 - a.y0.max(b.y0) as i64;
+    if oy > 0 && ox <= 0 {
+        // Side by side: the gap runs along x.
+        let shared = oy as usize;
+        if 2 * shared < a.height().min(b.height()) {
+            return None;
+        }
+        let rect = Rect {
+            y0: a.y0.max(b.y0),
+            y1: a.y1.min(b.y1),
+            x0: a.x1.min(b.x1),
+            x1: a.x0.max(b.x0),
+        };
+        Some((rect, (-ox) as usize, a.height().max(b.height())))
+    } else if ox > 0 && oy <= 0 {
+        // One above the other: the gap runs along y.
+        let shared = ox as usize;
+        if 2 * shared < a.width().min(b.width()) {
+            return None;
+        }
+        let rect = Rect {
+            y0: a.y1.min(b.y1),
+            y1: a.y0.max(b.y0),
+            x0: a.x0.max(b.x0),
+            x1: a.x1.min(b.x1),
+        };
+        Some((rect, (-oy) as usize, a.width().max(b.width())))
+    } else {
+        None
+    }
+}
+
+/// The root of `i` in the union-find forest `parent`.
+fn root(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
+}
+
+impl ObjectTracker {
+    /// Joins the regions of `FGR` that are pieces of one object into one region, before
+    /// they become nodes of `O_GR` (see [`TrackConfig::join_fragments`](super::TrackConfig::join_fragments)).
+    ///
+    /// Two regions are pieces of one object when they face each other across a gap (their
+    /// boxes share most of their rows, or columns) no wider than `join_max_gap` times
+    /// their extent across it, and at least `join_bridge_fraction` of the unlabelled pixels
+    /// of the bridge between them differ from the background around the pair (by more than
+    /// `join_contrast_sigmas` robust deviations in IR or a colour channel): the object's
+    /// body is there but did not move visibly (the uniform interior of a vehicle, the
+    /// aperture problem of the flux tensor) or has no IR contrast (a torso at the
+    /// background's temperature). Regions that continue two distinct established tracks
+    /// (by the previous frame's id image) are never joined: that is a split, or two objects.
+    pub(super) fn join_fragments(
+        &mut self,
+        labels: ArrayView2<'_, u32>,
+        ir: FrameView<'_>,
+        rgb: Option<ColorView<'_>>,
+    ) {
+        let n = self.regions.len();
+        if !self.cfg.join_fragments || n < 2 {
+            return;
+        }
+        let (h, w) = labels.dim();
+        let prev_ids = self.previous_ids(h, w);
+        let mut parent: Vec<usize> = (0..n).collect();
+        let mut joined = false;
+        let mut scratch: Vec<f32> = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                let (ra, rb) = (&self.regions[a], &self.regions[b]);
+                let Some((bridge, gap, across)) = bridge_between(&ra.bbox, &rb.bbox) else {
+                    continue;
+                };
+                if gap < self.cfg.join_min_gap
+                    || gap as f32 > self.cfg.join_max_gap * across as f32
+                {
+                    continue;
+                }
+                if let (Some(pa), Some(pb)) = (prev_ids[a], prev_ids[b]) {
+                    if pa != pb && self.established(pa) && self.established(pb) {
+                        continue;
+                    }
+                }
+                let union = Rect {
+                    y0: ra.bbox.y0.min(rb.bbox.y0),
+                    x0: ra.bbox.x0.min(rb.bbox.x0),
+                    y1: ra.bbox.y1.max(rb.bbox.y1),
+                    x1: ra.bbox.x1.max(rb.bbox.x1),
+                };
+                let bg: Vec<Background> = sides(&union, across, labels.dim())
+                    .iter()
+                    .filter_map(|r| background(labels, ir, rgb, r, &mut scratch))
+                    .collect();
+                if bg.is_empty() {
+                    continue;
+                }
+                let dbg = std::env::var("JOIN_DEBUG").is_ok();
+                if dbg {
+                    eprintln!("JOIN f={:?} a={:?} b={:?} gap={gap} across={across} prev={:?}/{:?} bg={:?} ok={}", self.frame, ra.bbox, rb.bbox, prev_ids[a], prev_ids[b], bg.iter().map(|b| (b.median, b.sigma)).collect::<Vec<_>>(), self.bridged(labels, ir, rgb, &bridge, &bg));
+                }
+                if self.bridged(labels, ir, rgb, &bridge, &bg) {
+                    let (x, y) = (root(&mut parent, a), root(&mut parent, b));
+                    if x != y {
+                        parent[x.max(y)] = x.min(y);
+                        joined = true;
+                    }
+                }
+            }
+        }
+        if joined {
+            self.merge_regions(&mut parent, w);
+        }
+    }
+
+    /// The id each region held in the previous frame's id image (the most frequent one over
+    /// its pixels), if any.
+    fn previous_ids(&self, h: usize, w: usize) -> Vec<Option<u32>> {
+        let ids = self.id_labels.view();
+        let fresh = ids.dim() != (h, w);
+        self.regions
+            .iter()
+            .map(|r| {
+                if fresh {
+                    return None;
+                }
+                let mut counts: Vec<(u32, usize)> = Vec::new();
+                let rect = r.support.rect;
+                for y in rect.y0..rect.y1 {
+                    for x in rect.x0..rect.x1 {
+                        let id = ids[(y, x)];
+                        if id == 0 || !r.support.contains(y as i64, x as i64) {
+                            continue;
+                        }
+                        match counts.iter_mut().find(|c| c.0 == id) {
+                            Some(c) => c.1 += 1,
+                            None => counts.push((id, 1)),
+                        }
+                    }
+                }
+                counts.into_iter().max_by_key(|c| (c.1, c.0)).map(|c| c.0)
+            })
+            .collect()
+    }
+
+    /// Whether the track of id `id` has been seen for at least `fragment_age` frames.
+    fn established(&self, id: u32) -> bool {
+        self.tracks
+            .iter()
+            .any(|t| t.id == u64::from(id) && t.observations.len() >= self.cfg.fragment_age)
+    }
+
+    /// Whether enough of the unlabelled pixels of `bridge` differ from the background.
+    fn bridged(
+        &self,
+        labels: ArrayView2<'_, u32>,
+        ir: FrameView<'_>,
+        rgb: Option<ColorView<'_>>,
+        bridge: &Rect,
+        bg: &[Background],
+    ) -> bool {
+        let k = self.cfg.join_contrast_sigmas;
+        let (mut free, mut body) = (0usize, 0usize);
+        for y in bridge.y0..bridge.y1 {
+            for x in bridge.x0..bridge.x1 {
+                if labels[(y, x)] != 0 {
+                    continue;
+                }
+                free += 1;
+                let v = values(ir, rgb, y, x);
+                let differs = |b: &Background| {
+                    (0..b.channels).any(|c| (v[c] - b.median[c]).abs() > k * b.sigma[c])
+                };
+                // All bands but one: an end of the object may lie beyond the box, undetected.
+                let need = bg.len().saturating_sub(1).max(bg.len().min(2));
+                if bg.iter().filter(|b| differs(b)).count() >= need {
+                    body += 1;
+                }
+            }
+        }
+        free > 0 && body as f32 >= self.cfg.join_bridge_fraction * free as f32
+    }
+
+    /// Replaces every set of joined regions by their union (at the place of the first).
+    fn merge_regions(&mut self, parent: &mut [usize], width: usize) {
+        let n = self.regions.len();
+        let roots: Vec<usize> = (0..n).map(|i| root(parent, i)).collect();
+        let mut merged: Vec<Region> = Vec::with_capacity(n);
+        for i in 0..n {
+            if roots[i] != i {
+                continue;
+            }
+            let members: Vec<usize> = (i..n).filter(|&j| roots[j] == i).collect();
+            if members.len() == 1 {
+                merged.push(std::mem::take(&mut self.regions[i]));
+                continue;
+            }
+            let regs = &self.regions;
+            let mut rect = regs[i].bbox;
+            let (mut area, mut sx, mut sy, mut sir) = (0usize, 0.0, 0.0, 0.0f64);
+            let mut srgb = [0.0f64; 3];
+            let mut has_rgb = true;
+            for &j in &members {
+                let r = &regs[j];
+                rect = Rect {
+                    y0: rect.y0.min(r.bbox.y0),
+                    x0: rect.x0.min(r.bbox.x0),
+                    y1: rect.y1.max(r.bbox.y1),
+                    x1: rect.x1.max(r.bbox.x1),
+                };
+                let a = r.area as f64;
+                area += r.area;
+                sx += r.centroid.0 * a;
+                sy += r.centroid.1 * a;
+                sir += f64::from(r.mean_ir) * a;
+                match r.mean_rgb {
+                    Some(c) => (0..3).for_each(|k| srgb[k] += f64::from(c[k]) * a),
+                    None => has_rgb = false,
+                }
+            }
+            let total = area.max(1) as f64;
+            let mut support = SupportMap::default();
+            support.fill_from(rect, width, |p| {
+                let (y, x) = ((p / width) as i64, (p % width) as i64);
+                members.iter().any(|&j| regs[j].support.contains(y, x))
+            });
+            merged.push(Region {
+                label: regs[i].label,
+                area,
+                centroid: (sx / total, sy / total),
+                bbox: rect,
+                mean_ir: (sir / total) as f32,
+                mean_rgb: has_rgb.then(|| srgb.map(|v| (v / total) as f32)),
+                support,
+            });
+        }
+        self.regions = merged;
+    }
+}
+
+/// The four bands of background around the box of two regions (above, below, left and
+/// right of it), as deep as a quarter of the regions' extent across their gap, at least 3
+/// pixels. Each band is taken on its own, so that a band over the road and one over the
+/// sidewalk do not blur into one wide distribution.
+fn sides(union: &Rect, across: usize, (h, w): (usize, usize)) -> [Rect; 4] {
+    let band = (across / 4).max(3);
+    let outer = union.expand_clipped(band, h, w);
+    [
+        Rect {
+            y1: union.y0,
+            ..outer
+        },
+        Rect {
+            y0: union.y1,
+            ..outer
+        },
+        Rect {
+            y0: union.y0,
+            y1: union.y1,
+            x1: union.x0,
+            ..outer
+        },
+        Rect {
+            y0: union.y0,
+            y1: union.y1,
+            x0: union.x1,
+            ..outer
+        },
+    ]
+}
+
+/// The background of the unlabelled pixels of `rect`; `None` with fewer than 3.
+fn background(
+    labels: ArrayView2<'_, u32>,
+    ir: FrameView<'_>,
+    rgb: Option<ColorView<'_>>,
+    rect: &Rect,
+    scratch: &mut Vec<f32>,
+) -> Option<Background> {
+    let channels = if rgb.is_some() { 4 } else { 1 };
+    let mut bg = Background {
+        median: [0.0; 4],
+        sigma: [1.0; 4],
+        channels,
+    };
+    for c in 0..channels {
+        scratch.clear();
+        for y in rect.y0..rect.y1 {
+            for x in rect.x0..rect.x1 {
+                if labels[(y, x)] == 0 {
+                    scratch.push(values(ir, rgb, y, x)[c]);
+                }
+            }
+        }
+        if scratch.len() < 3 {
+            return None;
+        }
+        let (m, s) = median_mad(scratch)?;
+        bg.median[c] = m;
+        bg.sigma[c] = s;
+    }
+    Some(bg)
 }

@@ -40,6 +40,34 @@ pub struct TrackConfig {
     /// is less than `2 * max_fragment_fraction` of its size, is taken as a piece of it (an
     /// object that entered in parts) and absorbed instead of grouped.
     pub fragment_age: usize,
+    /// Absorb a track seen in fewer than `fragment_age` frames that meets an older one in
+    /// one region whatever its size (our addition; `false` in the paper preset, where only
+    /// tracks under `2 * max_fragment_fraction` of the older one's area are absorbed): the
+    /// front and rear of a vehicle seen apart for its first frames are as large as each
+    /// other.
+    pub absorb_any_size: bool,
+    /// Join the regions of `FGR` that are pieces of one object into one region before
+    /// association (our addition; `false` in the paper preset): a vehicle whose uniform
+    /// interior shows no motion (the flux tensor's aperture problem) falls apart into its
+    /// front and rear, a person whose torso has no IR contrast into head and legs. Two
+    /// regions facing each other across a gap are joined when the bridge between them is
+    /// not background (see `join_bridge_fraction`, `join_contrast_sigmas`) and they do not
+    /// continue two distinct tracks seen for `fragment_age` frames (a split, or two objects).
+    pub join_fragments: bool,
+    /// Narrowest gap, pixels, between two regions that `join_fragments` joins: closer parts
+    /// are left as the segmentation cut them (a shape split's separator is 1–2 pixels).
+    pub join_min_gap: usize,
+    /// Widest gap between two regions that `join_fragments` joins, as a multiple of their
+    /// extent across it (the height of two regions side by side, the width of two regions
+    /// one above the other): relative to the objects, so it holds at every frame size.
+    pub join_max_gap: f32,
+    /// Least fraction of the unlabelled pixels of the bridge between two regions that
+    /// must differ from the background around them for `join_fragments` to join them.
+    pub join_bridge_fraction: f32,
+    /// A bridge pixel differs from the background when its IR or a colour channel is more
+    /// than this many robust standard deviations (1.4826 MAD of the band around the two
+    /// regions, at least one grey level) from the band's median.
+    pub join_contrast_sigmas: f32,
     /// Frames a track may go unseen (coasting on its prediction) before it ends.
     pub max_coast: usize,
     /// Frames of masks each track keeps so that `finish` can revise a group that appeared
@@ -71,6 +99,12 @@ impl Default for TrackConfig {
             min_member_fraction: 0.15,
             max_fragment_fraction: 0.35,
             fragment_age: 5,
+            absorb_any_size: true,
+            join_fragments: true,
+            join_min_gap: 3,
+            join_max_gap: 2.0,
+            join_bridge_fraction: 0.5,
+            join_contrast_sigmas: 3.0,
             max_coast: 15,
             revise_window: 300,
             group_area_ratio: 1.4,
@@ -91,6 +125,7 @@ impl TrackConfig {
             ("min_support_overlap", self.min_support_overlap),
             ("min_member_fraction", self.min_member_fraction),
             ("max_fragment_fraction", self.max_fragment_fraction),
+            ("join_bridge_fraction", self.join_bridge_fraction),
         ];
         for (name, v) in unit {
             if !(0.0..=1.0).contains(&v) {
@@ -104,6 +139,8 @@ impl TrackConfig {
             ("min_displacement", f64::from(self.min_displacement)),
             ("min_mean_area", f64::from(self.min_mean_area)),
             ("group_area_ratio", f64::from(self.group_area_ratio)),
+            ("join_max_gap", f64::from(self.join_max_gap)),
+            ("join_contrast_sigmas", f64::from(self.join_contrast_sigmas)),
         ];
         for (name, v) in nonneg {
             if !v.is_finite() || v < 0.0 {
@@ -133,6 +170,7 @@ impl TrackConfig {
             ("max_coast", self.max_coast, 100_000),
             ("min_duration", self.min_duration, 100_000),
             ("fragment_age", self.fragment_age, 100_000),
+            ("join_min_gap", self.join_min_gap, 100_000),
         ] {
             if v > max {
                 return Err(Error::Config(format!(
@@ -141,6 +179,16 @@ impl TrackConfig {
             }
         }
         Ok(())
+    }
+
+    /// The paper's tracker: today's defaults with the additions after the paper turned off
+    /// (`join_fragments = false`), so that its outputs stay as they were.
+    pub fn paper() -> Self {
+        TrackConfig {
+            join_fragments: false,
+            absorb_any_size: false,
+            ..TrackConfig::default()
+        }
     }
 
     pub(super) fn distance_params(&self) -> DistanceParams {

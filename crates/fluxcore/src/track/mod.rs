@@ -240,6 +240,7 @@ impl ObjectTracker {
         self.frame = Some(frame);
         std::mem::swap(&mut self.regions, &mut self.prev_regions);
         self.extractor.extract(labels, ir, rgb, &mut self.regions);
+        self.join_fragments(labels, ir, rgb);
         let nodes = self.link_graph(frame);
         let assigned = self.associate();
         // Before `measure`, which removes ended tracks and so moves track indices.
