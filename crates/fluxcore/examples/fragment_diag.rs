@@ -106,8 +106,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (rest, summary) = p.finish()?;
     outs.extend(rest);
     let mut stats: BTreeMap<u32, Stats> = BTreeMap::new();
+    let dump: Vec<usize> = std::env::var("DIAG_DUMP")
+        .ok()
+        .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect())
+        .unwrap_or_default();
     for o in &outs {
         let t = o.index as usize;
+        if let [dt, y0, y1, x0, x1] = dump[..] {
+            if dt == t {
+                let sym = |v: u32| char::from(if v == 0 { b'.' } else { b'a' + (v % 26) as u8 });
+                for y in (y0..y1).step_by(2) {
+                    let m: String = (x0..x1).map(|x| if o.motion[[y, x]] { '#' } else { '.' }).collect();
+                    let r: String = (x0..x1).map(|x| sym(o.regions[[y, x]])).collect();
+                    let i: String = (x0..x1).map(|x| sym(o.ids[[y, x]])).collect();
+                    println!("{m} {r} {i}");
+                }
+            }
+        }
         let fgm = components(o.motion.view());
         let labels = s.labels.index_axis(Axis(0), t);
         for b in s.boxes.iter().filter(|b| b.frame == t && b.visibility > 0.8) {

@@ -121,6 +121,9 @@ impl ObjectTracker {
         let p = self.cfg.distance_params();
         let mut keyed: Vec<(f32, usize, usize, Match)> = Vec::new();
         for (k, t) in self.tracks.iter().enumerate() {
+            if t.absorbed {
+                continue; // joined into another track by `join_fragments`
+            }
             let shift = t.shift();
             for (j, r) in self.regions.iter().enumerate() {
                 if let Some(m) = multi_stage_distance(
@@ -586,6 +589,19 @@ fn bridge_between(a: &Rect, b: &Rect) -> Option<(Rect, usize, usize)> {
     }
 }
 
+/// Joins the sets of `a` and `b` in the union-find forest `parent`.
+fn union_roots(parent: &mut [usize], a: usize, b: usize) {
+    let (x, y) = (root(parent, a), root(parent, b));
+    if x != y {
+        parent[x.max(y)] = x.min(y);
+    }
+}
+
+/// Whether two boxes overlap or touch (at most one pixel apart).
+fn boxes_near(a: &Rect, b: &Rect) -> bool {
+    a.x0 <= b.x1 + 1 && b.x0 <= a.x1 + 1 && a.y0 <= b.y1 + 1 && b.y0 <= a.y1 + 1
+}
+
 /// The root of `i` in the union-find forest `parent`.
 fn root(parent: &mut [usize], mut i: usize) -> usize {
     while parent[i] != i {
@@ -626,18 +642,37 @@ impl ObjectTracker {
         for a in 0..n {
             for b in a + 1..n {
                 let (ra, rb) = (&self.regions[a], &self.regions[b]);
-                let Some((bridge, gap, across)) = bridge_between(&ra.bbox, &rb.bbox) else {
-                    continue;
-                };
-                if gap < self.cfg.join_min_gap
-                    || gap as f32 > self.cfg.join_max_gap * across as f32
-                {
+                // Two distinct established tracks: a split, or two objects, unless they have
+                // moved together (pieces of one object tracked apart from their start).
+                let mut absorb = None;
+                if let (Some(pa), Some(pb)) = (prev_ids[a], prev_ids[b]) {
+                    if pa != pb {
+                        if let (Some(ka), Some(kb)) = (self.established(pa), self.established(pb))
+                        {
+                            if !self.moving_together(ka, kb) {
+                                continue;
+                            }
+                            absorb = Some(self.younger(ka, kb));
+                        }
+                    }
+                }
+                let facing = bridge_between(&ra.bbox, &rb.bbox);
+                let close = facing.is_none_or(|(_, gap, _)| gap < self.cfg.join_min_gap);
+                if close {
+                    // Interlocked or touching pieces: no bridge to test. They are joined only
+                    // when they continue two tracks that moved together, close all along.
+                    if let (Some(k), true) = (absorb, boxes_near(&ra.bbox, &rb.bbox)) {
+                        self.tracks[k].absorbed = true;
+                        union_roots(&mut parent, a, b);
+                        joined = true;
+                    }
                     continue;
                 }
-                if let (Some(pa), Some(pb)) = (prev_ids[a], prev_ids[b]) {
-                    if pa != pb && self.established(pa) && self.established(pb) {
-                        continue;
-                    }
+                let Some((bridge, gap, across)) = facing else {
+                    continue;
+                };
+                if gap as f32 > self.cfg.join_max_gap * across as f32 {
+                    continue;
                 }
                 let union = Rect {
                     y0: ra.bbox.y0.min(rb.bbox.y0),
@@ -657,11 +692,11 @@ impl ObjectTracker {
                     eprintln!("JOIN f={:?} a={:?} b={:?} gap={gap} across={across} prev={:?}/{:?} bg={:?} ok={}", self.frame, ra.bbox, rb.bbox, prev_ids[a], prev_ids[b], bg.iter().map(|b| (b.median, b.sigma)).collect::<Vec<_>>(), self.bridged(labels, ir, rgb, &bridge, &bg));
                 }
                 if self.bridged(labels, ir, rgb, &bridge, &bg) {
-                    let (x, y) = (root(&mut parent, a), root(&mut parent, b));
-                    if x != y {
-                        parent[x.max(y)] = x.min(y);
-                        joined = true;
+                    if let Some(k) = absorb {
+                        self.tracks[k].absorbed = true;
                     }
+                    union_roots(&mut parent, a, b);
+                    joined = true;
                 }
             }
         }
@@ -700,11 +735,36 @@ impl ObjectTracker {
             .collect()
     }
 
-    /// Whether the track of id `id` has been seen for at least `fragment_age` frames.
-    fn established(&self, id: u32) -> bool {
-        self.tracks
-            .iter()
-            .any(|t| t.id == u64::from(id) && t.observations.len() >= self.cfg.fragment_age)
+    /// The index of the track of id `id` when it has been seen for at least
+    /// `fragment_age` frames.
+    fn established(&self, id: u32) -> Option<usize> {
+        self.tracks.iter().position(|t| {
+            t.id == u64::from(id) && t.observations.len() >= self.cfg.fragment_age && !t.absorbed
+        })
+    }
+
+    /// Whether two tracks' Kalman velocities agree within `join_velocity_tolerance` of the
+    /// faster one's speed (at least of one pixel per frame).
+    fn moving_together(&self, a: usize, b: usize) -> bool {
+        let (va, vb) = (
+            self.tracks[a].kalman.velocity(),
+            self.tracks[b].kalman.velocity(),
+        );
+        let speed = va.0.hypot(va.1).max(vb.0.hypot(vb.1)).max(1.0);
+        (va.0 - vb.0).hypot(va.1 - vb.1) <= f64::from(self.cfg.join_velocity_tolerance) * speed
+    }
+
+    /// The one of two tracks seen in fewer frames (the smaller one on a tie).
+    fn younger(&self, a: usize, b: usize) -> usize {
+        let key = |k: usize| {
+            let t = &self.tracks[k];
+            (t.observations.len(), t.template.area)
+        };
+        if key(a) < key(b) {
+            a
+        } else {
+            b
+        }
     }
 
     /// Whether enough of the unlabelled pixels of `bridge` differ from the background.

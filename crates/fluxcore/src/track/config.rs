@@ -68,6 +68,11 @@ pub struct TrackConfig {
     /// than this many robust standard deviations (1.4826 MAD of the band around the two
     /// regions, at least one grey level) from the band's median.
     pub join_contrast_sigmas: f32,
+    /// Two tracks seen for `fragment_age` frames whose regions `join_fragments` would join
+    /// are pieces of one object tracked apart (and the younger is absorbed) only when their
+    /// Kalman velocities differ by at most this fraction of the faster one's speed (at
+    /// least one pixel per frame); otherwise they are two objects, or a split.
+    pub join_velocity_tolerance: f32,
     /// Frames a track may go unseen (coasting on its prediction) before it ends.
     pub max_coast: usize,
     /// Frames of masks each track keeps so that `finish` can revise a group that appeared
@@ -105,6 +110,7 @@ impl Default for TrackConfig {
             join_max_gap: 2.0,
             join_bridge_fraction: 0.5,
             join_contrast_sigmas: 3.0,
+            join_velocity_tolerance: 0.2,
             max_coast: 15,
             revise_window: 300,
             group_area_ratio: 1.4,
@@ -141,6 +147,7 @@ impl TrackConfig {
             ("group_area_ratio", f64::from(self.group_area_ratio)),
             ("join_max_gap", f64::from(self.join_max_gap)),
             ("join_contrast_sigmas", f64::from(self.join_contrast_sigmas)),
+            ("join_velocity_tolerance", f64::from(self.join_velocity_tolerance)),
         ];
         for (name, v) in nonneg {
             if !v.is_finite() || v < 0.0 {
