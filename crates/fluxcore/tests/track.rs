@@ -434,3 +434,154 @@ fn the_pipeline_survives_noise_and_blank_frames() {
         assert_eq!(p.finish().unwrap().0.len(), 5);
     }
 }
+
+/// Runs the tracker on labelled rectangles `(label, x, y, w, h)` over an IR frame painted by
+/// `ir(t)`; returns the ids and boxes `(id, x0, x1)` of every frame and the summary.
+fn run_pieces(
+    n: usize,
+    cfg: TrackConfig,
+    ir: impl Fn(usize) -> Array2<u8>,
+    script: impl Fn(usize) -> Vec<(u32, i64, i64, i64, i64)>,
+) -> (Vec<Vec<(u64, usize, usize)>>, TrackingSummary) {
+    let mut tracker = ObjectTracker::new(cfg).unwrap();
+    let edges = EdgeIndicators::new(EdgeConfig::default()).unwrap();
+    let mut per_frame = Vec::new();
+    for t in 0..n {
+        let mut labels = Array2::<u32>::zeros((H, W));
+        for (l, x, y, w, h) in script(t) {
+            paint(&mut labels, l, x, y, w, h);
+        }
+        let frame = ir(t);
+        let objects = tracker
+            .update(
+                t as u64,
+                labels.view(),
+                FrameView::U8(frame.view()),
+                None,
+                &edges,
+            )
+            .unwrap();
+        let mut row: Vec<(u64, usize, usize)> = objects
+            .iter()
+            .map(|o| (o.id, o.bbox.x0, o.bbox.x1))
+            .collect();
+        row.sort_unstable();
+        per_frame.push(row);
+    }
+    (per_frame, tracker.finish())
+}
+
+/// IR 100 with warm rectangles `(x, y, w, h)` of 150.
+fn warm(rects: &[(i64, i64, i64, i64)]) -> Array2<u8> {
+    let mut f = Array2::<u8>::from_elem((H, W), 100);
+    let mut l = Array2::<u32>::zeros((H, W));
+    for &(x, y, w, h) in rects {
+        paint(&mut l, 1, x, y, w, h);
+    }
+    f.zip_mut_with(&l, |v, &m| {
+        if m != 0 {
+            *v = 150;
+        }
+    });
+    f
+}
+
+/// A warm 44 x 16 vehicle moving right by one pixel a frame whose motion shows only at its
+/// front and rear (8 pixels each: the uniform middle has no temporal change).
+fn van(t: usize) -> (i64, Vec<(u32, i64, i64, i64, i64)>) {
+    let x = 5 + t as i64;
+    (x, vec![(1, x, 20, 8, 16), (2, x + 36, 20, 8, 16)])
+}
+
+#[test]
+fn the_front_and_rear_of_one_warm_vehicle_are_one_object() {
+    let (per_frame, summary) = run_pieces(
+        30,
+        TrackConfig::default(),
+        |t| warm(&[(van(t).0, 20, 44, 16)]),
+        |t| van(t).1,
+    );
+    for (t, row) in per_frame.iter().enumerate() {
+        let x = van(t).0 as usize;
+        assert_eq!(row, &vec![(1, x, x + 44)], "frame {t}");
+    }
+    assert_eq!(summary.trajectories.len(), 1);
+    // The paper's tracker sees two objects.
+    let (per_frame, _) = run_pieces(
+        30,
+        TrackConfig::paper(),
+        |t| warm(&[(van(t).0, 20, 44, 16)]),
+        |t| van(t).1,
+    );
+    assert!(per_frame.iter().all(|row| row.len() == 2));
+}
+
+#[test]
+fn two_objects_with_background_between_stay_two() {
+    // The same two pieces, but only they are warm: the road shows between them.
+    let (per_frame, summary) = run_pieces(
+        30,
+        TrackConfig::default(),
+        |t| {
+            let x = van(t).0;
+            warm(&[(x, 20, 8, 16), (x + 36, 20, 8, 16)])
+        },
+        |t| van(t).1,
+    );
+    assert!(per_frame.iter().all(|row| row.len() == 2));
+    assert_eq!(summary.trajectories.len(), 2);
+}
+
+#[test]
+fn two_tracks_that_separate_across_a_warm_band_still_split() {
+    // Two objects seen apart walk away from each other; from frame 10 the ground between
+    // them is warm (a bridge that is not background): moving apart, they stay two.
+    let script = |t: usize| {
+        let d = t as i64;
+        vec![(1, 40 - d, 20, 10, 16), (2, 70 + d, 20, 10, 16)]
+    };
+    let ir = |t: usize| {
+        let d = t as i64;
+        if t < 10 {
+            warm(&[])
+        } else {
+            warm(&[(50 - d, 20, 20 + 2 * d, 16)])
+        }
+    };
+    let (per_frame, summary) = run_pieces(25, TrackConfig::default(), ir, script);
+    for (t, row) in per_frame.iter().enumerate() {
+        let ids: Vec<u64> = row.iter().map(|r| r.0).collect();
+        assert_eq!(ids, vec![1, 2], "frame {t}");
+    }
+    assert_eq!(summary.trajectories.len(), 2);
+}
+
+#[test]
+fn the_paper_preset_turns_the_additions_off() {
+    let p = TrackConfig::paper();
+    assert!(!p.join_fragments && !p.absorb_any_size);
+    assert_eq!(
+        TrackConfig {
+            join_fragments: true,
+            absorb_any_size: true,
+            ..p
+        },
+        TrackConfig::default()
+    );
+    for bad in [
+        TrackConfig {
+            join_bridge_fraction: 1.5,
+            ..TrackConfig::default()
+        },
+        TrackConfig {
+            join_max_gap: -1.0,
+            ..TrackConfig::default()
+        },
+        TrackConfig {
+            join_velocity_tolerance: f32::NAN,
+            ..TrackConfig::default()
+        },
+    ] {
+        assert!(matches!(ObjectTracker::new(bad), Err(Error::Config(_))));
+    }
+}

@@ -98,6 +98,9 @@ const EXPECTED: &[(&str, u64)] = &[
     ("highway motion", 0xe41ba4b641e22b7b),
 ];
 
+/// The `[track]` values of `TrackConfig::paper()` that differ from the defaults.
+const PAPER_TRACK: &str = "[track]\njoin_fragments = false\nabsorb_any_size = false\n";
+
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
 fn fnv1a(hash: &mut u64, bytes: &[u8]) {
@@ -158,7 +161,20 @@ fn record_track(
     rows: &mut Vec<(String, u64)>,
 ) {
     let out = tmp.join(format!("{name}-out"));
-    let mut args = vec!["track", "--ir", s(ir), "--out", s(&out), "--overlays"];
+    // The paper's tracker: the additions after the paper off, as recorded. Temporary, until
+    // the CLI has `--preset paper`.
+    let paper = tmp.join("paper.toml");
+    fs::write(&paper, PAPER_TRACK).unwrap();
+    let mut args = vec![
+        "track",
+        "--ir",
+        s(ir),
+        "--out",
+        s(&out),
+        "--overlays",
+        "--config",
+        s(&paper),
+    ];
     if let Some(rgb) = rgb {
         args.extend(["--rgb", s(rgb)]);
     }

@@ -687,10 +687,6 @@ impl ObjectTracker {
                 if bg.is_empty() {
                     continue;
                 }
-                let dbg = std::env::var("JOIN_DEBUG").is_ok();
-                if dbg {
-                    eprintln!("JOIN f={:?} a={:?} b={:?} gap={gap} across={across} prev={:?}/{:?} bg={:?} ok={}", self.frame, ra.bbox, rb.bbox, prev_ids[a], prev_ids[b], bg.iter().map(|b| (b.median, b.sigma)).collect::<Vec<_>>(), self.bridged(labels, ir, rgb, &bridge, &bg));
-                }
                 if self.bridged(labels, ir, rgb, &bridge, &bg) {
                     if let Some(k) = absorb {
                         self.tracks[k].absorbed = true;
