@@ -88,6 +88,54 @@ def test_mota_and_idf1_at_least_090_and_at_most_one_switch(name: str) -> None:
     assert s["num_switches"] <= 1, s
 
 
+def _ids_matching(result: fluxpy.TrackingResult, sc: synth.SynthScene, gt_id: int) -> Counter:
+    """The track ids whose box has IoU >= 0.5 with object `gt_id`'s, counted over frames
+    (None where no box does)."""
+    pred, gt = result.mot_rows(), sc.to_mot()
+    ids: Counter = Counter()
+    for g in gt[gt[:, 1] == gt_id]:
+        rows = pred[pred[:, 0] == g[0]]
+        ious = mot.box_iou(g[None, 2:6], rows[:, 2:6])[0] if len(rows) else np.zeros(0)
+        best = int(np.argmax(ious)) if len(ious) else -1
+        ids[int(rows[best, 1]) if best >= 0 and ious[best] >= 0.5 else None] += 1
+    return ids
+
+
+def test_traffic_vehicles_stay_one_object_each_at_320x240() -> None:
+    # The van's uniform middle shows no motion (its front and rear do): the pieces join.
+    sc = scene("traffic")
+    _, result = tracked("traffic")
+    s = mot.score_mot(result.mot_rows(), sc.to_mot())
+    assert s["mota"] >= 0.90 and s["idf1"] >= 0.90, s
+    assert s["num_switches"] == 0, s
+    assert len(set(result.mot_rows()[:, 1].tolist())) == 4
+
+
+def test_traffic_at_640x480_keeps_the_cars_whole() -> None:
+    # At 640x480 the cars and the pedestrian keep one id each; the van's contour still
+    # collapses onto its windows and wheels in some frames (MOTA was -0.37 before the join).
+    sc = synth.scene("traffic", n_frames=120, size=(480, 640))
+    _, result = fluxpy.track_video(sc.ir, sc.rgb)
+    s = mot.score_mot(result.mot_rows(), sc.to_mot())
+    assert s["mota"] >= 0.5, s
+    for gt_id in (1, 2, 4):
+        ids = _ids_matching(result, sc, gt_id)
+        assert len([i for i in ids if i is not None]) == 1, (gt_id, ids)
+
+
+@pytest.mark.parametrize("size", [(240, 320), (480, 640)])
+def test_the_cold_walker_with_a_torso_at_ground_temperature_has_one_id(
+    size: tuple[int, int],
+) -> None:
+    # Head and legs are two motion blobs; the red shirt between them is not background.
+    sc = synth.scene("cold", n_frames=120, size=size)
+    _, result = fluxpy.track_video(sc.ir, sc.rgb)
+    ids = _ids_matching(result, sc, 1)
+    matched = {i: n for i, n in ids.items() if i is not None}
+    assert len(matched) == 1, ids
+    assert sum(matched.values()) >= 0.9 * sum(ids.values()), ids
+
+
 @pytest.mark.parametrize("name", ["crossing", "side_by_side"])
 def test_beats_the_mog2_connected_components_iou_tracker_baseline(name: str) -> None:
     sc = scene(name)

@@ -220,8 +220,12 @@ class Tracker:
           the D_MOD thresholds ``min_support_overlap``, ``box_margin``, ``gate``; the
           Kalman noise ``accel_sigma``, ``measurement_sigma``, ``group_measurement_sigma``,
           ``initial_velocity_sigma``; ``cluster_analysis`` (Alg. 4 on/off),
-          ``min_member_fraction``, ``max_fragment_fraction``, ``max_coast``; the segment
-          filter ``min_duration``, ``min_displacement``, ``min_mean_area``.
+          ``min_member_fraction``, ``max_fragment_fraction``, ``max_coast``; the join of
+          an object's pieces ``join_fragments``, ``join_min_gap``, ``join_max_gap``,
+          ``join_bridge_fraction``, ``join_contrast_sigmas``, ``join_velocity_tolerance``,
+          ``absorb_any_size`` (``join_fragments`` and ``absorb_any_size`` false reproduce
+          the paper's tracker); the segment filter ``min_duration``,
+          ``min_displacement``, ``min_mean_area``.
 
     Examples
     --------

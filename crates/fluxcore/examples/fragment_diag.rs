@@ -92,7 +92,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => PipelineConfig::default(),
     };
     let verbose = std::env::var("DIAG_VERBOSE").is_ok();
-    let frac: f64 = std::env::var("DIAG_FRAC").ok().and_then(|v| v.parse().ok()).unwrap_or(0.1);
+    let frac: f64 = std::env::var("DIAG_FRAC")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.1);
     let s = scene(name, 120, h, w, 0)?;
     let mut p = Pipeline::new(cfg)?;
     let mut outs = Vec::new();
@@ -116,7 +119,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if dt == t {
                 let sym = |v: u32| char::from(if v == 0 { b'.' } else { b'a' + (v % 26) as u8 });
                 for y in (y0..y1).step_by(2) {
-                    let m: String = (x0..x1).map(|x| if o.motion[[y, x]] { '#' } else { '.' }).collect();
+                    let m: String = (x0..x1)
+                        .map(|x| if o.motion[[y, x]] { '#' } else { '.' })
+                        .collect();
                     let r: String = (x0..x1).map(|x| sym(o.regions[[y, x]])).collect();
                     let i: String = (x0..x1).map(|x| sym(o.ids[[y, x]])).collect();
                     println!("{m} {r} {i}");
@@ -125,7 +130,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let fgm = components(o.motion.view());
         let labels = s.labels.index_axis(Axis(0), t);
-        for b in s.boxes.iter().filter(|b| b.frame == t && b.visibility > 0.8) {
+        for b in s
+            .boxes
+            .iter()
+            .filter(|b| b.frame == t && b.visibility > 0.8)
+        {
             let mut obj = Vec::new();
             for y in b.y..b.y + b.h {
                 for x in b.x..b.x + b.w {

@@ -435,14 +435,19 @@ fn the_pipeline_survives_noise_and_blank_frames() {
     }
 }
 
+/// Labelled rectangles `(label, x, y, w, h)`.
+type Pieces = Vec<(u32, i64, i64, i64, i64)>;
+/// Per frame, the ids and column ranges `(id, x0, x1)` of the objects.
+type Boxes = Vec<Vec<(u64, usize, usize)>>;
+
 /// Runs the tracker on labelled rectangles `(label, x, y, w, h)` over an IR frame painted by
 /// `ir(t)`; returns the ids and boxes `(id, x0, x1)` of every frame and the summary.
 fn run_pieces(
     n: usize,
     cfg: TrackConfig,
     ir: impl Fn(usize) -> Array2<u8>,
-    script: impl Fn(usize) -> Vec<(u32, i64, i64, i64, i64)>,
-) -> (Vec<Vec<(u64, usize, usize)>>, TrackingSummary) {
+    script: impl Fn(usize) -> Pieces,
+) -> (Boxes, TrackingSummary) {
     let mut tracker = ObjectTracker::new(cfg).unwrap();
     let edges = EdgeIndicators::new(EdgeConfig::default()).unwrap();
     let mut per_frame = Vec::new();
@@ -488,7 +493,7 @@ fn warm(rects: &[(i64, i64, i64, i64)]) -> Array2<u8> {
 
 /// A warm 44 x 16 vehicle moving right by one pixel a frame whose motion shows only at its
 /// front and rear (8 pixels each: the uniform middle has no temporal change).
-fn van(t: usize) -> (i64, Vec<(u32, i64, i64, i64, i64)>) {
+fn van(t: usize) -> (i64, Pieces) {
     let x = 5 + t as i64;
     (x, vec![(1, x, 20, 8, 16), (2, x + 36, 20, 8, 16)])
 }

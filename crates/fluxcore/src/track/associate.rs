@@ -647,8 +647,7 @@ impl ObjectTracker {
                 let mut absorb = None;
                 if let (Some(pa), Some(pb)) = (prev_ids[a], prev_ids[b]) {
                     if pa != pb {
-                        if let (Some(ka), Some(kb)) = (self.established(pa), self.established(pb))
-                        {
+                        if let (Some(ka), Some(kb)) = (self.established(pa), self.established(pb)) {
                             if !self.moving_together(ka, kb) {
                                 continue;
                             }

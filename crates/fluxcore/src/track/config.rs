@@ -147,7 +147,10 @@ impl TrackConfig {
             ("group_area_ratio", f64::from(self.group_area_ratio)),
             ("join_max_gap", f64::from(self.join_max_gap)),
             ("join_contrast_sigmas", f64::from(self.join_contrast_sigmas)),
-            ("join_velocity_tolerance", f64::from(self.join_velocity_tolerance)),
+            (
+                "join_velocity_tolerance",
+                f64::from(self.join_velocity_tolerance),
+            ),
         ];
         for (name, v) in nonneg {
             if !v.is_finite() || v < 0.0 {
