@@ -542,17 +542,24 @@ fn two_tracks_that_separate_across_a_warm_band_still_split() {
     // Two objects seen apart walk away from each other; from frame 10 the ground between
     // them is warm (a bridge that is not background): moving apart, they stay two.
     let script = |t: usize| {
-        let d = t as i64;
-        vec![(1, 40 - d, 20, 10, 16), (2, 70 + d, 20, 10, 16)]
+        let d = t as i64 / 2;
+        vec![(1, 50 - d, 20, 10, 16), (2, 66 + d, 20, 10, 16)]
     };
     let ir = |t: usize| {
-        let d = t as i64;
+        let d = t as i64 / 2;
         if t < 10 {
             warm(&[])
         } else {
-            warm(&[(50 - d, 20, 20 + 2 * d, 16)])
+            warm(&[(60 - d, 20, 6 + 2 * d, 16)])
         }
     };
+    // Without the velocity test the warm bridge would join them.
+    let any_speed = TrackConfig {
+        join_velocity_tolerance: 100.0,
+        ..TrackConfig::default()
+    };
+    let (joined, _) = run_pieces(25, any_speed, ir, script);
+    assert!(joined[10..].iter().all(|row| row.len() == 1), "{joined:?}");
     let (per_frame, summary) = run_pieces(25, TrackConfig::default(), ir, script);
     for (t, row) in per_frame.iter().enumerate() {
         let ids: Vec<u64> = row.iter().map(|r| r.0).collect();
