@@ -40,6 +40,7 @@ def test_scene_names() -> None:
         "traffic",
         "noisy",
         "cold",
+        "stop_and_go",
     )
     assert fluxpy.synth is synth
 

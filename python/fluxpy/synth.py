@@ -190,7 +190,9 @@ def scene(
         pedestrian), "noisy" (three people modestly warmer than the ground, IR noise sigma 8
         and a column pattern of sigma 4), "cold" (three people hard in IR: a torso at the
         ground's temperature, one colder than the ground, one whose contrast fades to 5 %
-        in frames 40-100 of 120, scaled with n_frames).
+        in frames 40-100 of 120, scaled with n_frames), "stop_and_go" (three people who
+        stand still, legs too: one in frames 40-110 then walks on, one in frames 45-145
+        then turns back, one next to the first in frames 65-185).
     n_frames : int
         Number of frames T, at least 1.
     size : (int, int)

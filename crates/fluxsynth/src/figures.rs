@@ -50,7 +50,9 @@ impl Actor {
             Look::Person(look) => {
                 let look = jitter_person(look, &mut j);
                 // The gait's phase offset is the actor's, not the seed's: labels stay seed-free.
-                let phase = TAU * (self.path.speed * tau / STRIDE + 0.37 * index as f64);
+                // The phase follows the frames walked: limbs stand still during a stop.
+                let phase =
+                    TAU * (self.path.speed * self.path.walked(tau) / STRIDE + 0.37 * index as f64);
                 person(id, x, foot, heading, phase, &look)
             }
             Look::Vehicle(look) => {

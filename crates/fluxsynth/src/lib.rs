@@ -7,8 +7,8 @@
 //! cloud shadows in the visible channel, static IR hot spots (lamp posts, lit windows,
 //! warm ground), the "halo" of uncooled sensors, low IR signal-to-noise ratio, objects
 //! that are not hotter than their surroundings (or colder, or only in part), people
-//! walking side by side, and people crossing. [`moving_pattern`] is the older,
-//! single-channel stand-in.
+//! walking side by side, people crossing, and people who stop and stand still (the
+//! `stop_and_go` scene). [`moving_pattern`] is the older, single-channel stand-in.
 //!
 //! # Rendering model
 //!
@@ -149,11 +149,15 @@ pub enum SceneName {
     /// contrast fades to 5 % in frames 40 to 100 of 120 (scaled with the sequence's
     /// length) and returns.
     Cold,
+    /// Three walkers who stand still for 70 to 120 frames (legs too): one walks on after
+    /// its stop (frames 40-110), one turns back (frames 45-145), one stops next to the
+    /// first (frames 65-185). The frames are absolute: run 240 frames to see every stop end.
+    StopAndGo,
 }
 
 impl SceneName {
     /// Every scene, in a fixed order.
-    pub const ALL: [SceneName; 7] = [
+    pub const ALL: [SceneName; 8] = [
         SceneName::Crossing,
         SceneName::SideBySide,
         SceneName::Shadows,
@@ -161,6 +165,7 @@ impl SceneName {
         SceneName::Traffic,
         SceneName::Noisy,
         SceneName::Cold,
+        SceneName::StopAndGo,
     ];
 
     /// The scene's name: lowercase, as parsed by [`FromStr`].
@@ -173,6 +178,7 @@ impl SceneName {
             SceneName::Traffic => "traffic",
             SceneName::Noisy => "noisy",
             SceneName::Cold => "cold",
+            SceneName::StopAndGo => "stop_and_go",
         }
     }
 
@@ -205,6 +211,10 @@ impl SceneName {
             SceneName::Cold => {
                 "three people hard to see in IR: a torso at the ground's temperature, one \
                  colder than the ground, one fading to 5 % contrast in frames 40-100 of 120"
+            }
+            SceneName::StopAndGo => {
+                "three people stand still for a while: one in frames 40-110 then walks on, one \
+                 in frames 45-145 then turns back, one next to the first in frames 65-185"
             }
         }
     }

@@ -1,5 +1,5 @@
-//! The seven scenes: who walks or drives where, how they look in IR and RGB, the sun (cast
-//! shadows), the cloud and the IR sensor's noise. Everything is in reference coordinates
+//! The eight scenes: who walks, stops or drives where, how they look in IR and RGB, the sun
+//! (cast shadows), the cloud and the IR sensor's noise. Everything is in reference coordinates
 //! (320 x 240 pixels) and frames (30 frames per second), mapped to the requested frame
 //! size by the renderer.
 
@@ -26,9 +26,21 @@ pub(super) struct Turn {
     pub duration: f64,
 }
 
+/// A stop: from `start` (frames after the path's origin) the object stands still for
+/// `frames` frames (a pedestrian's legs and arms too), then walks on, or back the way it
+/// came when `back` is set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Stop {
+    pub start: f64,
+    pub frames: f64,
+    pub back: bool,
+}
+
 /// A path on the ground: position of the object's foot point at `tau = 0`, heading
-/// (radians, 0 = towards +x, y down), constant speed (reference pixels per frame), and an
-/// optional turn (a circular arc between two straight parts).
+/// (radians, 0 = towards +x, y down), constant speed (reference pixels per frame), an
+/// optional turn (a circular arc between two straight parts) and an optional stop. A path
+/// that turns back after its stop retraces a straight line from the stop (its turn, if
+/// any, must end before the stop).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Path {
     pub x: f64,
@@ -36,6 +48,7 @@ pub(super) struct Path {
     pub heading: f64,
     pub speed: f64,
     pub turn: Option<Turn>,
+    pub stop: Option<Stop>,
 }
 
 impl Path {
@@ -46,11 +59,32 @@ impl Path {
             heading,
             speed,
             turn: None,
+            stop: None,
+        }
+    }
+
+    /// Frames spent walking by `tau` (`tau` itself without a stop; negative before the
+    /// origin): the gait's phase and, but for turning back, the position follow it.
+    pub fn walked(&self, tau: f64) -> f64 {
+        match self.stop {
+            Some(s) if tau > s.start => s.start + (tau - s.start - s.frames).max(0.0),
+            _ => tau,
         }
     }
 
     /// Foot point and heading at `tau` frames (negative before the origin).
     pub fn at(&self, tau: f64) -> (f64, f64, f64) {
+        let Some(stop) = self.stop.filter(|s| s.back && tau > s.start + s.frames) else {
+            return self.along(self.walked(tau));
+        };
+        let (x, y, h) = self.along(stop.start);
+        let back = h + PI;
+        let d = self.speed * (tau - stop.start - stop.frames);
+        (x + d * back.cos(), y + d * back.sin(), back)
+    }
+
+    /// Foot point and heading after walking `tau` frames along the path without stopping.
+    fn along(&self, tau: f64) -> (f64, f64, f64) {
         let (v, h) = (self.speed, self.heading);
         let line = |x: f64, y: f64, h: f64, dt: f64| (x + v * dt * h.cos(), y + v * dt * h.sin());
         let Some(turn) = self.turn.filter(|t| tau > t.start) else {
@@ -547,6 +581,53 @@ pub(super) fn spec(name: SceneName) -> SceneSpec {
         },
         SceneName::Noisy => noisy(low_sun),
         SceneName::Cold => cold(),
+        SceneName::StopAndGo => stop_and_go(low_sun),
+    }
+}
+
+/// Three walkers on the sidewalk who stand still for a while (legs and arms too): the first
+/// stops in frames 40 to 110 and walks on, the second stops in frames 45 to 145 and walks
+/// back the way it came, the third stops in frames 65 to 185 next to the first (about two
+/// pixels between their silhouettes, one blob in a coarse mask) and walks on.
+fn stop_and_go(sun: Sun) -> SceneSpec {
+    let stop = |start: f64, frames: f64, back: bool| {
+        Some(Stop {
+            start,
+            frames,
+            back,
+        })
+    };
+    SceneSpec {
+        actors: vec![
+            Actor {
+                path: Path {
+                    stop: stop(40.0, 70.0, false),
+                    ..Path::straight(40.0, 150.0, RIGHT, 1.1)
+                },
+                look: walker([40.0, 70.0, 160.0], [45.0, 45.0, 55.0]),
+                period: 360,
+            },
+            Actor {
+                path: Path {
+                    stop: stop(45.0, 100.0, true),
+                    ..Path::straight(280.0, 140.0, LEFT, 1.0)
+                },
+                look: walker([220.0, 130.0, 40.0], [60.0, 60.0, 80.0]),
+                period: 260,
+            },
+            Actor {
+                path: Path {
+                    stop: stop(65.0, 120.0, false),
+                    ..Path::straight(-10.0, 152.0, RIGHT, 1.2)
+                },
+                look: walker([150.0, 40.0, 120.0], [50.0, 50.0, 50.0]),
+                period: 420,
+            },
+        ],
+        sun: Some(sun),
+        cloud: None,
+        sensor: Sensor::NORMAL,
+        fade: None,
     }
 }
 

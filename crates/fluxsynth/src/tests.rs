@@ -7,6 +7,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::OnceLock;
 
 mod ir_scenes;
+mod stop_scene;
 
 const T: usize = 100;
 const H: usize = 72;

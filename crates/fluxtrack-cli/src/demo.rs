@@ -47,7 +47,8 @@ pub struct DemoArgs {
     /// contact_sheet.png and report.html
     #[arg(long, short, value_name = "DIR", default_value = "fluxtrack_demo")]
     pub out: PathBuf,
-    /// Generated scene (crossing, side_by_side, shadows, camouflage, traffic, noisy, cold)
+    /// Generated scene (crossing, side_by_side, shadows, camouflage, traffic, noisy, cold,
+    /// stop_and_go)
     #[arg(long, value_name = "NAME", default_value = "crossing", value_parser = parse_scene)]
     pub scene: synth::SceneName,
     /// Number of frames to generate

@@ -76,7 +76,8 @@ enum Command {
     /// background's colour), traffic (vehicles at different speeds and a pedestrian), noisy
     /// (people modestly warmer than the ground, strong IR noise and column pattern), cold
     /// (people hard in IR: torso at the ground's temperature, colder than the ground, a
-    /// contrast fading for a while).
+    /// contrast fading for a while), stop_and_go (people who stand still for 70 to 120
+    /// frames: one walks on, one turns back, one stands next to another).
     /// Writes DIR/ir/, DIR/rgb/, DIR/gt_masks/ (CDnet codes 0/50/170/255), named NNNNNN.png
     /// from 000001, DIR/gt/gt.txt (MOTChallenge: frame, id, bb_left, bb_top, bb_width,
     /// bb_height, conf, class, visibility; 1-based frames, 0-based pixel coordinates,

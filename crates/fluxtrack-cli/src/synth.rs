@@ -37,7 +37,8 @@ pub fn synth_error(e: synth::Error) -> CliError {
 /// Options of `fluxtrack synth`.
 #[derive(Args, Debug, Clone)]
 pub struct SynthArgs {
-    /// Scene: crossing, side_by_side, shadows, camouflage, traffic, noisy or cold
+    /// Scene: crossing, side_by_side, shadows, camouflage, traffic, noisy, cold or
+    /// stop_and_go
     #[arg(value_name = "NAME")]
     pub name: String,
     /// Output folder (created if needed): ir/, rgb/, gt_masks/ (NNNNNN.png from

@@ -169,6 +169,7 @@ fn synth_rejects_bad_names_and_sizes_writing_nothing() {
         "traffic",
         "noisy",
         "cold",
+        "stop_and_go",
     ] {
         assert!(err.contains(name), "{name} not listed: {err}");
     }
