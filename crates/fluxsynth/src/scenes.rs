@@ -613,7 +613,7 @@ fn stop_and_go(sun: Sun) -> SceneSpec {
                     ..Path::straight(280.0, 140.0, LEFT, 1.0)
                 },
                 look: walker([220.0, 130.0, 40.0], [60.0, 60.0, 80.0]),
-                period: 260,
+                period: 300,
             },
             Actor {
                 path: Path {

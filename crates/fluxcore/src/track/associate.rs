@@ -9,7 +9,8 @@ use super::distance::{multi_stage_distance, Match, MatchStage};
 use super::graph::GraphNode;
 use super::kalman::Kalman;
 use super::region::SupportMap;
-use super::types::{Event, EventKind, Observation, Track, TrackedObject};
+use super::stationary::Memory;
+use super::types::{Event, EventKind, Observation, Track, TrackState, TrackedObject};
 use super::ObjectTracker;
 use crate::frame::Rect;
 use crate::segment::FusedEdges;
@@ -231,6 +232,7 @@ impl ObjectTracker {
                     masks: VecDeque::new(),
                     born_from,
                     absorbed: false,
+                    still: Memory::default(),
                 });
                 a.push(self.tracks.len() - 1);
             }
@@ -266,6 +268,7 @@ impl ObjectTracker {
         self.cut_groups(assigned, edges, width, &mut seen);
         self.take_regions(&track_regions, width, &mut seen);
         self.observe(frame, &seen, width);
+        self.hold_stationary(frame, &seen.group_of, edges, width);
         self.record_events(frame, assigned, &seen.group_of);
         self.end_lost_tracks();
     }
@@ -404,6 +407,7 @@ impl ObjectTracker {
                 centroid,
                 area: t.support.area,
                 in_group,
+                state: TrackState::Moving,
             };
             t.observations.push(Observation { frame, object });
             if !in_group && c.revise_window > 0 {

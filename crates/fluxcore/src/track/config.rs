@@ -55,6 +55,23 @@ pub struct TrackConfig {
     pub min_displacement: f32,
     /// Segment filter: tracks whose mean area is smaller (pixels) are dropped by `finish`.
     pub min_mean_area: f32,
+    /// Keep objects that stop (beyond the paper): a track that was seen moving and finds no
+    /// region while its appearance moves at most `stationary_max_speed` stays where it stopped, in
+    /// state [`TrackState::Stationary`](super::TrackState::Stationary), with the mask of
+    /// its appearance there, for as long as a slow background model of the IR (updated
+    /// outside objects at `background_rate`) says it is still there; it continues the
+    /// same track when it moves again (events `stop` and `start`). Off (the paper, and
+    /// `preset = "paper"`), such a track coasts `max_coast` frames and ends.
+    pub stationary: bool,
+    /// Largest speed (pixels per frame) of the appearance of a track that finds no region,
+    /// measured over two frames, at which it is taken to have stopped.
+    pub stationary_max_speed: f64,
+    /// A stopped track stays while its contrast over the background keeps at least this
+    /// fraction of its contrast at the stop, in `(0, 1]`.
+    pub stationary_keep: f32,
+    /// Rate of the background model's running mean per frame, in `(0, 1]` (the first
+    /// frames are averaged faster).
+    pub background_rate: f32,
 }
 
 impl Default for TrackConfig {
@@ -77,6 +94,10 @@ impl Default for TrackConfig {
             min_duration: 8,
             min_displacement: 3.0,
             min_mean_area: 30.0,
+            stationary: true,
+            stationary_max_speed: 0.3,
+            stationary_keep: 0.5,
+            background_rate: 0.02,
         }
     }
 }
@@ -121,6 +142,20 @@ impl TrackConfig {
                     "{name} must be finite and > 0, got {v}"
                 )));
             }
+        }
+        for (name, v) in [
+            ("stationary_keep", self.stationary_keep),
+            ("background_rate", self.background_rate),
+        ] {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(Error::Config(format!("{name} must be in (0, 1], got {v}")));
+            }
+        }
+        if !self.stationary_max_speed.is_finite() || self.stationary_max_speed < 0.0 {
+            return Err(Error::Config(format!(
+                "stationary_max_speed must be finite and >= 0, got {}",
+                self.stationary_max_speed
+            )));
         }
         if self.revise_window > 100_000 {
             return Err(Error::Config(format!(

@@ -20,7 +20,9 @@
 //!    pass from parents through the group to the children (Alg. 4 lines 9–10) for any
 //!    numbers of parents and children.
 //! 4. A track that finds no region coasts on its prediction for up to `max_coast` frames,
-//!    then ends (disappearance).
+//!    then ends (disappearance). With [`TrackConfig::stationary`], a track that stopped
+//!    instead stays where it stopped, in state [`TrackState::Stationary`], for as long as a
+//!    slow background model says that its appearance is still there (`stationary.rs`).
 //!
 //! Ids are final as soon as they are given. [`ObjectTracker::finish`] applies the trajectory
 //! segment filter (too short, too small or too static tracks are dropped, with their events)
@@ -38,6 +40,7 @@
 //! | Correspondence graph, Alg. 4 lines 9–10 | `graph.rs` |
 //! | Region features | `region.rs` |
 //! | Kalman filter | `kalman.rs` |
+//! | Stopped objects (beyond the paper): background model, held masks, stop/start | `stationary.rs` |
 //! | Offline, at [`ObjectTracker::finish`]: group births backward pass, segment filter | `revise.rs` |
 //!
 //! The cluster watershed floods the fused edge map `g_F` of the segmentation (Section IV);
@@ -54,6 +57,7 @@ pub mod watershed;
 mod associate;
 mod config;
 mod revise;
+mod stationary;
 mod types;
 
 use ndarray::{Array2, ArrayView2};
@@ -63,7 +67,9 @@ pub use distance::{multi_stage_distance, DistanceParams, Match, MatchStage};
 pub use graph::{CorrespondenceGraph, GraphEdge, GraphEventKind, GraphNode, TrajectorySegment};
 pub use kalman::Kalman;
 pub use region::{Region, RegionExtractor, SupportMap};
-pub use types::{Event, EventKind, Observation, TrackedObject, TrackingSummary, Trajectory};
+pub use types::{
+    Event, EventKind, Observation, TrackState, TrackedObject, TrackingSummary, Trajectory,
+};
 
 use crate::edges::{check_inputs, EdgeIndicators};
 use crate::error::{Error, Result};
@@ -112,6 +118,7 @@ pub struct ObjectTracker {
     cluster: ClusterScratch,
     cut: Vec<u32>,
     frame: Option<u64>,
+    background: stationary::Background,
 }
 
 impl ObjectTracker {
@@ -137,6 +144,7 @@ impl ObjectTracker {
             cluster: ClusterScratch::default(),
             cut: Vec::new(),
             frame: None,
+            background: stationary::Background::default(),
         })
     }
 
@@ -177,6 +185,7 @@ impl ObjectTracker {
         self.events.clear();
         self.objects.clear();
         self.frame = None;
+        self.background = stationary::Background::default();
     }
 
     /// Tracks frame `frame` (indices must increase by one from the first): `labels` is its

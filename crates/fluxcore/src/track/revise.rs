@@ -7,7 +7,7 @@ use super::cluster::{cut_cluster, Projection};
 use super::kalman::Kalman;
 use super::region::{Region, SupportMap};
 use super::types::{
-    Event, EventKind, Observation, Track, TrackedObject, TrackingSummary, Trajectory,
+    Event, EventKind, Observation, Track, TrackState, TrackedObject, TrackingSummary, Trajectory,
 };
 use super::ObjectTracker;
 
@@ -207,6 +207,7 @@ impl ObjectTracker {
                 centroid,
                 area: p.area,
                 in_group: true,
+                state: TrackState::Moving,
             };
             out.revised.push((f, object(a.id, &parts[0], ma)));
             out.added.push(Observation {

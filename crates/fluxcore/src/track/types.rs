@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::kalman::Kalman;
 use super::region::SupportMap;
+use super::stationary::Memory;
 use crate::frame::Rect;
 
 /// An object of one frame, as the tracker reports it.
@@ -21,6 +22,32 @@ pub struct TrackedObject {
     pub area: usize,
     /// Whether it is a member of a merged group this frame.
     pub in_group: bool,
+    /// Whether it moves (its pixels are this frame's motion region) or stands still (its
+    /// pixels are the mask held since it stopped; see [`TrackConfig::stationary`]).
+    ///
+    /// [`TrackConfig::stationary`]: super::TrackConfig::stationary
+    pub state: TrackState,
+}
+
+/// Whether a tracked object moves or stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrackState {
+    /// Seen in the motion regions of the frame (or coasting on its prediction).
+    #[default]
+    Moving,
+    /// Stopped: no motion, but its appearance is still where it stopped.
+    Stationary,
+}
+
+impl TrackState {
+    /// Lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TrackState::Moving => "moving",
+            TrackState::Stationary => "stationary",
+        }
+    }
 }
 
 /// One frame of a trajectory.
@@ -53,6 +80,10 @@ pub enum EventKind {
     Merge,
     /// Objects of a group are apart again (the first frame they are).
     Split,
+    /// A moving object stopped and stands still (its first stationary frame).
+    Stop,
+    /// A stationary object moves again (its first moving frame after the stop).
+    Start,
 }
 
 impl EventKind {
@@ -63,6 +94,8 @@ impl EventKind {
             EventKind::Disappearance => "disappearance",
             EventKind::Merge => "merge",
             EventKind::Split => "split",
+            EventKind::Stop => "stop",
+            EventKind::Start => "start",
         }
     }
 }
@@ -112,6 +145,8 @@ pub(super) struct Track {
     pub(super) born_from: Option<u64>,
     /// Taken into an older track as one of its pieces; ends without an event.
     pub(super) absorbed: bool,
+    /// What the stationary stage remembers of it (see `stationary.rs`).
+    pub(super) still: Memory,
 }
 
 impl Track {

@@ -1,0 +1,426 @@
+//! Objects that stop (beyond the paper, [`TrackConfig::stationary`]).
+//!
+//! The flux tensor sees motion only: a person who stops fades out of `FGM` within a few
+//! frames, and the paper's tracker coasts, then ends the track. Here a slow per-pixel
+//! background model of the IR, updated only where no object is (so that a stopped object
+//! does not fade into it), tells whether a track's appearance is still where it stopped:
+//!
+//! - **Stop.** A track that finds no region, was seen moving (at least `min_duration`
+//!   frames, `min_displacement` pixels from where it started) gets a *held mask*: the
+//!   pixels connected to those of its recent masks where the IR differs from the
+//!   background by more than [`CONTRAST_SIGMAS`] noise sigmas. When that mask covers at
+//!   least half of its recent area, its contrast (mean of `IR - background` over the mask,
+//!   minus the same over a ring around it, which cancels a change of the camera's offset)
+//!   is clear, and its centroid moved at most `stationary_max_speed` pixels per frame since
+//!   the previous frame's try (the Kalman speed says nothing: motion dies abruptly), the
+//!   track stops in the frame of that try: event `Stop`, state
+//!   [`TrackState::Stationary`], its filter restarted at rest on the mask's centroid.
+//! - **Standing.** Every frame the track finds no region, the contrast of the held mask is
+//!   measured again; while at least `stationary_keep` of the contrast at the stop is left,
+//!   the track is reported with its held mask (no coasting limit). When it is not, the
+//!   track coasts as any other and ends after `max_coast` frames: an object that left
+//!   without being seen leaving leaves no ghost behind.
+//! - **Start.** When a region takes the track alone again (motion at its place) and covers
+//!   at least half of the held mask, the same track moves on: event `Start`. A smaller
+//!   region there (the first moving limbs, noise) is not a start: the track is reported with
+//!   its held mask.
+//!
+//! Things that were never seen moving (hot lamps, warm windows) never become tracks: tracks
+//! are born from motion regions only, and a track must have moved to stop.
+
+use std::collections::VecDeque;
+
+use ndarray::ArrayView2;
+
+use super::kalman::Kalman;
+use super::region::SupportMap;
+use super::types::{Event, EventKind, Observation, TrackState, TrackedObject};
+use super::ObjectTracker;
+use crate::dispatch;
+use crate::frame::{FrameView, Pixel, Rect};
+use crate::segment::FusedEdges;
+
+/// A pixel belongs to a stopped object when its IR differs from the background by more
+/// than this many noise sigmas.
+pub const CONTRAST_SIGMAS: f32 = 3.0;
+/// Masks of the last frames a track was seen alone in, for its held mask.
+const RECENT: usize = 4;
+/// Width of the ring around a held mask whose IR is the reference of its contrast, pixels.
+const RING: usize = 3;
+/// Fewest pixels a held mask and its ring need.
+const MIN_PIXELS: usize = 8;
+
+/// A slow per-pixel model of the IR background (the running mean of the frames, updated
+/// only at pixels no object covers), and the sensor's noise measured on it.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Background {
+    mean: Vec<f32>,
+    height: usize,
+    width: usize,
+    /// Frames seen so far (the first ones are averaged at once).
+    frames: u32,
+    /// Mean absolute difference of the frame and the model outside objects, times
+    /// `sqrt(pi / 2)`: the noise's standard deviation (and the model's error).
+    sigma: f32,
+}
+
+impl Background {
+    /// Model value at image index `i`.
+    #[inline]
+    fn at(&self, i: usize) -> f32 {
+        self.mean[i]
+    }
+
+    /// Folds the frame into the model outside objects (`ids == 0`) at rate `rate` (faster
+    /// in the first frames: a running average).
+    fn update<T: Pixel>(&mut self, ir: ArrayView2<'_, T>, ids: &[u32], rate: f32) {
+        let (h, w) = ir.dim();
+        if self.mean.len() != h * w || self.height != h || self.width != w {
+            self.mean = ir.iter().map(|v| v.to_f32()).collect();
+            (self.height, self.width, self.frames, self.sigma) = (h, w, 1, 0.0);
+            return;
+        }
+        self.frames = self.frames.saturating_add(1);
+        let a = rate.max(1.0 / self.frames as f32);
+        let (mut dev, mut n) = (0.0f64, 0usize);
+        for ((m, v), &id) in self.mean.iter_mut().zip(ir.iter()).zip(ids) {
+            if id == 0 {
+                let d = v.to_f32() - *m;
+                dev += f64::from(d.abs());
+                n += 1;
+                *m += a * d;
+            }
+        }
+        if n > 0 {
+            self.sigma = (dev / n as f64 * (std::f64::consts::PI / 2.0).sqrt()) as f32;
+        }
+    }
+
+    /// The smallest IR difference from the background that marks an object's pixel.
+    fn threshold(&self) -> f32 {
+        (CONTRAST_SIGMAS * self.sigma).max(f32::EPSILON)
+    }
+}
+
+/// What the stationary stage remembers of one track.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Memory {
+    /// Moving or standing.
+    pub(super) state: TrackState,
+    /// Masks of the last frames it was seen alone in.
+    recent: VecDeque<SupportMap>,
+    /// The mask held while it stands.
+    held: SupportMap,
+    held_centroid: (f64, f64),
+    /// Contrast of the held mask at the stop.
+    contrast: f32,
+    /// Where it seemed to stand the last frame it found no region while moving.
+    candidate: Option<Candidate>,
+}
+
+/// A held mask found in one frame, to be confirmed in the next.
+#[derive(Debug, Clone)]
+struct Candidate {
+    frame: u64,
+    mask: SupportMap,
+    centroid: (f64, f64),
+}
+
+/// Mean of `IR - background` over a mask minus the same over a ring around it (ring pixels
+/// of other objects, `ids != 0` but not `own`, left out); `None` when either has too few
+/// pixels.
+fn contrast(
+    mask: &SupportMap,
+    ir: FrameView<'_>,
+    bg: &Background,
+    ids: &[u32],
+    own: u32,
+) -> Option<f32> {
+    let (h, w) = (bg.height, bg.width);
+    let r = mask.rect;
+    let outer = r.expand_clipped(RING, h, w);
+    let (mut si, mut ni, mut so, mut no) = (0.0f64, 0usize, 0.0f64, 0usize);
+    for y in outer.y0..outer.y1 {
+        for x in outer.x0..outer.x1 {
+            let i = y * w + x;
+            let d = f64::from(ir.value(y, x) - bg.at(i));
+            if mask.contains(y as i64, x as i64) {
+                si += d;
+                ni += 1;
+            } else if ids[i] == 0 || ids[i] == own {
+                so += d;
+                no += 1;
+            }
+        }
+    }
+    (ni >= MIN_PIXELS && no >= MIN_PIXELS).then(|| (si / ni as f64 - so / no as f64) as f32)
+}
+
+/// The object's pixels where it stopped: the pixels connected (4-neighbours) to those of
+/// the union of its recent `masks` where the IR differs from the background by more than
+/// the threshold, with the sign of most of them, within the union's box grown by a quarter
+/// of its size, and not of another object.
+fn held_mask(
+    masks: &VecDeque<SupportMap>,
+    ir: FrameView<'_>,
+    bg: &Background,
+    ids: &[u32],
+    own: u32,
+) -> SupportMap {
+    let mut out = SupportMap::default();
+    let Some(first) = masks.front() else {
+        return out;
+    };
+    let union = masks.iter().fold(first.rect, |r, m| Rect {
+        y0: r.y0.min(m.rect.y0),
+        x0: r.x0.min(m.rect.x0),
+        y1: r.y1.max(m.rect.y1),
+        x1: r.x1.max(m.rect.x1),
+    });
+    let grow = (union.height().max(union.width()) / 4).max(2);
+    let rect = union.expand_clipped(grow, bg.height, bg.width);
+    let (w, tau) = (bg.width, bg.threshold());
+    let diff = |y: usize, x: usize| ir.value(y, x) - bg.at(y * w + x);
+    let free = |i: usize| ids[i] == 0 || ids[i] == own;
+    let (mut warm, mut cold) = (0usize, 0usize);
+    for y in union.y0..union.y1 {
+        for x in union.x0..union.x1 {
+            if masks.iter().any(|m| m.contains(y as i64, x as i64)) {
+                let d = diff(y, x);
+                warm += usize::from(d > tau);
+                cold += usize::from(d < -tau);
+            }
+        }
+    }
+    let sign = if warm >= cold { 1.0 } else { -1.0 };
+    let rw = rect.width();
+    let local = |y: usize, x: usize| (y - rect.y0) * rw + (x - rect.x0);
+    let mut on = vec![false; rect.area()];
+    let mut stack = Vec::new();
+    for y in union.y0..union.y1 {
+        for x in union.x0..union.x1 {
+            let inside = masks.iter().any(|m| m.contains(y as i64, x as i64));
+            if inside && free(y * w + x) && sign * diff(y, x) > tau {
+                on[local(y, x)] = true;
+                stack.push((y, x));
+            }
+        }
+    }
+    while let Some((y, x)) = stack.pop() {
+        let mut visit = |yy: usize, xx: usize| {
+            let l = local(yy, xx);
+            if !on[l] && free(yy * w + xx) && sign * diff(yy, xx) > tau {
+                on[l] = true;
+                stack.push((yy, xx));
+            }
+        };
+        if y > rect.y0 {
+            visit(y - 1, x);
+        }
+        if y + 1 < rect.y1 {
+            visit(y + 1, x);
+        }
+        if x > rect.x0 {
+            visit(y, x - 1);
+        }
+        if x + 1 < rect.x1 {
+            visit(y, x + 1);
+        }
+    }
+    out.fill_from(rect, w, |i| on[local(i / w, i % w)]);
+    out.tighten();
+    out
+}
+
+impl ObjectTracker {
+    /// The stationary stage of one frame (see the module docs), after the observations of
+    /// the moving tracks and before the events; then the background update. Does nothing
+    /// unless [`TrackConfig::stationary`](super::TrackConfig::stationary) is set.
+    pub(super) fn hold_stationary(
+        &mut self,
+        frame: u64,
+        group_of: &[usize],
+        edges: &FusedEdges<'_, '_, '_>,
+        width: usize,
+    ) {
+        if !self.cfg.stationary {
+            return;
+        }
+        let ir = edges.ir();
+        let Some(ids) = self.id_labels.as_slice_mut() else {
+            return; // unreachable: the tracker allocates it in standard layout
+        };
+        let c = self.cfg;
+        let bg = &self.background;
+        let warm = bg.frames >= 2;
+        for (k, t) in self.tracks.iter_mut().enumerate() {
+            if t.absorbed || group_of.get(k).is_some_and(|&g| g != usize::MAX) {
+                continue;
+            }
+            let own = t.id as u32;
+            let seen_now = t.missed == 0 && t.observations.last().is_some_and(|o| o.frame == frame);
+            let m = &mut t.still;
+            if seen_now {
+                if m.state == TrackState::Stationary {
+                    if 2 * t.support.area >= m.held.area {
+                        m.state = TrackState::Moving;
+                        self.events.push(Event {
+                            frame,
+                            kind: EventKind::Start,
+                            ids: vec![t.id],
+                        });
+                    } else {
+                        // Not a start yet: report the held mask instead of the region.
+                        paint(ids, width, &t.support, |v| v == own, 0);
+                        t.observations.pop();
+                        if let Some(i) = self.objects.iter().position(|o| o.id == t.id) {
+                            self.objects.remove(i);
+                        }
+                        t.support.clone_from(&m.held);
+                        t.template.clone_from(&m.held);
+                        t.template_centroid = m.held_centroid;
+                        let o = report(t.id, &m.held, m.held_centroid);
+                        t.observations.push(Observation { frame, object: o });
+                        self.objects.push(o);
+                        paint(ids, width, &m.held, |v| v == 0, own);
+                        continue;
+                    }
+                }
+                m.candidate = None;
+                if m.recent.len() == RECENT {
+                    m.recent.pop_front();
+                }
+                m.recent.push_back(t.support.clone());
+                continue;
+            }
+            if !warm || t.missed == 0 {
+                continue;
+            }
+            match m.state {
+                TrackState::Moving => {
+                    let moved = t.observations.len() >= c.min_duration
+                        && match (t.observations.first(), t.observations.last()) {
+                            (Some(a), Some(b)) => {
+                                let ((x0, y0), (x1, y1)) = (a.object.centroid, b.object.centroid);
+                                (x1 - x0).hypot(y1 - y0) >= f64::from(c.min_displacement)
+                            }
+                            _ => false,
+                        };
+                    if !moved || m.recent.is_empty() {
+                        continue;
+                    }
+                    let held = held_mask(&m.recent, ir, bg, ids, own);
+                    let recent_area = m.recent.iter().map(|r| r.area).max().unwrap_or(0);
+                    let found = held.centroid().filter(|_| 2 * held.area >= recent_area);
+                    let k0 = found.and_then(|_| contrast(&held, ir, bg, ids, own));
+                    let (Some(centroid), Some(k0)) = (found, k0) else {
+                        m.candidate = None;
+                        continue;
+                    };
+                    if k0.abs() <= bg.threshold() {
+                        m.candidate = None;
+                        continue;
+                    }
+                    // Stopped when it stands where it stood in the previous try.
+                    let still = m.candidate.as_ref().is_some_and(|cand| {
+                        let dt = frame.saturating_sub(cand.frame).max(1) as f64;
+                        let (x0, y0) = cand.centroid;
+                        (centroid.0 - x0).hypot(centroid.1 - y0) <= c.stationary_max_speed * dt
+                    });
+                    let Some(cand) = m.candidate.take().filter(|_| still) else {
+                        m.candidate = Some(Candidate {
+                            frame,
+                            mask: held,
+                            centroid,
+                        });
+                        continue;
+                    };
+                    // The last moving frames saw what still moved of it (a leg, an arm): it
+                    // was standing there already.
+                    let near = held.rect.expand_clipped(RING, bg.height, bg.width);
+                    for o in t.observations.iter_mut().rev().take(RECENT) {
+                        let b = o.object.bbox;
+                        let inside = b.y0 >= near.y0
+                            && b.x0 >= near.x0
+                            && b.y1 <= near.y1
+                            && b.x1 <= near.x1;
+                        if o.object.in_group || !inside || 2 * o.object.area >= held.area {
+                            break;
+                        }
+                        o.object = report(t.id, &held, centroid);
+                    }
+                    // The frame of the first try was already standing.
+                    if t.observations.last().is_some_and(|o| o.frame < cand.frame) {
+                        let o = report(t.id, &cand.mask, cand.centroid);
+                        t.observations.push(Observation {
+                            frame: cand.frame,
+                            object: o,
+                        });
+                    }
+                    m.state = TrackState::Stationary;
+                    m.contrast = k0;
+                    m.held = held;
+                    m.held_centroid = centroid;
+                    t.kalman = Kalman::new(
+                        centroid,
+                        (0.0, 0.0),
+                        c.measurement_sigma,
+                        c.measurement_sigma,
+                        c.accel_sigma,
+                    );
+                    self.events.push(Event {
+                        frame: cand.frame,
+                        kind: EventKind::Stop,
+                        ids: vec![t.id],
+                    });
+                }
+                TrackState::Stationary => {
+                    let Some(k1) = contrast(&m.held, ir, bg, ids, own) else {
+                        continue;
+                    };
+                    if k1 * m.contrast.signum() < c.stationary_keep * m.contrast.abs() {
+                        continue;
+                    }
+                    t.kalman.update(m.held_centroid, c.measurement_sigma);
+                }
+            }
+            // Standing: reported with the held mask, not missed.
+            t.missed = 0;
+            t.support.clone_from(&m.held);
+            t.template.clone_from(&m.held);
+            t.template_centroid = m.held_centroid;
+            let o = report(t.id, &m.held, m.held_centroid);
+            t.observations.push(Observation { frame, object: o });
+            self.objects.push(o);
+            paint(ids, width, &m.held, |v| v == 0, own);
+        }
+        let rate = c.background_rate;
+        dispatch!(ir, a => self.background.update(a, ids, rate));
+    }
+}
+
+/// The object reported for a held mask.
+fn report(id: u64, held: &SupportMap, centroid: (f64, f64)) -> TrackedObject {
+    TrackedObject {
+        id,
+        bbox: held.rect,
+        centroid,
+        area: held.area,
+        in_group: false,
+        state: TrackState::Stationary,
+    }
+}
+
+/// Sets the id image to `to` at the mask's pixels whose id passes `when`.
+fn paint(ids: &mut [u32], width: usize, mask: &SupportMap, when: impl Fn(u32) -> bool, to: u32) {
+    let r = mask.rect;
+    let rw = r.width();
+    for y in r.y0..r.y1 {
+        for x in r.x0..r.x1 {
+            let i = y * width + x;
+            if mask.pixels[(y - r.y0) * rw + (x - r.x0)] && when(ids[i]) {
+                ids[i] = to;
+            }
+        }
+    }
+}
