@@ -64,6 +64,9 @@ class TrackedObject:
     in_group : bool
         Whether it is a member of a merged group in this frame (its pixels then come from
         the cluster watershed of Alg. 4).
+    state : str
+        ``"moving"``, or ``"stationary"`` for an object that stopped: it is reported with
+        the mask of its appearance where it stopped (track option ``stationary``).
     """
 
     id: int
@@ -71,6 +74,7 @@ class TrackedObject:
     centroid: tuple[float, float]
     area: int
     in_group: bool
+    state: str = "moving"
 
 
 class Event(NamedTuple):
@@ -79,7 +83,8 @@ class Event(NamedTuple):
     frame: int
     """0-based frame of the event."""
     kind: str
-    """``"appearance"``, ``"disappearance"``, ``"merge"`` or ``"split"``."""
+    """``"appearance"``, ``"disappearance"``, ``"merge"``, ``"split"``, ``"stop"`` (a moving
+    object stands still) or ``"start"`` (it moves again)."""
     ids: tuple[int, ...]
     """The ids involved (the merged or split members)."""
 
@@ -123,7 +128,7 @@ class TrackingResult:
         Only objects that passed the trajectory segment filter are here.
     events : list of Event
         ``(frame, kind, ids)`` named tuples with kind ``"appearance"``, ``"disappearance"``,
-        ``"merge"`` or ``"split"``, in frame order.
+        ``"merge"``, ``"split"``, ``"stop"`` or ``"start"``, in frame order.
     pruned : list of int
         Ids dropped by the segment filter (too short, too small or too static).
     """
@@ -173,6 +178,7 @@ def _object(o: _Object) -> TrackedObject:
         centroid=(float(o.centroid[0]), float(o.centroid[1])),
         area=int(o.area),
         in_group=bool(o.in_group),
+        state=str(o.state),
     )
 
 
@@ -221,7 +227,9 @@ class Tracker:
           Kalman noise ``accel_sigma``, ``measurement_sigma``, ``group_measurement_sigma``,
           ``initial_velocity_sigma``; ``cluster_analysis`` (Alg. 4 on/off),
           ``min_member_fraction``, ``max_fragment_fraction``, ``max_coast``; the segment
-          filter ``min_duration``, ``min_displacement``, ``min_mean_area``.
+          filter ``min_duration``, ``min_displacement``, ``min_mean_area``; objects that
+          stop (beyond the paper) ``stationary`` (on by default, off in the paper),
+          ``stationary_max_speed``, ``stationary_keep``, ``background_rate``.
 
     Examples
     --------

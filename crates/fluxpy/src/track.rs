@@ -76,6 +76,8 @@ pub struct PyObjectRow {
     area: usize,
     /// Whether it is a member of a merged group in this frame.
     in_group: bool,
+    /// "moving" or "stationary" (stopped, reported with the mask held since).
+    state: &'static str,
 }
 
 impl PyObjectRow {
@@ -89,6 +91,7 @@ impl PyObjectRow {
                 centroid: o.centroid,
                 area: o.area,
                 in_group: o.in_group,
+                state: o.state.as_str(),
             },
         )
     }
@@ -141,7 +144,7 @@ pub struct PyTrajectoryRow {
 pub struct PyEventRow {
     /// 0-based frame.
     frame: u64,
-    /// "appearance", "disappearance", "merge" or "split".
+    /// "appearance", "disappearance", "merge", "split", "stop" or "start".
     kind: String,
     /// The ids involved.
     ids: Vec<u64>,

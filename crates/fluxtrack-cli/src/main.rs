@@ -44,7 +44,7 @@ enum Command {
     /// and writes OUT/masks/<ir stem>.png (object masks FGR, 0/255), OUT/motion/<ir
     /// stem>.png (motion masks FGM, 0/255), OUT/tracks.txt (MOTChallenge: frame (1-based),
     /// id, bb_left, bb_top, bb_width, bb_height, 1, -1, -1), OUT/events.json (appearance,
-    /// disappearance, merge, split with frame and ids) and, with --overlays,
+    /// disappearance, merge, split, stop, start with frame and ids) and, with --overlays,
     /// OUT/overlays/<ir stem>.png. IR and RGB files are paired by sorted order. Prints
     /// frames, fps per stage, objects and events.
     Track(track::TrackArgs),

@@ -68,8 +68,8 @@ pub struct TrackSummary {
     pub objects: usize,
     /// Ids dropped by the segment filter.
     pub pruned: usize,
-    /// Events by kind: appearance, disappearance, merge, split.
-    pub events: [usize; 4],
+    /// Events by kind: appearance, disappearance, merge, split, stop, start.
+    pub events: [usize; 6],
     /// The output folder.
     pub out: PathBuf,
 }
@@ -90,11 +90,11 @@ impl std::fmt::Display for TrackSummary {
             fps(self.stages[1]),
             fps(self.stages[2]),
         )?;
-        let [a, d, m, s] = self.events;
+        let [a, d, m, s, stop, start] = self.events;
         write!(
             f,
             "{} objects ({} short tracks dropped); events: {a} appearances, {d} \
-             disappearances, {m} merges, {s} splits; results in {}",
+             disappearances, {m} merges, {s} splits, {stop} stops, {start} starts; results in {}",
             self.objects,
             self.pruned,
             self.out.display()
@@ -511,7 +511,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     )?;
     publish(args, out, &summary)?;
     let t = pipeline.stage_times();
-    let mut events = [0usize; 4];
+    let mut events = [0usize; 6];
     for e in &summary.events {
         events[e.kind as usize] += 1;
     }

@@ -158,7 +158,20 @@ fn record_track(
     rows: &mut Vec<(String, u64)>,
 ) {
     let out = tmp.join(format!("{name}-out"));
-    let mut args = vec!["track", "--ir", s(ir), "--out", s(&out), "--overlays"];
+    // The checksums are the paper's tracker's: without the stationary stage (#18), which
+    // is on by default.
+    let config = tmp.join("paper-track.toml");
+    fs::write(&config, "[track]\nstationary = false\n").unwrap();
+    let mut args = vec![
+        "track",
+        "--ir",
+        s(ir),
+        "--out",
+        s(&out),
+        "--overlays",
+        "--config",
+        s(&config),
+    ];
     if let Some(rgb) = rgb {
         args.extend(["--rgb", s(rgb)]);
     }

@@ -180,6 +180,8 @@ fn events_table(s: &TrackingSummary) -> String {
             "disappearances",
             "merges",
             "splits",
+            "stops",
+            "starts",
         ],
         &[vec![
             "whole pipeline (IR + RGB)".to_string(),
@@ -187,6 +189,8 @@ fn events_table(s: &TrackingSummary) -> String {
             count(EventKind::Disappearance),
             count(EventKind::Merge),
             count(EventKind::Split),
+            count(EventKind::Stop),
+            count(EventKind::Start),
         ]],
     )
 }
@@ -195,7 +199,12 @@ fn events_list(s: &TrackingSummary) -> String {
     let shown: Vec<String> = s
         .events
         .iter()
-        .filter(|e| matches!(e.kind, EventKind::Merge | EventKind::Split))
+        .filter(|e| {
+            matches!(
+                e.kind,
+                EventKind::Merge | EventKind::Split | EventKind::Stop | EventKind::Start
+            )
+        })
         .map(|e| {
             let ids: Vec<String> = e.ids.iter().map(u64::to_string).collect();
             format!(
