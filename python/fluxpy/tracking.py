@@ -64,6 +64,9 @@ class TrackedObject:
     in_group : bool
         Whether it is a member of a merged group in this frame (its pixels then come from
         the cluster watershed of Alg. 4).
+    state : str
+        ``"moving"``, or ``"stationary"`` for an object that stopped: it is reported with
+        the mask of its appearance where it stopped (track option ``stationary``).
     """
 
     id: int
@@ -71,6 +74,7 @@ class TrackedObject:
     centroid: tuple[float, float]
     area: int
     in_group: bool
+    state: str = "moving"
 
 
 class Event(NamedTuple):
@@ -79,7 +83,8 @@ class Event(NamedTuple):
     frame: int
     """0-based frame of the event."""
     kind: str
-    """``"appearance"``, ``"disappearance"``, ``"merge"`` or ``"split"``."""
+    """``"appearance"``, ``"disappearance"``, ``"merge"``, ``"split"``, ``"stop"`` (a moving
+    object stands still) or ``"start"`` (it moves again)."""
     ids: tuple[int, ...]
     """The ids involved (the merged or split members)."""
 
@@ -137,7 +142,7 @@ class TrackingResult:
         Only objects that passed the trajectory segment filter are here.
     events : list of Event
         ``(frame, kind, ids)`` named tuples with kind ``"appearance"``, ``"disappearance"``,
-        ``"merge"`` or ``"split"``, in frame order.
+        ``"merge"``, ``"split"``, ``"stop"`` or ``"start"``, in frame order.
     pruned : list of int
         Ids dropped by the segment filter (too short, too small or too static).
     """
@@ -187,6 +192,7 @@ def _object(o: _Object) -> TrackedObject:
         centroid=(float(o.centroid[0]), float(o.centroid[1])),
         area=int(o.area),
         in_group=bool(o.in_group),
+        state=str(o.state),
     )
 
 
@@ -271,9 +277,10 @@ class Tracker:
           ``min_member_fraction``, ``max_fragment_fraction``, ``max_coast``; the join of
           an object's pieces ``join_fragments``, ``join_min_gap``, ``join_max_gap``,
           ``join_bridge_fraction``, ``join_contrast_sigmas``, ``join_velocity_tolerance``,
-          ``absorb_any_size`` (``join_fragments`` and ``absorb_any_size`` false reproduce
-          the paper's tracker); the segment filter ``min_duration``,
-          ``min_displacement``, ``min_mean_area``.
+          ``absorb_any_size``; objects that stop ``stationary``, ``stationary_max_speed``,
+          ``stationary_keep``, ``background_rate`` (``join_fragments``,
+          ``absorb_any_size`` and ``stationary`` false reproduce the paper's tracker); the
+          segment filter ``min_duration``, ``min_displacement``, ``min_mean_area``.
 
     Examples
     --------

@@ -44,7 +44,7 @@ enum Command {
     /// and writes OUT/masks/<ir stem>.png (object masks FGR, 0/255), OUT/motion/<ir
     /// stem>.png (motion masks FGM, 0/255), OUT/tracks.txt (MOTChallenge: frame (1-based),
     /// id, bb_left, bb_top, bb_width, bb_height, 1, -1, -1), OUT/events.json (appearance,
-    /// disappearance, merge, split with frame and ids) and, with --overlays,
+    /// disappearance, merge, split, stop, start with frame and ids) and, with --overlays,
     /// OUT/overlays/<ir stem>.png. IR and RGB files are paired by sorted order. Prints
     /// frames, fps per stage, objects and events.
     Track(track::TrackArgs),
@@ -76,7 +76,8 @@ enum Command {
     /// background's colour), traffic (vehicles at different speeds and a pedestrian), noisy
     /// (people modestly warmer than the ground, strong IR noise and column pattern), cold
     /// (people hard in IR: torso at the ground's temperature, colder than the ground, a
-    /// contrast fading for a while).
+    /// contrast fading for a while), stop_and_go (people who stand still for 70 to 120
+    /// frames: one walks on, one turns back, one stands next to another).
     /// Writes DIR/ir/, DIR/rgb/, DIR/gt_masks/ (CDnet codes 0/50/170/255), named NNNNNN.png
     /// from 000001, DIR/gt/gt.txt (MOTChallenge: frame, id, bb_left, bb_top, bb_width,
     /// bb_height, conf, class, visibility; 1-based frames, 0-based pixel coordinates,

@@ -87,8 +87,8 @@ pub struct TrackSummary {
     pub objects: usize,
     /// Ids dropped by the segment filter.
     pub pruned: usize,
-    /// Events by kind: appearance, disappearance, merge, split.
-    pub events: [usize; 4],
+    /// Events by kind: appearance, disappearance, merge, split, stop, start.
+    pub events: [usize; 6],
     /// The motion threshold: how it was set, and the range of T and of the noise estimate
     /// over the frames.
     pub motion: MotionRange,
@@ -161,11 +161,11 @@ impl std::fmt::Display for TrackSummary {
             fps(self.stages[2]),
         )?;
         writeln!(f, "{}", self.motion)?;
-        let [a, d, m, s] = self.events;
+        let [a, d, m, s, stop, start] = self.events;
         write!(
             f,
             "{} objects ({} short tracks dropped); events: {a} appearances, {d} \
-             disappearances, {m} merges, {s} splits; results in {}",
+             disappearances, {m} merges, {s} splits, {stop} stops, {start} starts; results in {}",
             self.objects,
             self.pruned,
             self.out.display()
@@ -458,7 +458,7 @@ struct Streamed {
     /// Trajectories handed out (a long one handed out in pieces counts once).
     objects: usize,
     pruned: usize,
-    by_kind: [usize; 4],
+    by_kind: [usize; 6],
     /// Ids handed out while still in view: their next pieces are not new objects.
     in_pieces: std::collections::HashSet<u64>,
 }
@@ -473,7 +473,7 @@ impl Streamed {
             written_events: 0,
             objects: 0,
             pruned: 0,
-            by_kind: [0; 4],
+            by_kind: [0; 6],
             in_pieces: std::collections::HashSet::new(),
         })
     }
@@ -715,7 +715,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         header,
         &mut motion,
     )?;
-    let mut events = [0usize; 4];
+    let mut events = [0usize; 6];
     for e in &summary.events {
         events[e.kind as usize] += 1;
     }

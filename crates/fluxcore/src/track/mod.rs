@@ -20,7 +20,9 @@
 //!    pass from parents through the group to the children (Alg. 4 lines 9–10) for any
 //!    numbers of parents and children.
 //! 4. A track that finds no region coasts on its prediction for up to `max_coast` frames,
-//!    then ends (disappearance).
+//!    then ends (disappearance). With [`TrackConfig::stationary`], a track that stopped
+//!    instead stays where it stopped, in state [`TrackState::Stationary`], for as long as a
+//!    slow background model says that its appearance is still there (`stationary.rs`).
 //!
 //! Ids are final as soon as they are given. [`ObjectTracker::finish`] applies the trajectory
 //! segment filter (too short, too small or too static tracks are dropped, with their events)
@@ -38,6 +40,7 @@
 //! | Correspondence graph, Alg. 4 lines 9–10 | `graph.rs` |
 //! | Region features | `region.rs` |
 //! | Kalman filter | `kalman.rs` |
+//! | Stopped objects (beyond the paper): background model, held masks, stop/start | `stationary.rs` |
 //! | Offline, at [`ObjectTracker::finish`]: group births backward pass, segment filter | `revise.rs` |
 //!
 //! The cluster watershed floods the fused edge map `g_F` of the segmentation (Section IV);
@@ -55,6 +58,7 @@ mod associate;
 mod config;
 mod history;
 mod revise;
+mod stationary;
 mod types;
 
 use ndarray::{Array2, ArrayView2};
@@ -65,7 +69,9 @@ pub use graph::{CorrespondenceGraph, GraphEdge, GraphEventKind, GraphNode, Traje
 pub use history::Retained;
 pub use kalman::Kalman;
 pub use region::{Region, RegionExtractor, SupportMap};
-pub use types::{Event, EventKind, Observation, TrackedObject, TrackingSummary, Trajectory};
+pub use types::{
+    Event, EventKind, Observation, TrackState, TrackedObject, TrackingSummary, Trajectory,
+};
 
 use crate::edges::{check_inputs, EdgeIndicators};
 use crate::error::{Error, Result};
@@ -118,6 +124,7 @@ pub struct ObjectTracker {
     keep_history: bool,
     ended: TrackingSummary,
     history: HistoryScratch,
+    background: stationary::Background,
 }
 
 impl ObjectTracker {
@@ -146,6 +153,7 @@ impl ObjectTracker {
             keep_history: true,
             ended: TrackingSummary::default(),
             history: HistoryScratch::default(),
+            background: stationary::Background::default(),
         })
     }
 
@@ -245,6 +253,7 @@ impl ObjectTracker {
         self.objects.clear();
         self.frame = None;
         self.ended = TrackingSummary::default();
+        self.background = stationary::Background::default();
     }
 
     /// Tracks frame `frame` (indices must increase by one from the first): `labels` is its
