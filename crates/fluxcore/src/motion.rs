@@ -381,7 +381,7 @@ impl ColorMotion {
 
 /// How many noise sigmas a channel's ratio to the background may be off when the spread
 /// of the three ratios is judged: dark channels are noisy ratios.
-const LIGHT_NOISE_SIGMAS: f32 = 3.0;
+const LIGHT_NOISE_SIGMAS: f32 = 1.0;
 
 /// Whether a colour change is one that light alone makes (the module docs).
 struct LightTest {
