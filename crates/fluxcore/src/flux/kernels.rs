@@ -8,7 +8,7 @@
 //! it; why the loops look as they do is in `docs/flux-kernels.md`.
 
 use super::layout::{
-    tile_row_offset, BandScratch, RawFrames, RawLayout, TileColumns, LANES, MAX_NDT,
+    tile_row_offset, BandScratch, MeanBound, RawFrames, RawLayout, TileColumns, LANES, MAX_NDT,
 };
 use crate::dispatch;
 use crate::filters::madd;
@@ -34,9 +34,148 @@ pub(super) struct BandContext<'a> {
     pub(super) inv_box_area: f32,
     pub(super) inv_n_at: f32,
     pub(super) threshold: f32,
-    /// The other energy FIFO slots (only filled when `recompute`).
+    /// n_at, the energy FIFO's length.
+    pub(super) n_at: usize,
+    /// The FIFO slot this frame's energy goes into (its oldest energy).
+    pub(super) slot: usize,
+    /// The other energy FIFO slots, in slot order, for the tile rows whose mean is summed
+    /// exactly ([`mean_is_exact_enough`]).
     pub(super) others: &'a [&'a [f32]],
-    pub(super) recompute: bool,
+    /// True on a stream's first frame: the FIFO and the running mean are all zeros, exact.
+    pub(super) first: bool,
+}
+
+/// The magnitude of `v` as bits that order like `|v|` when compared as integers, NaN above
+/// infinity: the running maxima of the error bounds are integer maxima, which vectorise
+/// and cannot lose a NaN.
+#[inline(always)]
+pub(super) fn magnitude(v: f32) -> u32 {
+    v.to_bits() & 0x7fff_ffff
+}
+
+/// The value of a [`magnitude`] (NaN for NaN).
+#[inline(always)]
+fn magnitude_value(m: u32) -> f64 {
+    f64::from(f32::from_bits(m))
+}
+
+/// Running updates of the temporal mean between exact sums, at most: the bound of
+/// [`mean_is_exact_enough`] then stays below that of a stream whose values never exceed
+/// those of the current window and whose mean was summed exactly every this many frames
+/// (the periodic recompute the detector had before).
+const MEAN_UPDATES: u32 = 64;
+
+/// Running updates of the vertical box sum between exact sums, at most (see
+/// [`col_sum_is_exact_enough`]). A fresh sum costs W row additions instead of two, so this
+/// can be small.
+const COL_SUM_UPDATES: u32 = 32;
+
+/// Whether the running sum, with error at most `(fresh + per_update * updates) u M` (`u`
+/// the unit roundoff, `M` the largest magnitude that entered it: `since`), stays within
+/// `(fresh + per_update * limit) u W` (`W` the largest magnitude in its window after this
+/// update: at least `window`) after one more update. If so the update may run; if not the
+/// sum is recomputed exactly. Both sides hold the same `u`, so it is left out.
+///
+/// After the update the bound is `(fresh + per_update * (updates + 1)) u max(since, new)`,
+/// with `new` the largest magnitude the update adds, and the window's largest magnitude is
+/// at least `max(window, new)`. With `since` no larger than `window` times the factor below
+/// and `updates + 1 <= limit`, both the case `new <= since` and the case `new > since` are
+/// within the tolerance. A non-finite `since` always asks for an exact sum (an infinity or
+/// NaN that has left the window would otherwise stay in the sum).
+#[inline(always)]
+fn running_stays_within(
+    (fresh, per_update, limit): (f64, f64, u32),
+    updates: u32,
+    since: u32,
+    window: u32,
+) -> bool {
+    let since = magnitude_value(since);
+    updates < limit
+        && since.is_finite()
+        && (fresh + per_update * f64::from(updates + 1)) * since
+            <= (fresh + per_update * f64::from(limit)) * magnitude_value(window)
+}
+
+/// Whether a tile row's running temporal mean may take this frame's running update, or must
+/// be summed exactly from the FIFO instead (`ctx.slot` is the slot being replaced).
+///
+/// # The bound
+///
+/// Let `u = f32::EPSILON / 2`, `n = n_at`, `S` the exact mean of the FIFO's values (as
+/// stored) and `t` the running mean. `M` bounds the magnitude of every value in the FIFO at
+/// the last exact sum and of every value added since (`since`); the values an update
+/// removes are among those, and `|S| <= M`.
+///
+/// * Exact sum, `t = fl(fl(sum) * fl(1/n))`: the `n - 1` additions err by at most
+///   `(n - 1) u n M`, the reciprocal and the product by `u` each of `|S|`: `|t - S| <=
+///   (n + 1) u M` (plus terms in `u^2`, covered by counting `n + 2`).
+/// * Running update, `t' = fl(t + fl(fl(new - old) * fl(1/n)))`: `|new - old| <= 2 M`; the
+///   difference, reciprocal and product err by `u` each of the increment, at most
+///   `3 u 2M / n <= 2 u M` for `n >= 3` (for `n = 1` the reciprocal and product are exact:
+///   `2 u M`); the sum errs by `u |t'| <= u (M + err)`. So each update adds at most
+///   `3 u M + u err`, which `4 u M` covers while `err` is small against `M / u` (always,
+///   with at most [`MEAN_UPDATES`] updates).
+///
+/// Hence `|t - S| <= (n + 2 + 4 k) u M` after `k` running updates. Each frame the decision
+/// ([`running_stays_within`]) keeps that below `(n + 2 + 4 MEAN_UPDATES) u M_w`, `M_w`
+/// the largest magnitude in the tile row's current window, whatever came before it: once a
+/// spike, step or saturated pixel has left the window the mean is summed exactly (on that
+/// frame, as the decision comes before the update). The slot maxima are those of the tile
+/// row, so a large value anywhere in it makes the tolerance of the whole row larger; each
+/// pixel's actual error scales with its own values.
+#[inline(always)]
+fn mean_is_exact_enough(ctx: &BandContext<'_>, b: &MeanBound, tile_row: usize) -> bool {
+    let n = ctx.n_at;
+    let maxima = &b.slot_max[tile_row * n..(tile_row + 1) * n];
+    let window = maxima
+        .iter()
+        .enumerate()
+        .filter(|&(s, _)| s != ctx.slot)
+        .fold(0, |m, (_, &v)| m.max(v));
+    let fresh = n as f64 + 2.0;
+    running_stays_within(
+        (fresh, 4.0, MEAN_UPDATES),
+        b.updates[tile_row],
+        b.since[tile_row],
+        window,
+    )
+}
+
+/// Records a tile row's new FIFO row (largest magnitude `new`) in its bound, after a
+/// running update or (`exact`) an exact sum.
+#[inline(always)]
+fn record_mean(ctx: &BandContext<'_>, b: &mut MeanBound, tile_row: usize, new: u32, exact: bool) {
+    let n = ctx.n_at;
+    let maxima = &mut b.slot_max[tile_row * n..(tile_row + 1) * n];
+    maxima[ctx.slot] = new;
+    if exact {
+        b.since[tile_row] = maxima.iter().fold(0, |m, &v| m.max(v));
+        b.updates[tile_row] = 0;
+    } else {
+        b.since[tile_row] = b.since[tile_row].max(new);
+        b.updates[tile_row] += 1;
+    }
+}
+
+/// Whether the running vertical box sum of a tile may take the next row's update `c += a -
+/// b`, or must be summed afresh from the `2r + 1 = W` energy rows of its window, by the
+/// bound of [`running_stays_within`].
+///
+/// # The bound
+///
+/// With `u` the unit roundoff and `M` the largest magnitude of an energy row summed since
+/// the last fresh sum (`since`, the rows added and the ones in the fresh sum):
+/// a fresh sum of `W` rows errs by at most `(W - 1) u W M`; an update by `u M` in the
+/// difference (energies are sums of squares, `|a - b| <= M`) and by `u |c'| <= u (W M +
+/// err)` in the sum: `(W + 1) u M` plus `u err`, which `(W + 2) u M` covers. So after `k`
+/// updates `|c - C| <= (W (W - 1) + 1 + (W + 2) k) u M`, kept below `(W (W - 1) + 1 + (W +
+/// 2) COL_SUM_UPDATES) u M_w` for `M_w` the largest energy in the current window: the
+/// energy of a row does not depend on the rows above its box within the band.
+#[inline(always)]
+fn col_sum_is_exact_enough(n_as: usize, updates: u32, since: u32, window: u32) -> bool {
+    let w = n_as as f64;
+    let fresh = w * (w - 1.0) + 1.0;
+    running_stays_within((fresh, w + 2.0, COL_SUM_UPDATES), updates, since, window)
 }
 
 /// `d1 = sum_k dt1[k] f_k`, `d2 = sum_k dt2[k] f_k` over one row of the n_dt raw frames,
@@ -197,7 +336,8 @@ fn horizontal_blocks<const FMA: bool, const K: usize>(
 }
 
 /// One energy row `I_xt^2 + I_yt^2 + I_tt^2` from the interleaved horizontal-pass rows at
-/// `rows` of `h3`, all three vertical passes in one sweep (one store per pixel).
+/// `rows` of `h3`, all three vertical passes in one sweep (one store per pixel); returns
+/// the row's largest [`magnitude`].
 #[inline(always)]
 fn vertical_energy<const FMA: bool, const K: usize>(
     h3: &[f32],
@@ -205,12 +345,13 @@ fn vertical_energy<const FMA: bool, const K: usize>(
     p: &[f32],
     d: &[f32],
     out: &mut [f32],
-) {
+) -> u32 {
     let len = 3 * out.len();
     let (mut pw, mut dw) = ([0.0f32; K], [0.0f32; K]);
     pw.copy_from_slice(&p[..K]);
     dw.copy_from_slice(&d[..K]);
     let src: [&[f32]; K] = std::array::from_fn(|k| &h3[rows[k]..rows[k] + len]);
+    let mut mx = [0u32; LANES];
     for (b, o) in out.chunks_exact_mut(LANES).enumerate() {
         let (mut ixt, mut iyt, mut itt) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
         for k in 0..K {
@@ -223,8 +364,10 @@ fn vertical_energy<const FMA: bool, const K: usize>(
         }
         for l in 0..LANES {
             o[l] = ixt[l] * ixt[l] + iyt[l] * iyt[l] + itt[l] * itt[l];
+            mx[l] = mx[l].max(magnitude(o[l]));
         }
     }
+    mx.into_iter().fold(0, u32::max)
 }
 
 /// A band's part of the running trace (band-tile order), and of the result's trace
@@ -307,11 +450,11 @@ fn ensure_energy<const FMA: bool>(
         });
         let o = (next_e % e_ring) * stride;
         let out = &mut s.energy[o..o + t.pe];
-        match n_ds {
+        s.energy_max[next_e % e_ring] = match n_ds {
             3 => vertical_energy::<FMA, 3>(&s.h3, &taps, ctx.px, ctx.dx, out),
             5 => vertical_energy::<FMA, 5>(&s.h3, &taps, ctx.px, ctx.dx, out),
             _ => vertical_energy::<FMA, 7>(&s.h3, &taps, ctx.px, ctx.dx, out),
-        }
+        };
         next_e += 1;
     }
     *done = (next_h, next_e);
@@ -336,14 +479,18 @@ fn band_impl<const FMA: bool>(
         .blocks
         .get(y0 / ctx.band_rows)
         .map_or(&[][..], |b| &b[..]);
-    for (&(x0, x1), &raw) in ctx.tiles.iter().zip(blocks) {
+    if ctx.first {
+        s.mean_bound
+            .reset(ctx.tiles.len() * (slot.len() / ctx.w), ctx.n_at);
+    }
+    for (tile, (&(x0, x1), &raw)) in ctx.tiles.iter().zip(blocks).enumerate() {
         let t = TileColumns {
             raw,
             ..TileColumns::new(x0, x1, ctx.w, r, hs)
         };
         tile_impl::<FMA>(
             ctx,
-            &t,
+            (tile, &t),
             y0,
             slot,
             (trace, trace_out.as_deref_mut()),
@@ -361,7 +508,7 @@ fn band_impl<const FMA: bool>(
 #[inline(always)]
 fn tile_impl<const FMA: bool>(
     ctx: &BandContext<'_>,
-    t: &TileColumns,
+    (tile, t): (usize, &TileColumns),
     y0: usize,
     slot: &mut [f32],
     (trace, mut trace_out): TraceRows<'_>,
@@ -401,15 +548,10 @@ fn tile_impl<const FMA: bool>(
     let mut col_sum = std::mem::take(&mut s.col_sum);
     let mut groups = std::mem::take(&mut s.box_groups);
     col_sum.fill(0.0);
-    for j in -(r as isize)..=r as isize {
-        let o = e_row(y0 as isize + j);
-        for (c, &v) in col_sum[cl..cl + t.pe]
-            .iter_mut()
-            .zip(&s.energy[o..o + t.pe])
-        {
-            *c += v;
-        }
-    }
+    // The running vertical box sum's error bound (`col_sum_is_exact_enough`): updates
+    // since its last fresh sum, and the largest energy summed since.
+    let mut col_updates = 0u32;
+    let mut col_since = fresh_col_sum(&mut col_sum[cl..cl + t.pe], s, y0, (r, h, e_ring));
     for i in 0..rows {
         let y = (y0 + i) as isize;
         if let Some(out) = trace_out.as_deref() {
@@ -427,37 +569,57 @@ fn tile_impl<const FMA: bool>(
                 s,
                 copy.as_mut(),
             );
-            let add = e_row(y + r as isize);
-            let sub = e_row(y - r as isize - 1);
-            for ((c, &a), &b) in col_sum[cl..cl + t.pe]
-                .iter_mut()
-                .zip(&s.energy[add..add + t.pe])
-                .zip(&s.energy[sub..sub + t.pe])
-            {
-                *c += a - b;
+            let add = clamp(y + r as isize) % e_ring;
+            let window = (-(r as isize)..=r as isize)
+                .map(|j| s.energy_max[clamp(y + j) % e_ring])
+                .fold(0, u32::max);
+            let since = col_since.max(s.energy_max[add]);
+            if col_sum_is_exact_enough(ctx.n_as, col_updates, since, window) {
+                let (add, sub) = (add * stride, e_row(y - r as isize - 1));
+                for ((c, &a), &b) in col_sum[cl..cl + t.pe]
+                    .iter_mut()
+                    .zip(&s.energy[add..add + t.pe])
+                    .zip(&s.energy[sub..sub + t.pe])
+                {
+                    *c += a - b;
+                }
+                (col_since, col_updates) = (since, col_updates + 1);
+            } else {
+                let c = &mut col_sum[cl..cl + t.pe];
+                c.fill(0.0);
+                col_since = fresh_col_sum(c, s, y0 + i, (r, h, e_ring));
+                col_updates = 0;
             }
         }
         let padded = &mut col_sum[..tw + 2 * r];
         pad_row(padded, cl, t.ne);
         // Horizontal box (times 1/W^2: the W x W average), then the temporal mean
-        // (running, or exact every RECOMPUTE_EVERY frames) and the threshold T.
+        // (running, or exact when its error bound asks for it) and the threshold T.
         let row = i * w + t.x0..i * w + t.x1;
         let tile_row = tile_row_offset(t.x0, tw, rows, i);
         let tile_row = tile_row..tile_row + tw;
         let (slot_row, trace_row) = (&mut slot[tile_row.clone()], &mut trace[tile_row]);
-        let fused = !ctx.recompute
-            && box_update(
+        let bound_row = tile * rows + i;
+        let exact = !mean_is_exact_enough(ctx, &s.mean_bound, bound_row);
+        let fused = if exact {
+            None
+        } else {
+            box_update(
                 padded,
                 ctx.inv_box_area,
                 ctx.inv_n_at,
                 &mut groups,
                 (&mut *slot_row, &mut *trace_row),
                 trace_out.as_deref_mut().map(|o| &mut o[row.clone()]),
-            );
-        if !fused {
+            )
+        };
+        let new_max = if let Some(m) = fused {
+            m
+        } else {
             let row_a = &mut s.row_a[..tw];
             box_row(padded, ctx.inv_box_area, &mut groups, row_a);
-            if ctx.recompute {
+            let new_max = row_a.iter().fold(0, |m, &v| m.max(magnitude(v)));
+            if exact {
                 let off = y0 * w + tile_row_offset(t.x0, tw, rows, i);
                 trace_row.copy_from_slice(row_a);
                 for other in ctx.others {
@@ -478,7 +640,9 @@ fn tile_impl<const FMA: bool>(
             if let Some(out) = trace_out.as_deref_mut() {
                 out[row].copy_from_slice(trace_row);
             }
-        }
+            new_max
+        };
+        record_mean(ctx, &mut s.mean_bound, bound_row, new_max, exact);
         threshold_row(
             trace_row,
             ctx.threshold,
@@ -487,6 +651,28 @@ fn tile_impl<const FMA: bool>(
     }
     s.col_sum = col_sum;
     s.box_groups = groups;
+}
+
+/// Sums the `2r + 1` energy rows of the box around row `y` into `c` (zeroed), in order from
+/// the top (`(r, h, e_ring)`: the box's half side, the frame's height, the energy ring's
+/// rows); returns the rows' largest [`magnitude`], the error bound's `since`.
+#[inline(always)]
+fn fresh_col_sum(
+    c: &mut [f32],
+    s: &BandScratch,
+    y: usize,
+    (r, h, e_ring): (usize, usize, usize),
+) -> u32 {
+    let (mut since, n) = (0, c.len());
+    for j in -(r as isize)..=r as isize {
+        let row = (y as isize + j).clamp(0, h as isize - 1) as usize % e_ring;
+        let o = row * s.stride;
+        for (c, &v) in c.iter_mut().zip(&s.energy[o..o + n]) {
+            *c += v;
+        }
+        since = since.max(s.energy_max[row]);
+    }
+    since
 }
 
 /// `out[x] = scale * sum(padded[x..x + W])` with `W = padded.len() - out.len() + 1`: for W
@@ -570,8 +756,9 @@ fn prefetch(data: &[f32]) {
 
 /// The horizontal box of [`box_row`] for the usual W = 9 (sums of three, three of them)
 /// fused with the running temporal mean: `trace += (new - slot) / n_at`, `slot = new`, and
-/// the trace copied to `out` as well; one pass instead of three over the row. Returns false,
-/// having done nothing, for other W (the caller then takes the separate steps).
+/// the trace copied to `out` as well; one pass instead of three over the row. Returns the
+/// largest [`magnitude`] of the new values, or `None`, having done nothing, for other W
+/// (the caller then takes the separate steps).
 #[inline(always)]
 fn box_update(
     padded: &[f32],
@@ -580,22 +767,21 @@ fn box_update(
     groups: &mut [f32],
     (slot, trace): (&mut [f32], &mut [f32]),
     out: Option<&mut [f32]>,
-) -> bool {
+) -> Option<u32> {
     let n = trace.len();
     if padded.len() + 1 - n != 9 || n < LANES {
-        return false;
+        return None;
     }
     let g = &*group_sums(padded, groups);
-    match out {
+    Some(match out {
         Some(out) => update_blocks::<true>(g, scale, inv_n_at, slot, trace, &mut out[..n]),
         None => update_blocks::<false>(g, scale, inv_n_at, slot, trace, &mut []),
-    }
-    true
+    })
 }
 
 /// The second stage of [`box_update`]: `new = scale * (g[x] + g[x + 3] + g[x + 6])` and
 /// the trace update, whole blocks and then the tail one pixel at a time (the update is not
-/// idempotent, so blocks cannot overlap).
+/// idempotent, so blocks cannot overlap); returns the largest [`magnitude`] of `new`.
 #[inline(always)]
 fn update_blocks<const OUT: bool>(
     g: &[f32],
@@ -604,38 +790,49 @@ fn update_blocks<const OUT: bool>(
     slot: &mut [f32],
     trace: &mut [f32],
     out: &mut [f32],
-) {
+) -> u32 {
     let n = trace.len();
     let slot = &mut slot[..n];
     let full = n / LANES * LANES;
     let blocks = slot
         .chunks_exact_mut(LANES)
         .zip(trace.chunks_exact_mut(LANES));
+    let mut mx = [0u32; LANES];
     if OUT {
         for (b, ((sb, tb), ob)) in blocks.zip(out.chunks_exact_mut(LANES)).enumerate() {
-            update_block(&g[b * LANES..], scale, inv_n_at, sb, tb);
+            update_block(&g[b * LANES..], scale, inv_n_at, (sb, tb), &mut mx);
             ob.copy_from_slice(tb);
         }
     } else {
         for (b, (sb, tb)) in blocks.enumerate() {
-            update_block(&g[b * LANES..], scale, inv_n_at, sb, tb);
+            update_block(&g[b * LANES..], scale, inv_n_at, (sb, tb), &mut mx);
         }
     }
+    let mut m = mx.into_iter().fold(0, u32::max);
     for x in full..n {
         let new = (g[x] + g[x + 3] + g[x + 6]) * scale;
         trace[x] += (new - slot[x]) * inv_n_at;
         slot[x] = new;
+        m = m.max(magnitude(new));
         if OUT {
             out[x] = trace[x];
         }
     }
+    m
 }
 
-/// One block of [`update_blocks`], `g` starting at the block. One fixed window of the group
-/// sums, so that the three offset reads need no bounds checks; a function, not a closure,
-/// so that it inherits the caller's target features.
+/// One block of [`update_blocks`], `g` starting at the block; `mx` takes the lanes'
+/// largest [`magnitude`]s of `new`. One fixed window of the group sums, so that the three
+/// offset reads need no bounds checks; a function, not a closure, so that it inherits the
+/// caller's target features.
 #[inline(always)]
-fn update_block(g: &[f32], scale: f32, inv_n_at: f32, sb: &mut [f32], tb: &mut [f32]) {
+fn update_block(
+    g: &[f32],
+    scale: f32,
+    inv_n_at: f32,
+    (sb, tb): (&mut [f32], &mut [f32]),
+    mx: &mut [u32; LANES],
+) {
     let Some(Ok(win)) = g.get(..LANES + 6).map(<&[f32; LANES + 6]>::try_from) else {
         return;
     };
@@ -644,6 +841,7 @@ fn update_block(g: &[f32], scale: f32, inv_n_at: f32, sb: &mut [f32], tb: &mut [
         let new = (g0[l] + g1[l] + g2[l]) * scale;
         tb[l] += (new - sb[l]) * inv_n_at;
         sb[l] = new;
+        mx[l] = mx[l].max(magnitude(new));
     }
 }
 

@@ -35,7 +35,8 @@ pub(super) fn padded_width(w: usize) -> usize {
 /// Longest temporal derivative filter (n_dt).
 pub(super) const MAX_NDT: usize = 7;
 
-/// Scratch of one row band (allocated once per frame size).
+/// Scratch of one row band (allocated once per frame size), and the error bound of its
+/// running temporal mean.
 #[derive(Debug, Default, Clone)]
 pub(super) struct BandScratch {
     /// Temporal derivatives of one row: d_t * I and d2_t * I.
@@ -55,6 +56,39 @@ pub(super) struct BandScratch {
     pub(super) col_sum: AlignedBuf<f32>,
     /// Sums of three neighbours of `col_sum`, the first stage of the horizontal box.
     pub(super) box_groups: AlignedBuf<f32>,
+    /// Largest magnitude (`kernels::magnitude`) of each row of the `energy` ring, for the
+    /// error bound of the running vertical box sum.
+    pub(super) energy_max: Vec<u32>,
+    /// The error bound of the band's running temporal mean; unlike the rest of the scratch
+    /// it lives from frame to frame.
+    pub(super) mean_bound: MeanBound,
+}
+
+/// What the error bound of a band's running temporal mean needs, per tile row (index
+/// `tile * rows + row`): the proof is at `kernels::mean_is_exact_enough`. Sized and
+/// cleared by the kernels on a stream's first frame (the FIFO is then all zeros, the mean
+/// exact).
+#[derive(Debug, Default, Clone)]
+pub(super) struct MeanBound {
+    /// Largest magnitude of each energy FIFO slot's row, `n_at` per tile row.
+    pub(super) slot_max: Vec<u32>,
+    /// Largest magnitude in the FIFO at the last exact mean or added since.
+    pub(super) since: Vec<u32>,
+    /// Running updates since the last exact mean.
+    pub(super) updates: Vec<u32>,
+}
+
+impl MeanBound {
+    /// `tile_rows` tile rows, all exact, over an all-zero FIFO of `n_at` slots (keeps the
+    /// allocation).
+    pub(super) fn reset(&mut self, tile_rows: usize, n_at: usize) {
+        for v in [&mut self.slot_max, &mut self.since, &mut self.updates] {
+            v.clear();
+        }
+        self.slot_max.resize(tile_rows * n_at, 0);
+        self.since.resize(tile_rows, 0);
+        self.updates.resize(tile_rows, 0);
+    }
 }
 
 impl BandScratch {
@@ -70,6 +104,8 @@ impl BandScratch {
             row_a: AlignedBuf::new(widest, 0.0),
             col_sum: AlignedBuf::new(stride + 2 * r, 0.0),
             box_groups: AlignedBuf::new(widest + 2 * r, 0.0),
+            energy_max: vec![0; e_ring],
+            mean_bound: MeanBound::default(),
             stride,
         }
     }

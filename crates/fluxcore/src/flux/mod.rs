@@ -40,8 +40,10 @@
 //! derivatives first: one frame gives two temporal derivative images (`D1 = d_t * I`,
 //! `D2 = d2_t * I`) instead of three spatial ones, and the spatial passes, the squares and
 //! the box average then run band by band on rows that stay in cache. A second FIFO holds the
-//! `n_at` spatially averaged energies for the temporal average, kept as a running mean
-//! (recomputed exactly every `RECOMPUTE_EVERY` frames). Bands run in column tiles, and both
+//! `n_at` spatially averaged energies for the temporal average, kept as a running mean.
+//! Both running sums (the vertical box sum and the temporal mean) carry an error bound and
+//! are summed afresh when it exceeds a few ulps of the largest value in their current
+//! window, so a spike's rounding error does not outlive it (`kernels.rs`). Bands run in column tiles, and both
 //! FIFOs (and the running mean) are stored tile by tile, so that each tile reads its rows
 //! from memory as one run.
 //!
@@ -190,10 +192,6 @@ impl FluxFrameRef<'_> {
         }
     }
 }
-
-/// The running temporal mean is recomputed exactly from the FIFO this often, so that f32
-/// rounding of the running update cannot drift however long the stream.
-const RECOMPUTE_EVERY: usize = 64;
 
 /// Buffers that depend on the frame size.
 #[derive(Debug, Clone)]
@@ -546,14 +544,10 @@ impl FluxTensor {
         };
         let (h, w) = (b.height, b.width);
         let energy_slot = self.energy_count % n_at;
-        let recompute = self.energy_count % RECOMPUTE_EVERY == RECOMPUTE_EVERY - 1;
         let (before, rest) = b.energy.split_at_mut(energy_slot);
         let (current, after) = rest.split_at_mut(1);
-        let others: Vec<&[f32]> = if recompute {
-            before.iter().chain(after.iter()).map(|v| &v[..]).collect()
-        } else {
-            Vec::new()
-        };
+        // For the tile rows whose running mean is summed exactly (kernels.rs decides).
+        let others: Vec<&[f32]> = before.iter().chain(after.iter()).map(|v| &v[..]).collect();
         let ctx = BandContext {
             h,
             w,
@@ -570,8 +564,10 @@ impl FluxTensor {
             inv_box_area: 1.0 / (self.config.n_as * self.config.n_as) as f32,
             inv_n_at: 1.0 / n_at as f32,
             threshold: self.config.threshold,
+            n_at,
+            slot: energy_slot,
             others: &others,
-            recompute,
+            first: self.energy_count == 0,
         };
         let chunk = b.band_rows * w;
         let rows = b.band_rows;

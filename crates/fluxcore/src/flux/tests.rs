@@ -247,3 +247,104 @@ fn config_is_validated() {
         assert!(matches!(FluxTensor::new(cfg), Err(Error::Config(_))));
     }
 }
+
+/// A noisy static scene (mean `mean`, a fixed pseudo-random pattern of +-`amp` per pixel
+/// and frame), `t x h x w`.
+fn noisy(t: usize, h: usize, w: usize, mean: f32, amp: f32) -> Array3<f32> {
+    Array3::from_shape_fn((t, h, w), |(f, y, x)| {
+        let k = (f * 7919 + y * 104_729 + x * 1_299_709) as u32;
+        let k = k.wrapping_mul(2_654_435_761) >> 8;
+        mean + amp * (k as f32 / (1u32 << 24) as f32 * 2.0 - 1.0)
+    })
+}
+
+fn traces_of<'v>(n: usize, frame: impl Fn(usize) -> FrameView<'v>) -> Vec<Array2<f32>> {
+    let mut ft = FluxTensor::new(FluxConfig::default()).unwrap();
+    let mut out: Vec<Array2<f32>> = (0..n)
+        .filter_map(|i| ft.push(frame(i)).unwrap().map(|r| r.trace.to_owned()))
+        .collect();
+    out.extend(ft.flush().into_iter().map(|r| r.trace));
+    out
+}
+
+/// The largest `|a - b| / (1e-4 + 1e-5 |b|)` over the pixels `keep` selects: at most 1
+/// when `a` is within a few ulps of `b` (values near 1 here).
+fn worst(a: &Array2<f32>, b: &Array2<f32>, keep: impl Fn(usize, usize) -> bool) -> f32 {
+    let mut m = 0.0f32;
+    for ((y, x), &v) in a.indexed_iter() {
+        if keep(y, x) {
+            m = m.max((v - b[[y, x]]).abs() / (1e-4 + 1e-5 * b[[y, x]].abs()));
+        }
+    }
+    m
+}
+
+/// Issue #19 item 2: a spike's rounding error must not outlive it, in time (the running
+/// temporal mean) or in space (the running vertical box sum, 64 rows a band here). The
+/// stream with the spike must match the one without wherever the pixel's window (5 frames
+/// and 6 pixels either side) does not hold it.
+#[test]
+fn a_spike_leaves_no_error_outside_its_window() {
+    let (t, h, w) = (100, 256, 64);
+    for (f0, y0, x0, value) in [(70, 10, 30, 1e6f32), (40, 100, 5, 3e7), (20, 200, 60, 1e8)] {
+        let clean = noisy(t, h, w, 100.0, 3.0);
+        let mut spiked = clean.clone();
+        spiked[[f0, y0, x0]] = value;
+        let a = traces_of(t, |i| {
+            FrameView::F32(spiked.index_axis(ndarray::Axis(0), i))
+        });
+        let b = traces_of(t, |i| FrameView::F32(clean.index_axis(ndarray::Axis(0), i)));
+        for (f, (a, b)) in a.iter().zip(&b).enumerate() {
+            let in_time = f.abs_diff(f0) <= 5;
+            let e = worst(a, b, |y, x| {
+                !(in_time && y.abs_diff(y0) <= 6 && x.abs_diff(x0) <= 6)
+            });
+            assert!(
+                e <= 1.0,
+                "spike {value} at frame {f0}: frame {f} off by {e} tolerances"
+            );
+        }
+    }
+}
+
+/// After a step (a region jumping by 5e4 and staying) or a saturated 16-bit pixel has left
+/// the window, the trace equals that of a fresh detector fed only the frames it depends on.
+#[test]
+fn after_a_step_or_saturation_the_trace_is_that_of_a_fresh_detector() {
+    let (t, h, w) = (90, 160, 80);
+    let base = noisy(t, h, w, 1000.0, 3.0);
+    let mut step = base.clone();
+    step.slice_mut(ndarray::s![40.., 50..70, 20..40])
+        .mapv_inplace(|v| v + 5e4);
+    let saturated = base.mapv(|v| v.round() as u16);
+    let mut saturated = saturated;
+    saturated[[30, 20, 30]] = u16::MAX;
+    let step_u16 = step.mapv(|v| v.round() as u16);
+    type Video<'a> = Box<dyn Fn(usize) -> FrameView<'a> + 'a>;
+    let videos: [(&str, usize, Video<'_>); 3] = [
+        (
+            "f32 step",
+            40,
+            Box::new(|i| FrameView::F32(step.index_axis(ndarray::Axis(0), i))),
+        ),
+        (
+            "u16 step",
+            40,
+            Box::new(|i| FrameView::U16(step_u16.index_axis(ndarray::Axis(0), i))),
+        ),
+        (
+            "u16 saturated",
+            30,
+            Box::new(|i| FrameView::U16(saturated.index_axis(ndarray::Axis(0), i))),
+        ),
+    ];
+    for (name, f0, video) in videos {
+        let all = traces_of(t, &video);
+        // Frame f depends on frames f - 5 ..= f + 5; from f0 + 6 on, not on f0.
+        for f in (f0 + 6..t - 5).step_by(3) {
+            let fresh = traces_of(11, |i| video(f - 5 + i));
+            let e = worst(&all[f], &fresh[5], |_, _| true);
+            assert!(e <= 1.0, "{name}: frame {f} off by {e} tolerances");
+        }
+    }
+}
