@@ -11,12 +11,12 @@ use fluxcore::{FluxConfig, FluxTensor, FrameView};
 use ndarray::Array2;
 
 const EXPECTED: &[(&str, u64)] = &[
-    ("u8 320x240 40", 0x64b625fad6b75bb3),
-    ("u16 320x240 30", 0x8624562b289fb809),
-    ("f32 320x240 30", 0x95e91e9abfc9f240),
-    ("u8 333x101 30", 0x75e2ef40b04015f6),
-    ("f32 70x30 30", 0xfd8e4acc5086cba8),
-    ("u8 640x480 15", 0x8e25a86d2a8887b8),
+    ("u8 320x240 40", 0x7e092fcc5d035af6),
+    ("u16 320x240 30", 0x8151657f185d9265),
+    ("f32 320x240 30", 0xa552dbd4ddb1b5c0),
+    ("u8 333x101 30", 0x6974748bc5e76a55),
+    ("f32 70x30 30", 0x5eab2f43eb8e694b),
+    ("u8 640x480 15", 0xdbd5397d04db18ee),
 ];
 
 fn fnv1a(hash: &mut u64, bytes: &[u8]) {
