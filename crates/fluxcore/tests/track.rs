@@ -571,11 +571,12 @@ fn two_tracks_that_separate_across_a_warm_band_still_split() {
 #[test]
 fn the_paper_preset_turns_the_additions_off() {
     let p = TrackConfig::paper();
-    assert!(!p.join_fragments && !p.absorb_any_size);
+    assert!(!p.join_fragments && !p.absorb_any_size && !p.stationary);
     assert_eq!(
         TrackConfig {
             join_fragments: true,
             absorb_any_size: true,
+            stationary: true,
             ..p
         },
         TrackConfig::default()
