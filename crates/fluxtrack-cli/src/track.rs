@@ -564,6 +564,13 @@ fn rgb_inputs(
     Ok(Some(paths))
 }
 
+/// The checked input frames of a run.
+struct Sources<'a> {
+    ir_paths: &'a [PathBuf],
+    rgb_paths: Option<&'a [PathBuf]>,
+    header: Header,
+}
+
 /// Decodes, tracks and writes every frame into the staging folders of `out` (and, with
 /// `--no-history`, what became final into `streamed`).
 fn track_frames(
@@ -571,11 +578,14 @@ fn track_frames(
     pipeline: &mut Pipeline,
     out: &mut Outputs,
     mut streamed: Option<&mut Streamed>,
-    ir_paths: &[PathBuf],
-    rgb_paths: Option<&[PathBuf]>,
-    header: Header,
+    sources: Sources<'_>,
     motion: &mut MotionRange,
 ) -> Result<TrackingSummary> {
+    let Sources {
+        ir_paths,
+        rgb_paths,
+        header,
+    } = sources;
     let progress = io::progress_bar(ir_paths.len() as u64, "track");
     // Backgrounds of the overlays for the frames still in flight.
     let mut backgrounds: VecDeque<Array3<u8>> = VecDeque::new();
@@ -710,9 +720,11 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         &mut pipeline,
         &mut out,
         streamed.as_mut(),
-        &ir_paths,
-        rgb_paths.as_deref(),
-        header,
+        Sources {
+            ir_paths: &ir_paths,
+            rgb_paths: rgb_paths.as_deref(),
+            header,
+        },
         &mut motion,
     )?;
     let mut events = [0usize; 6];
