@@ -260,13 +260,19 @@ class Tracker:
         open or a track stayed open for very long (it then comes in pieces).
     **config
         ``preset`` (``"default"`` or ``"paper"``: exactly the paper's system, IR-only
-        motion and T = 4) and up to three sections, each a dict of one stage's options;
+        motion and T = 4) and up to four sections, each a dict of one stage's options;
         missing options keep the preset's values and unknown ones raise
         :class:`~fluxpy.ConfigError`:
 
         - ``flux``: the options of :class:`fluxpy.FluxTensor` (n_ds, n_dt, n_as, n_at,
           threshold — ``"auto"`` or a number —, noise_factor, closing_radius, fill_holes,
           min_area);
+        - ``motion``: where the motion mask comes from, ``"fused"`` (the default: IR
+          joined by what the colour frames see move, shadows and light changes left out;
+          IR alone without colour frames), ``"ir"`` (the paper) or ``"rgb"``; or a dict
+          with ``source`` and the visible detector's options ``rgb_scale``,
+          ``light_min_ratio``, ``light_max_ratio``, ``max_ratio_spread``,
+          ``background_rate``;
         - ``segment``: the keywords of :class:`fluxpy.Segmenter` (listed with their
           defaults by :meth:`fluxpy.Segmenter.default_config`), or the nested
           ``edges`` / ``contour`` / ``split`` / ``stage`` tables of :attr:`config`);
@@ -286,6 +292,7 @@ class Tracker:
     --------
     >>> t = fluxpy.Tracker(flux={"threshold": 6.0}, track={"max_coast": 5})  # doctest: +SKIP
     >>> paper = fluxpy.Tracker(preset="paper")  # doctest: +SKIP
+    >>> ir_only = fluxpy.Tracker(motion="ir")  # doctest: +SKIP
     >>> live = fluxpy.Tracker(keep_history=False)  # doctest: +SKIP
     """
 

@@ -40,6 +40,28 @@ pub enum MotionSource {
     Fused,
 }
 
+impl MotionSource {
+    /// The names [`FromStr`](std::str::FromStr) takes.
+    pub const NAMES: [&'static str; 3] = ["ir", "rgb", "fused"];
+}
+
+impl std::str::FromStr for MotionSource {
+    type Err = Error;
+
+    /// `ir`, `rgb` or `fused` (case-insensitive); the error lists them.
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "ir" => Ok(MotionSource::Ir),
+            "rgb" => Ok(MotionSource::Rgb),
+            "fused" => Ok(MotionSource::Fused),
+            _ => Err(Error::Config(format!(
+                "motion source must be one of {}, got {s:?}",
+                MotionSource::NAMES.join(", ")
+            ))),
+        }
+    }
+}
+
 /// Options of the visible-light motion and its fusion with IR.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -573,6 +595,19 @@ mod tests {
         // Noise does not make an object's colour light.
         assert!(!noisy.is_light([200.0, 40.0, 40.0], [120.0, 130.0, 140.0]));
         assert!(!noisy.is_light([30.0, 80.0, 35.0], [120.0, 130.0, 140.0]));
+    }
+
+    #[test]
+    fn motion_sources_parse_by_name() {
+        for (name, want) in [
+            ("ir", MotionSource::Ir),
+            ("RGB", MotionSource::Rgb),
+            ("fused", MotionSource::Fused),
+        ] {
+            assert_eq!(name.parse::<MotionSource>().ok(), Some(want));
+        }
+        let err = "both".parse::<MotionSource>().err().map(|e| e.to_string());
+        assert!(err.is_some_and(|e| e.contains("ir, rgb, fused")));
     }
 
     #[test]

@@ -49,7 +49,13 @@ fn config_from_kwargs(d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig>
             match key.as_str() {
                 "preset" => {}
                 "flux" => cfg.flux = section::<FluxConfig>("flux", &v, &cfg.flux)?,
-                "motion" => cfg.motion = section::<MotionConfig>("motion", &v, &cfg.motion)?,
+                // A name alone is the source: motion="ir" | "rgb" | "fused".
+                "motion" => match v.extract::<String>() {
+                    Ok(name) => {
+                        cfg.motion.source = name.parse().map_err(from_core)?;
+                    }
+                    Err(_) => cfg.motion = section::<MotionConfig>("motion", &v, &cfg.motion)?,
+                },
                 "segment" => {
                     let Ok(seg) = v.downcast::<PyDict>() else {
                         return Err(ConfigError::new_err(

@@ -137,6 +137,7 @@ pub fn pipeline_config(path: Option<&Path>, preset: Option<Preset>) -> Result<Pi
 struct PipelineFile {
     preset: Option<Preset>,
     flux: Option<FluxConfig>,
+    motion: Option<fluxcore::MotionConfig>,
     segment: Option<fluxcore::SegmentConfig>,
     track: Option<fluxcore::TrackConfig>,
 }

@@ -15,7 +15,8 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 use fluxcore::{
-    ColorView, FrameOutput, OwnedFrameOutput, Pipeline, Preset, Threshold, TrackingSummary,
+    ColorView, FrameOutput, MotionSource, OwnedFrameOutput, Pipeline, Preset, Threshold,
+    TrackingSummary,
 };
 use ndarray::{Array3, ArrayView2, ArrayView3};
 use rayon::prelude::*;
@@ -57,6 +58,11 @@ pub struct TrackArgs {
     /// in squared input units; overrides the preset and the config file [default: auto]
     #[arg(long, value_name = "auto|T")]
     pub threshold: Option<Threshold>,
+    /// Where the motion mask comes from: `ir`, `rgb` (the colour frames, shadows and light
+    /// changes left out) or `fused` (IR joined by what the colour frames see move);
+    /// overrides the preset and the config file [default: fused; paper preset: ir]
+    #[arg(long, value_name = "ir|rgb|fused")]
+    pub motion: Option<MotionSource>,
     /// Worker threads (0 = one per core)
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
@@ -685,7 +691,15 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     let mut config = pipeline_config(args.config.as_deref(), args.preset)?;
     if let Some(t) = args.threshold {
         config.flux.threshold = t;
-        config.validate()?;
+    }
+    if let Some(m) = args.motion {
+        config.motion.source = m;
+    }
+    config.validate()?;
+    if config.motion.source == MotionSource::Rgb && args.rgb.is_none() {
+        return Err(CliError::Usage(
+            "--motion rgb needs the colour frames (--rgb DIR)".into(),
+        ));
     }
     let mut motion = MotionRange::new(config.flux.threshold);
     let ir_paths = io::list_images(&args.ir)?;

@@ -390,6 +390,49 @@ fn track_rejects_bad_pairs_and_configs_leaving_nothing() {
     assert_eq!(fs::read_to_string(out.join("tracks.txt")).unwrap(), "");
 }
 
+#[test]
+fn track_motion_source_comes_from_the_option_or_the_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 12);
+    let out = tmp.path().join("out");
+    // The visible frames alone need them.
+    let o = track(&scene.join("ir"), None, &out, &["--motion", "rgb"]);
+    assert_fails(&o, &out, &["--motion rgb", "--rgb"]);
+    let o = track(&scene.join("ir"), None, &out, &["--motion", "both"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("ir, rgb, fused"), "{}", stderr(&o));
+    assert!(!out.exists());
+    // A [motion] table is read; its values are checked.
+    let cfg = tmp.path().join("motion.toml");
+    fs::write(&cfg, "[motion]\nrgb_scale = 9\n").unwrap();
+    let o = track(
+        &scene.join("ir"),
+        Some(&scene.join("rgb")),
+        &out,
+        &["--config", cfg.to_str().unwrap()],
+    );
+    assert_fails(&o, &out, &["rgb_scale"]);
+    // IR-only motion from the file equals IR-only motion from the option.
+    fs::write(&cfg, "[motion]\nsource = \"ir\"\n").unwrap();
+    let rgb = scene.join("rgb");
+    assert_ok(&track(
+        &scene.join("ir"),
+        Some(&rgb),
+        &out,
+        &["--config", cfg.to_str().unwrap()],
+    ));
+    let from_file = fs::read(out.join("tracks.txt")).unwrap();
+    let out2 = tmp.path().join("out2");
+    assert_ok(&track(
+        &scene.join("ir"),
+        Some(&rgb),
+        &out2,
+        &["--motion", "ir"],
+    ));
+    assert_eq!(from_file, fs::read(out2.join("tracks.txt")).unwrap());
+}
+
 /// The rows of a `tracks.txt`, sorted by frame and id.
 fn sorted_rows(p: &Path) -> Vec<(u32, u32, f64, f64, f64, f64)> {
     let mut r = mot_rows(p);
@@ -461,7 +504,7 @@ fn track_no_history_writes_the_same_tracks_and_events_streamed() {
 
 #[test]
 fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
-    // Traffic (a fast car leaves early) and a short revision window: the vehicles that
+    // Traffic (a car leaves at about frame 95 of 120) and a short revision window: the vehicles that
     // leave are written while the run goes on.
     let tmp = tempfile::tempdir().unwrap();
     let scene = tmp.path().join("scene");
@@ -471,7 +514,7 @@ fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
         "--out",
         scene.to_str().unwrap(),
         "--frames",
-        "90",
+        "120",
     ]);
     assert_ok(&o);
     let cfg = tmp.path().join("short.toml");

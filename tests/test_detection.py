@@ -1,0 +1,134 @@
+"""Detection on the sensor a user has (issue 17): the automatic threshold, motion from IR
+and visible frames, the paper preset, 16-bit copies of 8-bit sequences."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+import fluxpy
+from fluxpy import synth
+from fluxpy.eval import mot
+
+
+@cache
+def scene(name: str, n_frames: int = 120, seed: int = 0) -> synth.SynthScene:
+    return synth.scene(name, n_frames=n_frames, seed=seed)
+
+
+def scores(result: fluxpy.TrackingResult, sc: synth.SynthScene) -> dict:
+    return mot.score_mot(result.mot_rows(), sc.to_mot())
+
+
+def temporal_noise(sc: synth.SynthScene) -> float:
+    """The IR noise sigma measured on pixels no object ever covers: the standard deviation
+    of frame-to-frame differences over sqrt(2)."""
+    ever = (sc.labels != 0).any(axis=0) | sc.hot_spots
+    d = np.diff(sc.ir.astype(np.float64), axis=0)[:, ~ever]
+    return float(d.std() / np.sqrt(2.0))
+
+
+@pytest.mark.parametrize("name", ["crossing", "noisy"])
+def test_the_noise_estimate_is_the_sensors_noise(name: str) -> None:
+    sc = scene(name, n_frames=40)
+    frames = []
+    det = fluxpy.FluxTensor()
+    for f in sc.ir:
+        r = det.push(f)
+        if r is not None:
+            frames.append(r)
+    frames += det.flush()
+    truth = temporal_noise(sc)
+    est = np.array([f.noise_sigma for f in frames[10:]])
+    # Fixed-pattern noise does not change in time, so it is not in `truth` either.
+    assert np.all(np.abs(est / truth - 1) < 0.25), (truth, est.min(), est.max())
+    thresholds = np.array([f.threshold for f in frames])
+    assert np.all(np.isfinite(thresholds)) and np.all(thresholds > 0)
+
+
+def test_a_fixed_threshold_is_kept_and_the_paper_preset_is_t4() -> None:
+    sc = scene("crossing", n_frames=20)
+    for det, want in [
+        (fluxpy.FluxTensor(threshold=6.0), 6.0),
+        (fluxpy.FluxTensor(preset="paper"), 4.0),
+    ]:
+        out = [det.push(f) for f in sc.ir] + det.flush()
+        got = {r.threshold for r in out if r is not None}
+        assert got == {want}
+    assert fluxpy.FluxTensor(preset="paper").config["threshold"] == 4.0
+    assert fluxpy.FluxTensor().config["threshold"] == "auto"
+
+
+@pytest.mark.parametrize(
+    "frames",
+    [
+        np.full((30, 48, 64), 117, np.uint8),  # a dead sensor
+        np.concatenate([np.zeros((6, 48, 64), np.uint16), np.full((24, 48, 64), 900, np.uint16)]),
+        np.zeros((30, 48, 64), np.float32),
+    ],
+    ids=["constant", "zeros-then-step", "float-zeros"],
+)
+def test_streams_without_noise_give_a_finite_threshold_and_no_motion(frames: np.ndarray) -> None:
+    hot = frames.copy()
+    hot[:, 10, 20] = np.iinfo(hot.dtype).max if hot.dtype != np.float32 else 1e6
+    for video in (frames, hot):
+        det = fluxpy.FluxTensor()
+        out = [det.push(f) for f in video] + det.flush()
+        out = [r for r in out if r is not None]
+        assert len(out) == len(video)
+        for r in out[len(out) // 2 :]:
+            assert np.isfinite(r.threshold) and r.threshold > 0
+            assert np.isfinite(r.noise_sigma)
+            assert not r.mask.any()
+
+
+def test_a_16_bit_copy_gives_the_same_tracks() -> None:
+    sc = scene("crossing")
+    counts = (1000 + 200 * sc.ir.astype(np.uint32)).astype(np.uint16)
+    frames8, res8 = fluxpy.track_video(sc.ir, sc.rgb)
+    frames16, res16 = fluxpy.track_video(counts, sc.rgb)
+    s8, s16 = scores(res8, sc), scores(res16, sc)
+    assert abs(s8["mota"] - s16["mota"]) <= 0.005, (s8, s16)
+    t8 = np.array([f.threshold for f in frames8])
+    t16 = np.array([f.threshold for f in frames16])
+    # T scales with the square of the gain.
+    assert np.allclose(t16 / t8, 200.0**2, rtol=0.05)
+
+
+def test_visible_motion_finds_the_people_ir_misses() -> None:
+    sc = scene("cold")
+    _, fused = fluxpy.track_video(sc.ir, sc.rgb)
+    _, ir_only = fluxpy.track_video(sc.ir, sc.rgb, motion="ir")
+    _, paper = fluxpy.track_video(sc.ir, sc.rgb, preset="paper")
+    s_fused, s_ir, s_paper = scores(fused, sc), scores(ir_only, sc), scores(paper, sc)
+    assert s_fused["mota"] >= 0.9 and s_fused["idf1"] >= 0.9, s_fused
+    assert s_fused["mota"] > s_ir["mota"] + 0.1, (s_fused, s_ir)
+    assert s_fused["mota"] > s_paper["mota"] + 0.5, (s_fused, s_paper)
+
+
+def test_shadows_stay_out_of_the_fused_motion_mask() -> None:
+    sc = scene("shadows")
+    fused, res = fluxpy.track_video(sc.ir, sc.rgb)
+    ir_only, _ = fluxpy.track_video(sc.ir, sc.rgb, motion="ir")
+    shadow = sc.cdnet == synth.CDNET_SHADOW
+    m_fused = np.stack([f.motion_mask for f in fused])
+    m_ir = np.stack([f.motion_mask for f in ir_only])
+    assert m_fused[shadow].mean() <= m_ir[shadow].mean() + 0.02
+    s = scores(res, sc)
+    assert s["mota"] >= 0.95 and s["idf1"] >= 0.95, s
+
+
+def test_motion_names_and_sections_are_checked() -> None:
+    assert fluxpy.Tracker(motion="ir").config["motion"]["source"] == "ir"
+    assert fluxpy.Tracker(motion={"source": "rgb"}).config["motion"]["source"] == "rgb"
+    assert fluxpy.Tracker(preset="paper").config["motion"]["source"] == "ir"
+    with pytest.raises(fluxpy.ConfigError, match="ir, rgb, fused"):
+        fluxpy.Tracker(motion="both")
+    with pytest.raises(fluxpy.ConfigError, match="rgb_scale"):
+        fluxpy.Tracker(motion={"rgb_scale": 9})
+    t = fluxpy.Tracker(motion="rgb")
+    sc = scene("crossing", n_frames=8)
+    with pytest.raises(fluxpy.FluxError, match="rgb"):
+        t.update(sc.ir[0])
