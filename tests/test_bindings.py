@@ -57,8 +57,8 @@ def test_exceptions_raise_catch_and_pickle() -> None:
 
 def test_segment_keywords_come_from_the_rust_config() -> None:
     defaults = fluxpy.Segmenter.default_config()
-    assert len(defaults) == 23
-    assert list(defaults)[:3] == ["sigma", "ir_contrast", "rgb_contrast"]
+    assert len(defaults) == 24
+    assert list(defaults)[:4] == ["sigma", "ir_contrast", "ir_noise_contrast", "rgb_contrast"]
     assert defaults["split"] is True and defaults["fusion"] == "min"
     assert fluxpy.Segmenter().config == defaults
     nested = fluxpy.Tracker().config["segment"]
@@ -74,11 +74,13 @@ def test_none_keywords_take_the_rust_defaults() -> None:
         "n_dt": 5,
         "n_as": 9,
         "n_at": 7,
-        "threshold": 4.0,
+        "threshold": "auto",
         "closing_radius": 2,
         "fill_holes": True,
         "min_area": 20,
+        "noise_factor": 5.0,
     }
+    assert fluxpy.FluxTensor(preset="paper").config["threshold"] == 4.0
     assert fluxpy.Segmenter(c=None).config == fluxpy.Segmenter.default_config()
     a = np.zeros((8, 9), np.uint8)
     a[2:6, 2:7] = 255

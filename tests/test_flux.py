@@ -123,8 +123,10 @@ def test_linear_brightness_change_gives_no_motion() -> None:
 
 
 def test_moving_square_is_detected_where_it_is_in_its_frame() -> None:
+    # The paper's T = 4: on this noiseless video the automatic threshold is the
+    # quantisation floor, and the mask is the whole support of the windows.
     video = moving_square_video(n_frames=20, speed=2)
-    trace, mask = fluxpy.flux_video(video)
+    trace, mask = fluxpy.flux_video(video, preset="paper")
     for t in range(6, 14):
         y0, x0 = square_position(t)
         assert mask[t, y0 + 6, x0 + 6], f"square centre not detected in frame {t}"
@@ -422,8 +424,10 @@ def test_detector_stays_usable_after_errors() -> None:
         ({"n_dt": 9}, "n_dt must be 3, 5 or 7"),
         ({"n_as": 8}, "n_as must be an odd"),
         ({"n_at": 0}, "n_at must be an odd"),
-        ({"threshold": float("nan")}, "threshold must be finite"),
-        ({"threshold": -1.0}, "threshold must be finite and >= 0"),
+        ({"threshold": float("nan")}, 'threshold must be "auto" or a finite number >= 0'),
+        ({"threshold": -1.0}, 'threshold must be "auto" or a finite number >= 0'),
+        ({"threshold": "high"}, "threshold"),
+        ({"noise_factor": 0.0}, "noise_factor"),
     ],
 )
 def test_bad_config(kwargs: dict, match: str) -> None:
