@@ -249,21 +249,26 @@ pub struct PyTracker {
     inner: Pipeline,
 }
 
-#[pymethods]
 impl PyTracker {
-    #[new]
-    #[pyo3(signature = (*, keep_history=true, **config))]
-    fn new(keep_history: bool, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let cfg = config_from_kwargs(config)?;
+    fn build(cfg: PipelineConfig, keep_history: bool) -> PyResult<Self> {
         Ok(PyTracker {
             inner: Pipeline::new(cfg)
                 .map_err(from_core)?
                 .with_keep_history(keep_history),
         })
     }
+}
 
-    /// A tracker configured by a TOML file (tables [flux], [segment.edges],
-    /// [segment.contour], [segment.split], [segment.stage], [track]).
+#[pymethods]
+impl PyTracker {
+    #[new]
+    #[pyo3(signature = (*, keep_history=true, **config))]
+    fn new(keep_history: bool, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        PyTracker::build(config_from_kwargs(config)?, keep_history)
+    }
+
+    /// A tracker configured by a TOML file (tables [flux], [motion], [segment.edges],
+    /// [segment.contour], [segment.split], [segment.stage], [track]; a top-level preset).
     #[staticmethod]
     #[pyo3(signature = (path, *, keep_history=true))]
     fn from_toml(path: std::path::PathBuf, keep_history: bool) -> PyResult<Self> {
@@ -280,11 +285,7 @@ impl PyTracker {
                 e.to_string().trim_start_matches("invalid configuration: ")
             ))
         })?;
-        Ok(PyTracker {
-            inner: Pipeline::new(cfg)
-                .map_err(from_core)?
-                .with_keep_history(keep_history),
-        })
+        PyTracker::build(cfg, keep_history)
     }
 
     /// Whether the whole history is kept until finish (False: bounded, for endless streams).

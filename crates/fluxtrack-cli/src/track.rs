@@ -94,7 +94,7 @@ pub struct TrackSummary {
     /// Ids dropped by the segment filter.
     pub pruned: usize,
     /// Events by kind: appearance, disappearance, merge, split, stop, start.
-    pub events: [usize; 6],
+    pub events: EventCounts,
     /// The motion threshold: how it was set, and the range of T and of the noise estimate
     /// over the frames.
     pub motion: MotionRange,
@@ -454,6 +454,15 @@ pub(crate) fn mot_text(s: &TrackingSummary) -> String {
     out
 }
 
+/// Events by kind, indexed by `EventKind as usize` (`Start` is the last kind).
+pub type EventCounts = [usize; fluxcore::EventKind::Start as usize + 1];
+
+fn count_events(counts: &mut EventCounts, events: &[fluxcore::Event]) {
+    for e in events {
+        counts[e.kind as usize] += 1;
+    }
+}
+
 /// With `--no-history`: `tracks.txt` and `events.json` written as trajectories become final,
 /// and the counts of the summary.
 struct Streamed {
@@ -464,7 +473,7 @@ struct Streamed {
     /// Trajectories handed out (a long one handed out in pieces counts once).
     objects: usize,
     pruned: usize,
-    by_kind: [usize; 6],
+    by_kind: EventCounts,
     /// Ids handed out while still in view: their next pieces are not new objects.
     in_pieces: std::collections::HashSet<u64>,
 }
@@ -479,7 +488,7 @@ impl Streamed {
             written_events: 0,
             objects: 0,
             pruned: 0,
-            by_kind: [0; 6],
+            by_kind: EventCounts::default(),
             in_pieces: std::collections::HashSet::new(),
         })
     }
@@ -504,8 +513,8 @@ impl Streamed {
             });
             text.push_str(&event_line(e, names));
             self.written_events += 1;
-            self.by_kind[e.kind as usize] += 1;
         }
+        count_events(&mut self.by_kind, &s.events);
         self.events.write_all(text.as_bytes())?;
         for t in &s.trajectories {
             let open = visible.iter().any(|o| o.id == t.id);
@@ -741,10 +750,8 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         },
         &mut motion,
     )?;
-    let mut events = [0usize; 6];
-    for e in &summary.events {
-        events[e.kind as usize] += 1;
-    }
+    let mut events = EventCounts::default();
+    count_events(&mut events, &summary.events);
     let (mut objects, mut pruned) = (summary.trajectories.len(), summary.pruned.len());
     if let Some(st) = &streamed {
         // `summary` was streamed too.
