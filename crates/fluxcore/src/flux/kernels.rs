@@ -10,6 +10,7 @@
 use super::layout::{
     tile_row_offset, BandScratch, MeanBound, RawFrames, RawLayout, TileColumns, LANES, MAX_NDT,
 };
+use crate::aligned::AlignedBuf;
 use crate::dispatch;
 use crate::filters::madd;
 use crate::morphology::packed_words;
@@ -38,9 +39,9 @@ pub(super) struct BandContext<'a> {
     pub(super) n_at: usize,
     /// The FIFO slot this frame's energy goes into (its oldest energy).
     pub(super) slot: usize,
-    /// The other energy FIFO slots, in slot order, for the tile rows whose mean is summed
-    /// exactly ([`mean_is_exact_enough`]).
-    pub(super) others: &'a [&'a [f32]],
+    /// The other energy FIFO slots, those before `slot` and those after it, in slot order,
+    /// for the tile rows whose mean is summed exactly ([`mean_is_exact_enough`]).
+    pub(super) others: (&'a [AlignedBuf<f32>], &'a [AlignedBuf<f32>]),
     /// True on a stream's first frame: the FIFO and the running mean are all zeros, exact.
     pub(super) first: bool,
 }
@@ -622,7 +623,7 @@ fn tile_impl<const FMA: bool>(
             if exact {
                 let off = y0 * w + tile_row_offset(t.x0, tw, rows, i);
                 trace_row.copy_from_slice(row_a);
-                for other in ctx.others {
+                for other in ctx.others.0.iter().chain(ctx.others.1) {
                     for (t, &v) in trace_row.iter_mut().zip(&other[off..off + tw]) {
                         *t += v;
                     }

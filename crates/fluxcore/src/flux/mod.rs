@@ -609,8 +609,6 @@ impl FluxTensor {
         let energy_slot = self.energy_count % n_at;
         let (before, rest) = b.energy.split_at_mut(energy_slot);
         let (current, after) = rest.split_at_mut(1);
-        // For the tile rows whose running mean is summed exactly (kernels.rs decides).
-        let others: Vec<&[f32]> = before.iter().chain(after.iter()).map(|v| &v[..]).collect();
         let produce = self.energy_count + 1 >= n_at;
         // The automatic threshold of a result is the level of the results before it; the
         // first result of a stream has none yet and is cut once its own trace is known.
@@ -639,7 +637,8 @@ impl FluxTensor {
             threshold,
             n_at,
             slot: energy_slot,
-            others: &others,
+            // For the tile rows whose running mean is summed exactly (kernels.rs decides).
+            others: (&*before, &*after),
             first: self.energy_count == 0,
         };
         let chunk = b.band_rows * w;
