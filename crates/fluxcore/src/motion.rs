@@ -161,6 +161,10 @@ pub struct ColorMotion {
     /// Running-mean background, `H x W x 3`, row-major.
     background: Vec<[f32; 3]>,
     fused: Array2<bool>,
+    /// Row-major copies of the IR mask and of `rgb_mask` for [`fuse`](ColorMotion::fuse)
+    /// when they are not in standard layout (kept between frames, so no allocation then).
+    ir_rows: Vec<bool>,
+    seen_rows: Vec<bool>,
     morph: MorphScratch,
     /// `T` and noise of the visible detector's latest result.
     stats: (f32, f32),
@@ -197,6 +201,8 @@ impl ColorMotion {
             tail: VecDeque::new(),
             background: Vec::new(),
             fused: Array2::from_elem((0, 0), false),
+            ir_rows: Vec::new(),
+            seen_rows: Vec::new(),
             morph: MorphScratch::default(),
             stats: (0.0, 0.0),
             frames: 0,
@@ -333,21 +339,8 @@ impl ColorMotion {
         let source = self.cfg.source;
         let s = self.cfg.rgb_scale;
         let seen_width = self.rgb_mask.dim().1;
-        let (ir_owned, seen_owned);
-        let ir = match ir_mask.as_slice() {
-            Some(m) => m,
-            None => {
-                ir_owned = ir_mask.as_standard_layout().into_owned();
-                ir_owned.as_slice().unwrap_or(&[])
-            }
-        };
-        let seen_all = match self.rgb_mask.as_slice() {
-            Some(m) => m,
-            None => {
-                seen_owned = self.rgb_mask.as_standard_layout().into_owned();
-                seen_owned.as_slice().unwrap_or(&[])
-            }
-        };
+        let ir = row_major(ir_mask, &mut self.ir_rows);
+        let seen_all = row_major(self.rgb_mask.view(), &mut self.seen_rows);
         let background = &self.background;
         let mut added = 0usize;
         if let Some(fused) = self.fused.as_slice_mut() {
@@ -399,6 +392,17 @@ impl ColorMotion {
         dispatch!(&rgb_t, a => update_background(a, fused.view(), rate, phase, &mut self.background));
         self.fused.view()
     }
+}
+
+/// The values of `m` in row-major order: its own slice in standard layout, else a copy in
+/// `scratch` (which keeps its allocation from call to call).
+fn row_major<'r, 'v: 'r>(m: ArrayView2<'v, bool>, scratch: &'r mut Vec<bool>) -> &'r [bool] {
+    if let Some(rows) = m.to_slice() {
+        return rows;
+    }
+    scratch.clear();
+    scratch.extend(m.iter().copied());
+    scratch
 }
 
 /// How many noise sigmas a channel's ratio to the background may be off when the spread
