@@ -292,28 +292,44 @@ struct Back<'a> {
     times: &'a mut StageTimes,
 }
 
-impl Back<'_> {
-    /// [`run`](Back::run), with the result copied out.
-    fn output(
-        &mut self,
+impl<'a> Back<'a> {
+    /// [`run`](Back::run) with the segmenter told the frame's noise, and the frame's result,
+    /// borrowed from the regions and the tracker (both [`Pipeline::update`] and
+    /// [`Pipeline::finish`], which copies it out).
+    fn output<'m>(
+        mut self,
         index: u64,
-        mask: ArrayView2<'_, bool>,
+        mask: ArrayView2<'m, bool>,
         ir: FrameView<'_>,
         rgb: Option<ColorView<'_>>,
         motion_stats: MotionStats,
-    ) -> Result<OwnedFrameOutput> {
+    ) -> Result<FrameOutput<'m>>
+    where
+        'a: 'm,
+    {
         self.segmenter.set_ir_noise(motion_stats.noise_sigma);
         let segment_stats = self.run(index, mask, ir, rgb)?;
-        Ok(OwnedFrameOutput {
+        let (regions, tracker): (&'a Array2<u32>, &'a ObjectTracker) = (self.regions, self.tracker);
+        Ok(FrameOutput {
             index,
-            motion: mask.to_owned(),
-            regions: self.regions.clone(),
-            ids: self.tracker.id_labels().to_owned(),
-            objects: self.tracker.objects().to_vec(),
+            motion: mask,
+            regions: regions.view(),
+            ids: tracker.id_labels(),
+            objects: tracker.objects(),
             segment_stats,
             motion_stats,
-            ended: self.tracker.ended().clone(),
+            ended: tracker.ended(),
         })
+    }
+
+    /// The same stages, borrowed again (for one frame of [`Pipeline::finish`]).
+    fn reborrow(&mut self) -> Back<'_> {
+        Back {
+            segmenter: self.segmenter,
+            tracker: self.tracker,
+            regions: self.regions,
+            times: self.times,
+        }
     }
 
     fn run(
@@ -339,6 +355,26 @@ impl Back<'_> {
         self.times.track += t1.elapsed();
         Ok(stats)
     }
+}
+
+/// The IR and colour frames of result `index`, from the rings [`Pipeline::update`] stores
+/// them in.
+fn ring_frames<'r>(
+    ring_ir: &'r [Option<OwnedFrame>],
+    ring_rgb: &'r [Option<OwnedColor>],
+    index: u64,
+) -> Result<(FrameView<'r>, Option<ColorView<'r>>)> {
+    let slot = (index % ring_ir.len() as u64) as usize;
+    let Some(ir) = ring_ir.get(slot).and_then(Option::as_ref) else {
+        return Err(Error::Config(
+            "internal: frame missing from the ring".into(),
+        ));
+    };
+    let rgb = ring_rgb
+        .get(slot)
+        .and_then(Option::as_ref)
+        .map(OwnedColor::view);
+    Ok((ir.view(), rgb))
 }
 
 /// The streaming tracker: IR (and optionally RGB) frames in, tracked objects out.
@@ -534,14 +570,8 @@ impl Pipeline {
         let Some(r) = out else {
             return Ok(None);
         };
-        let back_slot = (r.index % self.ring_ir.len() as u64) as usize;
-        let Some(ir_t) = self.ring_ir[back_slot].as_ref() else {
-            return Err(Error::Config(
-                "internal: frame missing from the ring".into(),
-            ));
-        };
-        let rgb_t = self.ring_rgb[back_slot].as_ref().map(OwnedColor::view);
-        let mut back = Back {
+        let (ir_t, rgb_t) = ring_frames(&self.ring_ir, &self.ring_rgb, r.index)?;
+        let back = Back {
             segmenter: &mut self.segmenter,
             tracker: &mut self.tracker,
             regions: &mut self.regions,
@@ -553,18 +583,8 @@ impl Pipeline {
             _ => r.mask,
         };
         back.times.motion += t1.elapsed();
-        back.segmenter.set_ir_noise(r.noise_sigma);
-        let segment_stats = back.run(r.index, mask, ir_t.view(), rgb_t)?;
-        Ok(Some(FrameOutput {
-            index: r.index,
-            motion: mask,
-            regions: self.regions.view(),
-            ids: self.tracker.id_labels(),
-            objects: self.tracker.objects(),
-            segment_stats,
-            motion_stats: MotionStats::of(&r),
-            ended: self.tracker.ended(),
-        }))
+        back.output(r.index, mask, ir_t, rgb_t, MotionStats::of(&r))
+            .map(Some)
     }
 
     /// Ends the stream: the results of the frames still in flight, then the trajectories
@@ -577,7 +597,6 @@ impl Pipeline {
     pub fn finish(&mut self) -> Result<(Vec<OwnedFrameOutput>, TrackingSummary)> {
         let mut outputs = Vec::new();
         let mut failure = None;
-        let n = self.ring_ir.len() as u64;
         let (ring_ir, ring_rgb) = (&self.ring_ir, &self.ring_rgb);
         let mut back = Back {
             segmenter: &mut self.segmenter,
@@ -597,24 +616,27 @@ impl Pipeline {
             if failure.is_some() {
                 return;
             }
-            let slot = (r.index % n) as usize;
-            let Some(ir_t) = ring_ir[slot].as_ref() else {
-                failure = Some(Error::Config(
-                    "internal: frame missing from the ring".into(),
-                ));
-                return;
+            let (ir_t, rgb_t) = match ring_frames(ring_ir, ring_rgb, r.index) {
+                Ok(frames) => frames,
+                Err(e) => {
+                    failure = Some(e);
+                    return;
+                }
             };
-            let rgb_t = ring_rgb[slot].as_ref().map(OwnedColor::view);
             let stats = MotionStats::of(&r);
             let fused = Instant::now();
-            let output = match (color.as_mut(), rgb_t) {
+            let mask = match (color.as_mut(), rgb_t) {
                 (Some(c), Some(rgb_t)) => {
                     let mask = c.fuse_next(r.mask, rgb_t);
                     motion_time += fused.elapsed();
-                    back.output(r.index, mask, ir_t.view(), Some(rgb_t), stats)
+                    mask
                 }
-                _ => back.output(r.index, r.mask, ir_t.view(), rgb_t, stats),
+                _ => r.mask.reborrow(),
             };
+            let output = back
+                .reborrow()
+                .output(r.index, mask, ir_t, rgb_t, stats)
+                .map(|o| o.to_owned());
             match output {
                 Ok(o) => outputs.push(o),
                 Err(e) => failure = Some(e),
