@@ -7,37 +7,14 @@ use std::collections::BTreeMap;
 use fluxcore::track::{
     Event, EventKind, ObjectTracker, Retained, TrackConfig, TrackedObject, TrackingSummary,
 };
-use fluxcore::{EdgeConfig, EdgeIndicators, FrameView};
+use fluxcore::{EdgeConfig, EdgeIndicators};
 use ndarray::Array2;
 
-const H: usize = 60;
-const W: usize = 120;
-
-/// Rectangles (x, y, w, h) of one frame.
-type Rects = Vec<(i64, i64, i64, i64)>;
+mod common;
+use common::{labels, random_script, track, Rects, H, W};
 
 /// A scripted scene: the rectangles of each frame.
 type Script<'a> = &'a dyn Fn(usize) -> Rects;
-
-/// The label image of `rects`: touching or overlapping rectangles are one region.
-fn labels(rects: &Rects) -> Array2<u32> {
-    let mut mask = Array2::<bool>::from_elem((H, W), false);
-    for &(x, y, w, h) in rects {
-        for yy in y.max(0)..(y + h).min(H as i64) {
-            for xx in x.max(0)..(x + w).min(W as i64) {
-                mask[(yy as usize, xx as usize)] = true;
-            }
-        }
-    }
-    let mut labels = Array2::<u32>::zeros((H, W));
-    fluxcore::morphology::label_components(
-        mask.view(),
-        labels.view_mut(),
-        &mut fluxcore::morphology::MorphScratch::default(),
-    )
-    .unwrap();
-    labels
-}
 
 /// What one run gave: the objects of every frame, what each frame handed out, and `finish`.
 struct Run {
@@ -59,10 +36,7 @@ fn run(n: usize, cfg: TrackConfig, keep: bool, script: impl Fn(usize) -> Rects) 
         retained: Vec::new(),
     };
     for t in 0..n {
-        let l = labels(&script(t));
-        let objects = tracker
-            .update(t as u64, l.view(), FrameView::U8(ir.view()), None, &edges)
-            .unwrap();
+        let objects = track(&mut tracker, t, &labels(&script(t)), &ir, &edges);
         out.objects.push(objects.to_vec());
         let e = tracker.ended();
         if !keep {
@@ -205,53 +179,10 @@ fn bounded_history_hands_out_the_default_result_over_the_frames() {
     assert!(u.events.iter().any(|e| e.kind == EventKind::Split));
 }
 
-/// A small deterministic generator (xorshift).
-struct Rng(u64);
-
-impl Rng {
-    fn below(&mut self, n: u64) -> i64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 % n) as i64
-    }
-}
-
 #[test]
 fn random_scripts_give_the_same_result_in_both_modes() {
     for seed in 1..=16u64 {
-        let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let movers: Vec<[i64; 8]> = (0..6)
-            .map(|_| {
-                [
-                    rng.below(W as u64),
-                    rng.below(H as u64),
-                    rng.below(7) - 3,
-                    rng.below(5) - 2,
-                    3 + rng.below(12),
-                    3 + rng.below(20),
-                    rng.below(60),
-                    rng.below(100),
-                ]
-            })
-            .collect();
-        let flicker = seed % 3 == 0;
-        let script = |t: usize| {
-            let t = t as i64;
-            movers
-                .iter()
-                .filter(|m| t >= m[6] && t < m[6] + m[7] && !(flicker && t % 7 == 3))
-                .map(|m| {
-                    (
-                        m[0] + m[2] * (t - m[6]),
-                        m[1] + m[3] * (t - m[6]),
-                        m[4],
-                        m[5],
-                    )
-                })
-                .collect()
-        };
-        both(200, TrackConfig::default(), script);
+        both(200, TrackConfig::default(), random_script(seed));
     }
 }
 

@@ -2,11 +2,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use fluxcore::track::{EventKind, ObjectTracker, TrackConfig, TrackState, TrackingSummary};
-use fluxcore::{EdgeConfig, EdgeIndicators, FrameView};
+use fluxcore::{EdgeConfig, EdgeIndicators};
 use ndarray::Array2;
 
-const H: usize = 60;
-const W: usize = 120;
+mod common;
+use common::{track, H, W};
+
 /// Width and height of the warm object.
 const OW: usize = 8;
 const OH: usize = 20;
@@ -69,15 +70,7 @@ fn run(n: usize, cfg: TrackConfig, script: impl Fn(usize) -> Frame) -> (Reported
                 }
             }
         }
-        let objects = tracker
-            .update(
-                t as u64,
-                labels.view(),
-                FrameView::U8(ir.view()),
-                None,
-                &edges,
-            )
-            .unwrap();
+        let objects = track(&mut tracker, t, &labels, &ir, &edges);
         out.push(objects.iter().map(|o| (o.id, o.state, o.bbox.x0)).collect());
     }
     (out, tracker.finish())

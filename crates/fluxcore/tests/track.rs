@@ -5,8 +5,8 @@ use fluxcore::track::{EventKind, ObjectTracker, TrackConfig, TrackingSummary};
 use fluxcore::{ColorView, EdgeConfig, EdgeIndicators, Error, FrameView, Pipeline, PipelineConfig};
 use ndarray::{Array2, Array3};
 
-const H: usize = 60;
-const W: usize = 120;
+mod common;
+use common::{labels, random_script, track, Rng, H, W};
 
 /// A rectangle of label `l` with top-left (x, y) and size (w, h).
 fn paint(labels: &mut Array2<u32>, l: u32, x: i64, y: i64, w: i64, h: i64) {
@@ -29,27 +29,7 @@ fn run(
     let ir = Array2::<u8>::from_elem((H, W), 100);
     let mut per_frame = Vec::new();
     for t in 0..n {
-        let mut mask = Array2::<u32>::zeros((H, W));
-        for (x, y, w, h) in script(t) {
-            paint(&mut mask, 1, x, y, w, h);
-        }
-        // Connected components = regions.
-        let mut labels = Array2::<u32>::zeros((H, W));
-        fluxcore::morphology::label_components(
-            mask.mapv(|v| v != 0).view(),
-            labels.view_mut(),
-            &mut fluxcore::morphology::MorphScratch::default(),
-        )
-        .unwrap();
-        let objects = tracker
-            .update(
-                t as u64,
-                labels.view(),
-                FrameView::U8(ir.view()),
-                None,
-                &edges,
-            )
-            .unwrap();
+        let objects = track(&mut tracker, t, &labels(&script(t)), &ir, &edges);
         let mut row: Vec<(u64, f64)> = objects.iter().map(|o| (o.id, o.centroid.0)).collect();
         row.sort_by(|a, b| a.1.total_cmp(&b.1));
         per_frame.push(row);
@@ -329,58 +309,10 @@ fn pipeline_config_reads_toml_and_names_unknown_keys() {
     assert!(err.to_string().contains("gate"), "{err}");
 }
 
-/// A small deterministic generator (xorshift) for the fuzz tests.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: u64) -> i64 {
-        (self.next() % n) as i64
-    }
-}
-
 #[test]
 fn random_scripts_never_panic_and_keep_ids_consistent() {
     for seed in 1..=12u64 {
-        let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        // Up to 6 movers with random speeds, sizes, births and deaths; some touch, some
-        // cross, some flicker.
-        let movers: Vec<[i64; 8]> = (0..6)
-            .map(|_| {
-                [
-                    rng.below(W as u64),
-                    rng.below(H as u64),
-                    rng.below(7) - 3,
-                    rng.below(5) - 2,
-                    3 + rng.below(12),
-                    3 + rng.below(20),
-                    rng.below(60),
-                    rng.below(100),
-                ]
-            })
-            .collect();
-        let flicker = seed % 3 == 0;
-        let script = |t: usize| {
-            let t = t as i64;
-            movers
-                .iter()
-                .filter(|m| t >= m[6] && t < m[6] + m[7] && !(flicker && t % 7 == 3))
-                .map(|m| {
-                    (
-                        m[0] + m[2] * (t - m[6]),
-                        m[1] + m[3] * (t - m[6]),
-                        m[4],
-                        m[5],
-                    )
-                })
-                .collect()
-        };
-        let (frames, summary) = run(120, TrackConfig::default(), script);
+        let (frames, summary) = run(120, TrackConfig::default(), random_script(seed));
         for row in &frames {
             let mut ids: Vec<u64> = row.iter().map(|o| o.0).collect();
             ids.sort_unstable();
@@ -456,16 +388,7 @@ fn run_pieces(
         for (l, x, y, w, h) in script(t) {
             paint(&mut labels, l, x, y, w, h);
         }
-        let frame = ir(t);
-        let objects = tracker
-            .update(
-                t as u64,
-                labels.view(),
-                FrameView::U8(frame.view()),
-                None,
-                &edges,
-            )
-            .unwrap();
+        let objects = track(&mut tracker, t, &labels, &ir(t), &edges);
         let mut row: Vec<(u64, usize, usize)> = objects
             .iter()
             .map(|o| (o.id, o.bbox.x0, o.bbox.x1))
