@@ -10,7 +10,7 @@ use super::cluster::{split_cluster_on, Projection};
 use super::distance::{multi_stage_distance, Match, MatchStage};
 use super::graph::GraphNode;
 use super::kalman::Kalman;
-use super::region::{Region, SupportMap};
+use super::region::{bbox_union, Region, SupportMap};
 use super::stationary::Memory;
 use super::types::{Event, EventKind, Observation, Track, TrackState, TrackedObject};
 use super::ObjectTracker;
@@ -21,11 +21,33 @@ use crate::segment::FusedEdges;
 type Pairs = Vec<(usize, usize, Match)>;
 
 /// How each track was seen this frame, by track index.
+#[derive(Debug, Clone, Default)]
 struct Seen {
     /// Whether it has pixels this frame.
     seen: Vec<bool>,
     /// The region of the merged group it is a member of (`usize::MAX` when none).
     group_of: Vec<usize>,
+}
+
+/// Buffers of the per-frame steps, kept by the tracker so that they are not allocated
+/// again every frame.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Scratch {
+    /// `link_graph`: which regions of the previous and this frame have a link, and the
+    /// box/centroid matches.
+    linked_prev: Vec<bool>,
+    linked_cur: Vec<bool>,
+    loose: Pairs,
+    /// `ranked_pairs`: the pairs with their ranking keys, and without.
+    keyed: Vec<(f32, usize, usize, Match)>,
+    pairs: Pairs,
+    /// `associate`: tracks already given a region.
+    track_done: Vec<bool>,
+    /// `measure`.
+    seen: Seen,
+    /// `join_fragments`: the backgrounds around a pair, and the values of one band.
+    bg: Vec<Background>,
+    values: Vec<f32>,
 }
 
 impl ObjectTracker {
@@ -54,9 +76,14 @@ impl ObjectTracker {
             return nodes;
         }
         let p = self.cfg.distance_params();
-        let mut linked_prev = vec![false; self.prev_regions.len()];
-        let mut linked_cur = vec![false; self.regions.len()];
-        let mut loose = Vec::new();
+        let s = &mut self.scratch;
+        let (linked_prev, linked_cur, loose) =
+            (&mut s.linked_prev, &mut s.linked_cur, &mut s.loose);
+        linked_prev.clear();
+        linked_prev.resize(self.prev_regions.len(), false);
+        linked_cur.clear();
+        linked_cur.resize(self.regions.len(), false);
+        loose.clear();
         for (i, a) in self.prev_regions.iter().enumerate() {
             for (j, b) in self.regions.iter().enumerate() {
                 if let Some(m) =
@@ -73,7 +100,7 @@ impl ObjectTracker {
             }
         }
         loose.sort_by(|a, b| a.2.distance.total_cmp(&b.2.distance));
-        for (i, j, m) in loose {
+        for &(i, j, m) in loose.iter() {
             if !linked_prev[i] && !linked_cur[j] {
                 self.graph.link(self.prev_nodes[i], nodes[j], &m);
                 linked_prev[i] = true;
@@ -92,35 +119,40 @@ impl ObjectTracker {
             t.prev_region = t.region;
             t.region = usize::MAX;
         }
-        let pairs = self.ranked_pairs();
+        let mut s = std::mem::take(&mut self.scratch);
+        self.ranked_pairs(&mut s.keyed, &mut s.pairs);
+        let (pairs, track_done) = (&s.pairs, &mut s.track_done);
         let mut assigned: Vec<Vec<usize>> = vec![Vec::new(); n_regions];
-        let mut track_done = vec![false; self.tracks.len()];
+        track_done.clear();
+        track_done.resize(self.tracks.len(), false);
         // One to one, best first.
-        for &(k, j, _) in &pairs {
+        for &(k, j, _) in pairs {
             if !track_done[k] && assigned[j].is_empty() {
                 assigned[j].push(k);
                 track_done[k] = true;
             }
         }
         // Tracks left over whose prediction overlaps a claimed region join it (merge).
-        for &(k, j, m) in &pairs {
+        for &(k, j, m) in pairs {
             if !track_done[k] && m.stage == MatchStage::Support {
                 assigned[j].push(k);
                 track_done[k] = true;
             }
         }
         self.absorb_pieces(&mut assigned);
-        self.attach_fragments(&pairs, &track_done, &mut assigned);
-        self.start_tracks(&pairs, &track_done, &mut assigned);
+        self.attach_fragments(pairs, track_done, &mut assigned);
+        self.start_tracks(pairs, track_done, &mut assigned);
+        self.scratch = s;
         assigned
     }
 
-    /// `D_MOD` between each predicted track and each region, best first; support matches
-    /// rank by their overlap relative to the larger map, so a small piece inside a
-    /// prediction does not take the track from the whole object.
-    fn ranked_pairs(&self) -> Pairs {
+    /// `D_MOD` between each predicted track and each region, best first, into `pairs`
+    /// (`keyed` is scratch); support matches rank by their overlap relative to the larger
+    /// map, so a small piece inside a prediction does not take the track from the whole
+    /// object.
+    fn ranked_pairs(&self, keyed: &mut Vec<(f32, usize, usize, Match)>, pairs: &mut Pairs) {
         let p = self.cfg.distance_params();
-        let mut keyed: Vec<(f32, usize, usize, Match)> = Vec::new();
+        keyed.clear();
         for (k, t) in self.tracks.iter().enumerate() {
             if t.absorbed {
                 continue; // joined into another track by `join_fragments`
@@ -146,7 +178,8 @@ impl ObjectTracker {
             }
         }
         keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
-        keyed.into_iter().map(|(_, k, j, m)| (k, j, m)).collect()
+        pairs.clear();
+        pairs.extend(keyed.iter().map(|&(_, k, j, m)| (k, j, m)));
     }
 
     /// Tracks younger than `fragment_age` that meet older ones in one region were pieces
@@ -258,10 +291,11 @@ impl ObjectTracker {
     ) {
         self.id_labels.fill(0);
         self.objects.clear();
-        let mut seen = Seen {
-            seen: vec![false; self.tracks.len()],
-            group_of: vec![usize::MAX; self.tracks.len()],
-        };
+        let mut seen = std::mem::take(&mut self.scratch.seen);
+        seen.seen.clear();
+        seen.seen.resize(self.tracks.len(), false);
+        seen.group_of.clear();
+        seen.group_of.resize(self.tracks.len(), usize::MAX);
         // Which tracks each region holds, and the regions of each track (a track may hold
         // a region plus fragments).
         let mut track_regions: Vec<Vec<usize>> = vec![Vec::new(); self.tracks.len()];
@@ -279,6 +313,7 @@ impl ObjectTracker {
         self.hold_stationary(frame, &seen.group_of, edges, width);
         self.record_events(frame, assigned, &seen.group_of);
         self.end_lost_tracks();
+        self.scratch.seen = seen;
     }
 
     /// Cuts every merged group among its members (Alg. 4), or gives each member the whole
@@ -330,13 +365,7 @@ impl ObjectTracker {
                     t.support.tighten();
                     continue;
                 }
-                let cut = &self.cut;
-                let rw = rect.width();
-                t.support.fill_from(rect, width, |i| {
-                    let (y, x) = (i / width, i % width);
-                    cut[(y - rect.y0) * rw + (x - rect.x0)] == m as u32 + 1
-                });
-                t.support.tighten();
+                t.support.fill_from_cut(rect, &self.cut, m as u32 + 1);
                 seen.seen[k] = true;
             }
         }
@@ -355,16 +384,11 @@ impl ObjectTracker {
                 t.support.clone_from(&self.regions[j].support);
             } else {
                 // The union of a region and its fragments.
-                let mut rect = self.regions[regions[0]].bbox;
-                for &j in &regions[1..] {
-                    let b = self.regions[j].bbox;
-                    rect = Rect {
-                        y0: rect.y0.min(b.y0),
-                        x0: rect.x0.min(b.x0),
-                        y1: rect.y1.max(b.y1),
-                        x1: rect.x1.max(b.x1),
-                    };
-                }
+                let rect = regions[1..]
+                    .iter()
+                    .fold(self.regions[regions[0]].bbox, |r, &j| {
+                        bbox_union(&r, &self.regions[j].bbox)
+                    });
                 let regs = &self.regions;
                 t.support.fill_from(rect, width, |i| {
                     let (y, x) = ((i / width) as i64, (i % width) as i64);
@@ -446,18 +470,14 @@ impl ObjectTracker {
 
     /// Appearances, merges, and splits of the previous frame's groups.
     fn record_events(&mut self, frame: u64, assigned: &[Vec<usize>], group_of: &[usize]) {
-        let mut new_ids = Vec::new();
         for t in &self.tracks {
             if t.observations.len() == 1 && t.observations[0].frame == frame && t.missed == 0 {
-                new_ids.push(t.id);
+                self.events.push(Event {
+                    frame,
+                    kind: EventKind::Appearance,
+                    ids: vec![t.id],
+                });
             }
-        }
-        for id in new_ids {
-            self.events.push(Event {
-                frame,
-                kind: EventKind::Appearance,
-                ids: vec![id],
-            });
         }
         for ks in assigned.iter().filter(|ks| ks.len() > 1) {
             let same = ks.iter().all(|&k| {
@@ -531,6 +551,7 @@ impl ObjectTracker {
 
 /// Robust level of the background around a group of regions: the median and the spread
 /// (1.4826 MAD, at least 1 grey level) of each channel (IR, then R, G, B when given).
+#[derive(Debug, Clone)]
 struct Background {
     median: [f32; 4],
     sigma: [f32; 4],
@@ -565,32 +586,39 @@ fn bridge_between(a: &Rect, b: &Rect) -> Option<(Rect, usize, usize)> {
     let oy = a.y1.min(b.y1) as i64 - a.y0.max(b.y0) as i64;
     if oy > 0 && ox <= 0 {
         // Side by side: the gap runs along x.
-        let shared = oy as usize;
-        if 2 * shared < a.height().min(b.height()) {
-            return None;
-        }
-        let rect = Rect {
-            y0: a.y0.max(b.y0),
-            y1: a.y1.min(b.y1),
-            x0: a.x1.min(b.x1),
-            x1: a.x0.max(b.x0),
-        };
-        Some((rect, (-ox) as usize, a.height().max(b.height())))
+        bridge_along_x(a, b, ox, oy)
     } else if ox > 0 && oy <= 0 {
-        // One above the other: the gap runs along y.
-        let shared = ox as usize;
-        if 2 * shared < a.width().min(b.width()) {
-            return None;
-        }
-        let rect = Rect {
-            y0: a.y1.min(b.y1),
-            y1: a.y0.max(b.y0),
-            x0: a.x0.max(b.x0),
-            x1: a.x1.min(b.x1),
-        };
-        Some((rect, (-oy) as usize, a.width().max(b.width())))
+        // One above the other: the gap runs along y, the same with rows and columns swapped.
+        bridge_along_x(&transposed(a), &transposed(b), oy, ox)
+            .map(|(rect, gap, across)| (transposed(&rect), gap, across))
     } else {
         None
+    }
+}
+
+/// [`bridge_between`] for boxes side by side, that share `oy > 0` rows and overlap by
+/// `ox <= 0` columns (minus the gap).
+fn bridge_along_x(a: &Rect, b: &Rect, ox: i64, oy: i64) -> Option<(Rect, usize, usize)> {
+    let shared = oy as usize;
+    if 2 * shared < a.height().min(b.height()) {
+        return None;
+    }
+    let rect = Rect {
+        y0: a.y0.max(b.y0),
+        y1: a.y1.min(b.y1),
+        x0: a.x1.min(b.x1),
+        x1: a.x0.max(b.x0),
+    };
+    Some((rect, (-ox) as usize, a.height().max(b.height())))
+}
+
+/// The box with rows and columns swapped.
+fn transposed(r: &Rect) -> Rect {
+    Rect {
+        y0: r.x0,
+        x0: r.y0,
+        y1: r.x1,
+        x1: r.y1,
     }
 }
 
@@ -643,7 +671,10 @@ impl ObjectTracker {
         let prev_ids = self.previous_ids(h, w);
         let mut parent: Vec<usize> = (0..n).collect();
         let mut joined = false;
-        let mut scratch: Vec<f32> = Vec::new();
+        let (mut bg, mut values) = (
+            std::mem::take(&mut self.scratch.bg),
+            std::mem::take(&mut self.scratch.values),
+        );
         for a in 0..n {
             for b in a + 1..n {
                 let (ra, rb) = (&self.regions[a], &self.regions[b]);
@@ -678,16 +709,13 @@ impl ObjectTracker {
                 if gap as f32 > self.cfg.join_max_gap * across as f32 {
                     continue;
                 }
-                let union = Rect {
-                    y0: ra.bbox.y0.min(rb.bbox.y0),
-                    x0: ra.bbox.x0.min(rb.bbox.x0),
-                    y1: ra.bbox.y1.max(rb.bbox.y1),
-                    x1: ra.bbox.x1.max(rb.bbox.x1),
-                };
-                let bg: Vec<Background> = sides(&union, across, labels.dim())
-                    .iter()
-                    .filter_map(|r| background(labels, ir, rgb, r, &mut scratch))
-                    .collect();
+                let union = bbox_union(&ra.bbox, &rb.bbox);
+                bg.clear();
+                bg.extend(
+                    sides(&union, across, labels.dim())
+                        .iter()
+                        .filter_map(|r| background(labels, ir, rgb, r, &mut values)),
+                );
                 if bg.is_empty() {
                     continue;
                 }
@@ -700,6 +728,7 @@ impl ObjectTracker {
                 }
             }
         }
+        (self.scratch.bg, self.scratch.values) = (bg, values);
         if joined {
             self.merge_regions(&mut parent, w);
         }
@@ -819,12 +848,7 @@ impl ObjectTracker {
             let mut has_rgb = true;
             for &j in &members {
                 let r = &regs[j];
-                rect = Rect {
-                    y0: rect.y0.min(r.bbox.y0),
-                    x0: rect.x0.min(r.bbox.x0),
-                    y1: rect.y1.max(r.bbox.y1),
-                    x1: rect.x1.max(r.bbox.x1),
-                };
+                rect = bbox_union(&rect, &r.bbox);
                 let a = r.area as f64;
                 area += r.area;
                 sx += r.centroid.0 * a;

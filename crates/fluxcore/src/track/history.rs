@@ -29,7 +29,7 @@
 //! events and pruned ids of the default mode, split between the frames and `finish`.
 
 use super::revise::{event_stands, into_trajectory};
-use super::types::{Observation, Track, Trajectory};
+use super::types::{two_mut, Observation, Track, Trajectory};
 use super::ObjectTracker;
 
 /// What bounded history keeps apart for one track.
@@ -101,27 +101,16 @@ fn pair_mut<'a>(
     a: Slot,
     b: Slot,
 ) -> Option<(&'a mut Track, &'a mut Track)> {
-    fn two(v: &mut [Track], i: usize, j: usize) -> Option<(&mut Track, &mut Track)> {
-        if i < j {
-            let (l, r) = v.split_at_mut(j);
-            Some((l.get_mut(i)?, r.get_mut(0)?))
-        } else if j < i {
-            let (l, r) = v.split_at_mut(i);
-            Some((r.get_mut(0)?, l.get_mut(j)?))
-        } else {
-            None
-        }
-    }
     match (a.0, b.0) {
-        (false, false) => two(live, a.1, b.1),
-        (true, true) => two(ended, a.1, b.1),
+        (false, false) => two_mut(live, a.1, b.1),
+        (true, true) => two_mut(ended, a.1, b.1),
         (false, true) => Some((live.get_mut(a.1)?, ended.get_mut(b.1)?)),
         (true, false) => Some((ended.get_mut(a.1)?, live.get_mut(b.1)?)),
     }
 }
 
 /// Moves a track's `head` in front of its observations.
-fn merge_head(t: &mut Track) {
+pub(super) fn merge_head(t: &mut Track) {
     if !t.streamed.head.is_empty() {
         let mut obs = std::mem::take(&mut t.streamed.head);
         obs.append(&mut t.observations);
@@ -299,17 +288,11 @@ impl ObjectTracker {
             }
             let mut t = ended.swap_remove(k);
             merge_head(&mut t);
-            match t.streamed.kept {
-                Some(true) => self.ended.trajectories.push(into_trajectory(t)),
-                Some(false) => {}
-                None => {
-                    if self.keeps(&t.observations) {
-                        self.ended.trajectories.push(into_trajectory(t));
-                    } else {
-                        self.ended.pruned.push(id);
-                        self.forget_id(id);
-                    }
-                }
+            if self.kept(&t) {
+                self.ended.trajectories.push(into_trajectory(t));
+            } else if t.streamed.kept.is_none() {
+                self.ended.pruned.push(id);
+                self.forget_id(id);
             }
         }
     }
@@ -343,38 +326,5 @@ impl ObjectTracker {
                 self.ended.events.push(e);
             }
         }
-    }
-
-    /// [`ObjectTracker::finish`] with bounded history: what is still open, finalized.
-    pub(super) fn finish_open(&mut self) -> super::TrackingSummary {
-        let mut all: Vec<Track> = std::mem::take(&mut self.finished);
-        all.append(&mut self.tracks);
-        for t in &mut all {
-            merge_head(t);
-        }
-        all.sort_by_key(|t| t.id);
-        self.revise_group_births(&mut all);
-        let mut out = super::TrackingSummary::default();
-        for t in all {
-            match t.streamed.kept {
-                Some(true) => out.trajectories.push(into_trajectory(t)),
-                Some(false) => {}
-                None => {
-                    if self.keeps(&t.observations) {
-                        out.trajectories.push(into_trajectory(t));
-                    } else {
-                        out.pruned.push(t.id);
-                    }
-                }
-            }
-        }
-        super::revise::filter_events(
-            std::mem::take(&mut self.events),
-            &out.pruned,
-            &mut out.events,
-        );
-        out.events.sort_by_key(|e| e.frame);
-        self.reset();
-        out
     }
 }

@@ -125,6 +125,7 @@ pub struct ObjectTracker {
     ended: TrackingSummary,
     history: HistoryScratch,
     background: stationary::Background,
+    scratch: associate::Scratch,
 }
 
 impl ObjectTracker {
@@ -154,6 +155,7 @@ impl ObjectTracker {
             ended: TrackingSummary::default(),
             history: HistoryScratch::default(),
             background: stationary::Background::default(),
+            scratch: associate::Scratch::default(),
         })
     }
 
@@ -350,11 +352,12 @@ impl ObjectTracker {
     /// tracks not yet handed out by [`ended`](Self::ended) are here, revised and filtered
     /// the same way.
     pub fn finish(&mut self) -> TrackingSummary {
-        if !self.keep_history {
-            return self.finish_open();
-        }
         let mut all: Vec<Track> = std::mem::take(&mut self.finished);
         all.append(&mut self.tracks);
+        for t in &mut all {
+            // The frames bounded history kept apart (none when the history is kept).
+            history::merge_head(t);
+        }
         all.sort_by_key(|t| t.id);
         self.revise_group_births(&mut all);
         let summary = self.segment_filter(all);

@@ -66,6 +66,18 @@ impl SupportMap {
         }
     }
 
+    /// Rebuilds the map from the pixels of `rect` that a cut (`cut`, row-major over `rect`,
+    /// as [`cut_cluster`](super::cluster::cut_cluster) labels them) gives to `label`,
+    /// shrunk to them.
+    pub(crate) fn fill_from_cut(&mut self, rect: Rect, cut: &[u32], label: u32) {
+        let rw = rect.width();
+        self.fill_from(rect, rect.x1, |i| {
+            let (y, x) = (i / rect.x1, i % rect.x1);
+            cut[(y - rect.y0) * rw + (x - rect.x0)] == label
+        });
+        self.tighten();
+    }
+
     /// Shrinks `rect` to the set pixels (an empty map keeps an empty rect).
     pub fn tighten(&mut self) {
         let r = self.rect;
@@ -115,6 +127,16 @@ impl SupportMap {
             }
         }
         (n > 0).then(|| (sx / n as f64, sy / n as f64))
+    }
+}
+
+/// The smallest box holding both `a` and `b`.
+pub(crate) fn bbox_union(a: &Rect, b: &Rect) -> Rect {
+    Rect {
+        y0: a.y0.min(b.y0),
+        x0: a.x0.min(b.x0),
+        y1: a.y1.max(b.y1),
+        x1: a.x1.max(b.x1),
     }
 }
 

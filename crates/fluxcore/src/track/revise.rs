@@ -9,7 +9,8 @@ use super::cluster::{cut_cluster, Projection};
 use super::kalman::Kalman;
 use super::region::{Region, SupportMap};
 use super::types::{
-    Event, EventKind, Observation, Track, TrackState, TrackedObject, TrackingSummary, Trajectory,
+    shift_to, two_mut, Event, EventKind, Observation, Track, TrackState, TrackedObject,
+    TrackingSummary, Trajectory,
 };
 use super::ObjectTracker;
 
@@ -51,12 +52,6 @@ fn template(t: &Track, from: u64) -> Option<SupportMap> {
         .map(|(_, m)| m.clone())
 }
 
-/// Shift `(dy, dx)` from a mask with centroid `c0` to the filter's position.
-fn shift(k: &Kalman, c0: (f64, f64)) -> (i64, i64) {
-    let (x, y) = k.position();
-    ((y - c0.1).round() as i64, (x - c0.0).round() as i64)
-}
-
 impl ObjectTracker {
     /// The first revision of [`ObjectTracker::finish`]: groups that appeared as one region.
     pub(super) fn revise_group_births(&mut self, all: &mut [Track]) {
@@ -68,16 +63,8 @@ impl ObjectTracker {
             let Some(&a) = all[b].born_from.and_then(|id| index.get(&id)) else {
                 continue;
             };
-            let (ta, tb) = match a.cmp(&b) {
-                std::cmp::Ordering::Less => {
-                    let (l, r) = all.split_at_mut(b);
-                    (&mut l[a], &mut r[0])
-                }
-                std::cmp::Ordering::Greater => {
-                    let (l, r) = all.split_at_mut(a);
-                    (&mut r[0], &mut l[b])
-                }
-                std::cmp::Ordering::Equal => continue,
+            let Some((ta, tb)) = two_mut(all, a, b) else {
+                continue;
             };
             self.revise_pair(ta, tb, false);
         }
@@ -199,11 +186,11 @@ impl ObjectTracker {
             let members = [
                 Projection {
                     template: &birth.ta,
-                    shift: shift(&ka, birth.ca),
+                    shift: shift_to(&ka, birth.ca),
                 },
                 Projection {
                     template: &birth.tb,
-                    shift: shift(&kb, birth.cb),
+                    shift: shift_to(&kb, birth.cb),
                 },
             ];
             region.bbox = mask.rect;
@@ -257,12 +244,7 @@ impl ObjectTracker {
         let rect = region.bbox;
         let mut parts = [SupportMap::default(), SupportMap::default()];
         for (m, part) in parts.iter_mut().enumerate() {
-            let cut = &self.cut;
-            part.fill_from(rect, rect.x1, |i| {
-                let (y, x) = (i / rect.x1, i % rect.x1);
-                cut[(y - rect.y0) * rect.width() + (x - rect.x0)] == m as u32 + 1
-            });
-            part.tighten();
+            part.fill_from_cut(rect, &self.cut, m as u32 + 1);
         }
         Some(parts)
     }
@@ -315,9 +297,10 @@ impl ObjectTracker {
         let mut trajectories = Vec::new();
         let mut pruned = Vec::new();
         for t in all {
-            if self.keeps(&t.observations) {
+            if self.kept(&t) {
                 trajectories.push(into_trajectory(t));
-            } else {
+            } else if t.streamed.kept.is_none() {
+                // (Decided earlier, with bounded history: its id was handed out then.)
                 pruned.push(t.id);
             }
         }
@@ -329,6 +312,14 @@ impl ObjectTracker {
             events,
             pruned,
         }
+    }
+
+    /// Whether the segment filter keeps track `t`: as bounded history decided when it
+    /// handed out its first piece, else by its observations ([`keeps`](Self::keeps)).
+    pub(super) fn kept(&self, t: &Track) -> bool {
+        t.streamed
+            .kept
+            .unwrap_or_else(|| self.keeps(&t.observations))
     }
 
     /// Whether the segment filter keeps a track seen in `obs`: at least `min_duration`
@@ -366,11 +357,7 @@ pub(super) fn into_trajectory(t: Track) -> Trajectory {
 
 /// Appends to `out` the events of `events` without the `pruned` ids (sorted), keeping a merge
 /// or split only while it still joins two objects and any other event while it names one.
-pub(super) fn filter_events(
-    events: impl IntoIterator<Item = Event>,
-    pruned: &[u64],
-    out: &mut Vec<Event>,
-) {
+fn filter_events(events: impl IntoIterator<Item = Event>, pruned: &[u64], out: &mut Vec<Event>) {
     for mut e in events {
         e.ids.retain(|id| pruned.binary_search(id).is_err());
         if event_stands(&e) {

@@ -33,11 +33,11 @@ use std::collections::VecDeque;
 use ndarray::ArrayView2;
 
 use super::kalman::Kalman;
-use super::region::SupportMap;
-use super::types::{Event, EventKind, Observation, TrackState, TrackedObject};
+use super::region::{bbox_union, SupportMap};
+use super::types::{Event, EventKind, Observation, Track, TrackState, TrackedObject};
 use super::ObjectTracker;
 use crate::dispatch;
-use crate::frame::{FrameView, Pixel, Rect};
+use crate::frame::{FrameView, Pixel};
 use crate::segment::FusedEdges;
 
 /// A pixel belongs to a stopped object when its IR differs from the background by more
@@ -171,12 +171,9 @@ fn held_mask(
     let Some(first) = masks.front() else {
         return out;
     };
-    let union = masks.iter().fold(first.rect, |r, m| Rect {
-        y0: r.y0.min(m.rect.y0),
-        x0: r.x0.min(m.rect.x0),
-        y1: r.y1.max(m.rect.y1),
-        x1: r.x1.max(m.rect.x1),
-    });
+    let union = masks
+        .iter()
+        .fold(first.rect, |r, m| bbox_union(&r, &m.rect));
     let grow = (union.height().max(union.width()) / 4).max(2);
     let rect = union.expand_clipped(grow, bg.height, bg.width);
     let (w, tau) = (bg.width, bg.threshold());
@@ -276,13 +273,7 @@ impl ObjectTracker {
                         if let Some(i) = self.objects.iter().position(|o| o.id == t.id) {
                             self.objects.remove(i);
                         }
-                        t.support.clone_from(&m.held);
-                        t.template.clone_from(&m.held);
-                        t.template_centroid = m.held_centroid;
-                        let o = report(t.id, &m.held, m.held_centroid);
-                        t.observations.push(Observation { frame, object: o });
-                        self.objects.push(o);
-                        paint(ids, width, &m.held, |v| v == 0, own);
+                        stand(t, frame, &mut self.objects, ids, width);
                         continue;
                     }
                 }
@@ -384,19 +375,31 @@ impl ObjectTracker {
                     t.kalman.update(m.held_centroid, c.measurement_sigma);
                 }
             }
-            // Standing: reported with the held mask, not missed.
-            t.missed = 0;
-            t.support.clone_from(&m.held);
-            t.template.clone_from(&m.held);
-            t.template_centroid = m.held_centroid;
-            let o = report(t.id, &m.held, m.held_centroid);
-            t.observations.push(Observation { frame, object: o });
-            self.objects.push(o);
-            paint(ids, width, &m.held, |v| v == 0, own);
+            stand(t, frame, &mut self.objects, ids, width);
         }
         let rate = c.background_rate;
         dispatch!(ir, a => self.background.update(a, ids, rate));
     }
+}
+
+/// Standing: the track is reported in `frame` with its held mask (into its observations,
+/// `objects` and the id image), not missed.
+fn stand(
+    t: &mut Track,
+    frame: u64,
+    objects: &mut Vec<TrackedObject>,
+    ids: &mut [u32],
+    width: usize,
+) {
+    let m = &t.still;
+    t.missed = 0;
+    t.support.clone_from(&m.held);
+    t.template.clone_from(&m.held);
+    t.template_centroid = m.held_centroid;
+    let o = report(t.id, &m.held, m.held_centroid);
+    t.observations.push(Observation { frame, object: o });
+    objects.push(o);
+    paint(ids, width, &m.held, |v| v == 0, t.id as u32);
 }
 
 /// The object reported for a held mask.

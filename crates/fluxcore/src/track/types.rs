@@ -155,10 +155,26 @@ pub(super) struct Track {
 impl Track {
     /// Shift `(dy, dx)` from the template to the predicted position.
     pub(super) fn shift(&self) -> (i64, i64) {
-        let (px, py) = self.kalman.position();
-        (
-            (py - self.template_centroid.1).round() as i64,
-            (px - self.template_centroid.0).round() as i64,
-        )
+        shift_to(&self.kalman, self.template_centroid)
+    }
+}
+
+/// Shift `(dy, dx)` from a mask with centroid `c0` to the filter's position.
+pub(super) fn shift_to(k: &Kalman, c0: (f64, f64)) -> (i64, i64) {
+    let (x, y) = k.position();
+    ((y - c0.1).round() as i64, (x - c0.0).round() as i64)
+}
+
+/// Two different elements of `v`, mutably, in the order asked; `None` when `i == j` or
+/// either is out of range.
+pub(super) fn two_mut<T>(v: &mut [T], i: usize, j: usize) -> Option<(&mut T, &mut T)> {
+    if i < j {
+        let (l, r) = v.split_at_mut(j);
+        Some((l.get_mut(i)?, r.get_mut(0)?))
+    } else if j < i {
+        let (l, r) = v.split_at_mut(i);
+        Some((r.get_mut(0)?, l.get_mut(j)?))
+    } else {
+        None
     }
 }
