@@ -141,3 +141,39 @@ def test_motion_names_and_sections_are_checked() -> None:
     sc = scene("crossing", n_frames=8)
     with pytest.raises(fluxpy.FluxError, match="rgb"):
         t.update(sc.ir[0])
+
+
+def regions_matching_people(frames: list[fluxpy.FrameResult], sc: synth.SynthScene) -> float:
+    """Fraction of ground-truth boxes that a region of FGR covers with IoU >= 0.5."""
+    gt = sc.to_mot()
+    found = total = 0
+    for r in frames:
+        labels = r.regions
+        boxes = []
+        for k in range(1, int(labels.max()) + 1):
+            ys, xs = np.nonzero(labels == k)
+            if len(ys):
+                boxes.append((xs.min(), ys.min(), xs.max() + 1 - xs.min(), ys.max() + 1 - ys.min()))
+        for row in gt[gt[:, 0] == r.index + 1]:
+            gx, gy, gw, gh = row[2:6]
+            total += 1
+            for bx, by, bw, bh in boxes:
+                iw = max(0.0, min(gx + gw, bx + bw) - max(gx, bx))
+                ih = max(0.0, min(gy + gh, by + bh) - max(gy, by))
+                if iw * ih / (gw * gh + bw * bh - iw * ih) >= 0.5:
+                    found += 1
+                    break
+    return found / total
+
+
+def test_the_background_hold_keeps_people_whose_ir_edges_drown_in_noise() -> None:
+    # On the noisy scene the contours eat the heads, whose outline shows only weakly in
+    # colour; held by the colour background they stop on them.
+    sc = scene("noisy", n_frames=60)
+    found = {}
+    for hold in (False, True):
+        tracker = fluxpy.Tracker(segment={"stage": {"background_hold": hold}})
+        frames = [r for t in range(60) if (r := tracker.update(sc.ir[t], sc.rgb[t]))]
+        frames += tracker.finish().frames
+        found[hold] = regions_matching_people(frames, sc)
+    assert found[True] > found[False] + 0.25, found

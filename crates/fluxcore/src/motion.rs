@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::dispatch;
 use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrame, FluxTensor, Threshold};
-use crate::frame::{ColorView, FrameView, Pixel, PixelType};
+use crate::frame::{ColorView, FrameView, Pixel, PixelType, Rect};
 use crate::morphology::{postprocess_mask, MorphScratch};
 
 /// Which sensors the motion mask `FGM` comes from.
@@ -160,6 +160,9 @@ pub struct ColorMotion {
     tail: VecDeque<FluxFrame>,
     /// Running-mean background, `H x W x 3`, row-major.
     background: Vec<[f32; 3]>,
+    /// Whether a pixel of the background has been seen outside `FGM` (before, it holds the
+    /// first frame, which may show an object there).
+    known: Vec<bool>,
     fused: Array2<bool>,
     /// Row-major copies of the IR mask and of `rgb_mask` for [`fuse`](ColorMotion::fuse)
     /// when they are not in standard layout (kept between frames, so no allocation then).
@@ -200,6 +203,7 @@ impl ColorMotion {
             rgb_mask: Array2::from_elem((0, 0), false),
             tail: VecDeque::new(),
             background: Vec::new(),
+            known: Vec::new(),
             fused: Array2::from_elem((0, 0), false),
             ir_rows: Vec::new(),
             seen_rows: Vec::new(),
@@ -246,6 +250,7 @@ impl ColorMotion {
         self.tensor.reset();
         self.tail.clear();
         self.background.clear();
+        self.known.clear();
         self.frames = 0;
     }
 
@@ -298,6 +303,30 @@ impl ColorMotion {
         })
     }
 
+    /// What the colour background says of the frame last fused (see [`ColorHold`]); `None`
+    /// before the first fused frame.
+    pub(crate) fn hold(&self) -> Option<ColorHold<'_>> {
+        if self.background.is_empty() {
+            return None;
+        }
+        Some(ColorHold {
+            background: &self.background,
+            known: &self.known,
+            test: self.object_test(),
+        })
+    }
+
+    fn object_test(&self) -> ObjectTest {
+        let noise = self.channel_noise();
+        ObjectTest {
+            light: LightTest::new(&self.cfg, noise),
+            // The background is a running mean, so its own error is small beside the
+            // frame's noise; half a grey level keeps noiseless input from holding on
+            // rounding.
+            min_change: (HOLD_SIGMAS * noise).max(0.5),
+        }
+    }
+
     /// Ends the visible stream: its remaining results wait for [`fuse_next`]'s calls.
     ///
     /// [`fuse_next`]: ColorMotion::fuse_next
@@ -312,11 +341,8 @@ impl ColorMotion {
         ir_mask: ArrayView2<'_, bool>,
         rgb_t: ColorView<'_>,
     ) -> ArrayView2<'_, bool> {
-        if let Some(r) = self.tail.pop_front() {
-            self.stats = (r.threshold, r.noise_sigma);
-            self.rgb_mask = r.mask;
-        }
-        self.fuse(ir_mask, rgb_t)
+        self.fuse_next_in_place(ir_mask, rgb_t);
+        self.fused.view()
     }
 
     /// `FGM` of the frame whose colour frame is `rgb_t` and whose IR mask is `ir_mask`,
@@ -326,6 +352,30 @@ impl ColorMotion {
         ir_mask: ArrayView2<'_, bool>,
         rgb_t: ColorView<'_>,
     ) -> ArrayView2<'_, bool> {
+        self.fuse_in_place(ir_mask, rgb_t);
+        self.fused.view()
+    }
+
+    /// The mask of the frame last fused, and the colour background's [`ColorHold`] test.
+    pub(crate) fn fused_and_hold(&self) -> (ArrayView2<'_, bool>, Option<ColorHold<'_>>) {
+        (self.fused.view(), self.hold())
+    }
+
+    /// [`fuse_next`](ColorMotion::fuse_next), leaving the mask in place.
+    pub(crate) fn fuse_next_in_place(
+        &mut self,
+        ir_mask: ArrayView2<'_, bool>,
+        rgb_t: ColorView<'_>,
+    ) {
+        if let Some(r) = self.tail.pop_front() {
+            self.stats = (r.threshold, r.noise_sigma);
+            self.rgb_mask = r.mask;
+        }
+        self.fuse_in_place(ir_mask, rgb_t);
+    }
+
+    /// [`fuse`](ColorMotion::fuse), leaving the mask in place.
+    pub(crate) fn fuse_in_place(&mut self, ir_mask: ArrayView2<'_, bool>, rgb_t: ColorView<'_>) {
         let (h, w) = ir_mask.dim();
         if self.fused.dim() != (h, w) {
             self.fused = Array2::from_elem((h, w), false);
@@ -387,10 +437,15 @@ impl ColorMotion {
         }
         let rate = self.cfg.background_rate;
         let fused = &self.fused;
+        if self.known.len() != h * w {
+            self.known.clear();
+            self.known.extend(fused.iter().map(|&m| !m));
+        }
         let phase = self.frames % BACKGROUND_ROWS;
         self.frames += 1;
-        dispatch!(&rgb_t, a => update_background(a, fused.view(), rate, phase, &mut self.background));
-        self.fused.view()
+        let test = self.object_test();
+        let model = (&mut self.background[..], &mut self.known[..]);
+        dispatch!(&rgb_t, a => update_background(a, fused.view(), (rate, test), phase, model));
     }
 }
 
@@ -405,11 +460,75 @@ fn row_major<'r, 'v: 'r>(m: ArrayView2<'v, bool>, scratch: &'r mut Vec<bool>) ->
     scratch
 }
 
+/// Rate (per update of a row) at which a still pixel that differs from the background as
+/// an object does is learnt: a few updates.
+const GHOST_RATE: f32 = 0.25;
+
+/// A colour change from the background larger than this many channel noise sigmas is an
+/// object's (unless light made it): rare enough in noise that the contour is not held by it.
+const HOLD_SIGMAS: f32 = 4.0;
+
+/// The colour background of a frame and the test of what differs from it: a pixel whose
+/// colour has changed by more than noise, and not the way light changes it, shows
+/// something that is not the background. The segmentation's contours do not cross such
+/// pixels (FTSG's lesson: motion finds the objects, a background model outlines them).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ColorHold<'a> {
+    background: &'a [[f32; 3]],
+    known: &'a [bool],
+    test: ObjectTest,
+}
+
+/// Whether a colour differs from the background's as an object's does: by more than
+/// noise, and not as light changes it.
+#[derive(Debug, Clone, Copy)]
+struct ObjectTest {
+    light: LightTest,
+    min_change: f32,
+}
+
+impl ObjectTest {
+    #[inline]
+    fn differs(&self, now: [f32; 3], bg: [f32; 3]) -> bool {
+        let change = (0..3).fold(0.0f32, |m, c| m.max((now[c] - bg[c]).abs()));
+        change > self.min_change && !self.light.is_light(now, bg)
+    }
+}
+
+impl ColorHold<'_> {
+    /// Whether colour `now` at image index `i` differs from the background there as an
+    /// object does.
+    #[inline]
+    pub(crate) fn holds(&self, i: usize, now: [f32; 3]) -> bool {
+        let (Some(&bg), Some(true)) = (self.background.get(i), self.known.get(i)) else {
+            return false;
+        };
+        self.test.differs(now, bg)
+    }
+
+    /// Sets `speed` (row-major over `rect` of a frame `width` wide) to 0 where `rgb`
+    /// [`holds`](ColorHold::holds).
+    pub(crate) fn stop(&self, rgb: ColorView<'_>, rect: Rect, width: usize, speed: &mut [f32]) {
+        dispatch!(&rgb, a => {
+            let rows = contiguous(a);
+            let rw = rect.width();
+            for (y, out) in (rect.y0..rect.y1).zip(speed.chunks_exact_mut(rw.max(1))) {
+                for (x, s) in (rect.x0..rect.x1).zip(out.iter_mut()) {
+                    if self.holds(y * width + x, rows.at(y, x)) {
+                        *s = 0.0;
+                    }
+                }
+            }
+        });
+    }
+}
+
 /// How many noise sigmas a channel's ratio to the background may be off when the spread
 /// of the three ratios is judged: dark channels are noisy ratios.
 const LIGHT_NOISE_SIGMAS: f32 = 1.0;
 
 /// Whether a colour change is one that light alone makes (the module docs).
+#[derive(Debug, Clone, Copy)]
 struct LightTest {
     min: f32,
     max: f32,
@@ -541,9 +660,9 @@ fn copy_background<P: Pixel>(a: &ArrayView3<'_, P>, bg: &mut [[f32; 3]]) {
 fn update_background<P: Pixel>(
     a: &ArrayView3<'_, P>,
     fused: ArrayView2<'_, bool>,
-    rate: f32,
+    (rate, test): (f32, ObjectTest),
     phase: usize,
-    bg: &mut [[f32; 3]],
+    (bg, known): (&mut [[f32; 3]], &mut [bool]),
 ) {
     let w = a.dim().1;
     let rows = contiguous(a);
@@ -551,16 +670,31 @@ fn update_background<P: Pixel>(
         return;
     };
     let rate = (rate * BACKGROUND_ROWS as f32).min(1.0);
+    let ghost_rate = GHOST_RATE.max(rate);
     bg.par_chunks_mut(w)
+        .zip(known.par_chunks_mut(w))
         .zip(moving.par_chunks(w))
         .enumerate()
         .skip(phase)
         .step_by(BACKGROUND_ROWS)
-        .for_each(|(y, (row, moving))| {
-            for (x, (b, &m)) in row.iter_mut().zip(moving).enumerate() {
-                // Branch-free: moving pixels get rate 0.
-                let r = if m { 0.0 } else { rate };
+        .for_each(|(y, ((row, known), moving))| {
+            let pixels = row.iter_mut().zip(known.iter_mut()).zip(moving);
+            for (x, ((b, k), &m)) in pixels.enumerate() {
+                // Moving pixels keep their model; pixels first seen still take the
+                // frame; still pixels that show an object where none moves (a ghost of
+                // one that stood there in the first frames, or one that stopped) are
+                // learnt fast.
                 let now = rows.at(y, x);
+                let r = if m {
+                    0.0
+                } else if !*k {
+                    1.0
+                } else if test.differs(now, *b) {
+                    ghost_rate
+                } else {
+                    rate
+                };
+                *k |= !m;
                 for (v, n) in b.iter_mut().zip(now) {
                     *v += r * (n - *v);
                 }

@@ -17,7 +17,7 @@ use crate::edges::check_inputs;
 use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
 use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
-use crate::motion::{ColorMotion, MotionConfig, MotionSource};
+use crate::motion::{ColorHold, ColorMotion, MotionConfig, MotionSource};
 use crate::segment::{SegmentConfig, SegmentStats, Segmenter};
 use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
 
@@ -302,13 +302,14 @@ impl<'a> Back<'a> {
         mask: ArrayView2<'m, bool>,
         ir: FrameView<'_>,
         rgb: Option<ColorView<'_>>,
+        hold: Option<ColorHold<'_>>,
         motion_stats: MotionStats,
     ) -> Result<FrameOutput<'m>>
     where
         'a: 'm,
     {
         self.segmenter.set_ir_noise(motion_stats.noise_sigma);
-        let segment_stats = self.run(index, mask, ir, rgb)?;
+        let segment_stats = self.run(index, mask, ir, rgb, hold)?;
         let (regions, tracker): (&'a Array2<u32>, &'a ObjectTracker) = (self.regions, self.tracker);
         Ok(FrameOutput {
             index,
@@ -338,6 +339,7 @@ impl<'a> Back<'a> {
         mask: ArrayView2<'_, bool>,
         ir: FrameView<'_>,
         rgb: Option<ColorView<'_>>,
+        hold: Option<ColorHold<'_>>,
     ) -> Result<SegmentStats> {
         if self.regions.dim() != ir.dim() {
             *self.regions = Array2::zeros(ir.dim());
@@ -346,7 +348,7 @@ impl<'a> Back<'a> {
         // The inputs were checked once, at `Pipeline::update`.
         let stats = self
             .segmenter
-            .segment_into_unchecked(ir, rgb, mask, self.regions)?;
+            .segment_into_unchecked(ir, rgb, mask, self.regions, hold)?;
         let t1 = Instant::now();
         let edges = self.segmenter.fused_edges(ir, rgb);
         self.tracker
@@ -578,12 +580,15 @@ impl Pipeline {
             times: &mut self.times,
         };
         let t1 = Instant::now();
-        let mask = match (&mut self.color, rgb_t) {
-            (Some(c), Some(rgb_t)) if visible => c.fuse(r.mask, rgb_t),
-            _ => r.mask,
+        let (mask, hold) = match (&mut self.color, rgb_t) {
+            (Some(c), Some(rgb_t)) if visible => {
+                c.fuse_in_place(r.mask, rgb_t);
+                c.fused_and_hold()
+            }
+            _ => (r.mask, None),
         };
         back.times.motion += t1.elapsed();
-        back.output(r.index, mask, ir_t, rgb_t, MotionStats::of(&r))
+        back.output(r.index, mask, ir_t, rgb_t, hold, MotionStats::of(&r))
             .map(Some)
     }
 
@@ -625,17 +630,17 @@ impl Pipeline {
             };
             let stats = MotionStats::of(&r);
             let fused = Instant::now();
-            let mask = match (color.as_mut(), rgb_t) {
+            let (mask, hold) = match (color.as_mut(), rgb_t) {
                 (Some(c), Some(rgb_t)) => {
-                    let mask = c.fuse_next(r.mask, rgb_t);
+                    c.fuse_next_in_place(r.mask, rgb_t);
                     motion_time += fused.elapsed();
-                    mask
+                    c.fused_and_hold()
                 }
-                _ => r.mask.reborrow(),
+                _ => (r.mask.reborrow(), None),
             };
             let output = back
                 .reborrow()
-                .output(r.index, mask, ir_t, rgb_t, stats)
+                .output(r.index, mask, ir_t, rgb_t, hold, stats)
                 .map(|o| o.to_owned());
             match output {
                 Ok(o) => outputs.push(o),

@@ -17,6 +17,7 @@ use crate::error::{Error, Result};
 use crate::frame::{ColorView, FrameView, Rect};
 use crate::levelset::{ContourConfig, ContourSolver};
 use crate::morphology::{fill_holes_slice, label_slice, MorphScratch};
+use crate::motion::ColorHold;
 use crate::shape::{split_slice, SplitConfig, SplitScratch};
 
 /// Parameters of the whole segmentation stage.
@@ -57,6 +58,14 @@ pub struct StageConfig {
     pub active_contours: bool,
     /// Sub-regions with fewer pixels are dropped.
     pub min_area: usize,
+    /// Inside the [`Pipeline`](crate::Pipeline) with colour motion, contours do not cross
+    /// pixels whose colour differs from the motion stage's background as an object's does
+    /// (beyond noise, and not as light changes it): the contour sheds the background a
+    /// motion blob covers and stops on the object even where its edges are weak. Off by
+    /// default: it keeps heads and limbs on a noisy IR sensor whose edges are lost in the
+    /// noise (the `noisy` scene), but the running-mean background is not yet reliable
+    /// enough elsewhere (ghosts of objects in the first frames; `docs/design.md`).
+    pub background_hold: bool,
 }
 
 impl Default for StageConfig {
@@ -65,6 +74,7 @@ impl Default for StageConfig {
             fill_holes: true,
             active_contours: true,
             min_area: 20,
+            background_hold: false,
         }
     }
 }
@@ -110,6 +120,8 @@ struct BlobJob {
     label: u32,
     mask: Vec<bool>,
     g: Vec<f32>,
+    /// `g` with the held pixels stopped, when the background holds the contour.
+    speed: Vec<f32>,
     evolved: Vec<bool>,
     sub: Vec<u32>,
     region: Vec<bool>,
@@ -134,6 +146,7 @@ struct FrameCtx<'a, 'i, 'c> {
     width: usize,
     edges: &'a EdgeIndicators,
     cfg: &'a SegmentConfig,
+    hold: Option<ColorHold<'a>>,
 }
 
 impl BlobJob {
@@ -158,8 +171,18 @@ impl BlobJob {
             self.g.resize(n, 0.0);
             ctx.edges
                 .fused_rect(ctx.ir, ctx.rgb, r, &mut self.edge, &mut self.g);
+            // `g` itself stays the edge map: the tracker reads it.
+            let speed = match (ctx.hold, ctx.rgb) {
+                (Some(hold), Some(rgb)) if ctx.cfg.stage.background_hold => {
+                    self.speed.clear();
+                    self.speed.extend_from_slice(&self.g);
+                    hold.stop(rgb, r, ctx.width, &mut self.speed);
+                    &self.speed
+                }
+                _ => &self.g,
+            };
             let stats = self.solver.evolve(
-                &self.g,
+                speed,
                 rw,
                 rh,
                 &self.mask,
@@ -381,7 +404,7 @@ impl Segmenter {
         labels: &mut Array2<u32>,
     ) -> Result<SegmentStats> {
         check_inputs(ir, rgb)?;
-        self.segment_into_unchecked(ir, rgb, motion, labels)
+        self.segment_into_unchecked(ir, rgb, motion, labels, None)
     }
 
     /// [`Segmenter::segment_into`] for inputs already checked with [`check_inputs`].
@@ -391,6 +414,7 @@ impl Segmenter {
         rgb: Option<ColorView<'_>>,
         motion: ArrayView2<'_, bool>,
         labels: &mut Array2<u32>,
+        hold: Option<ColorHold<'_>>,
     ) -> Result<SegmentStats> {
         self.n_blobs = 0;
         let (h, w) = ir.dim();
@@ -460,6 +484,7 @@ impl Segmenter {
             width: w,
             edges: &self.edges,
             cfg: &self.cfg,
+            hold,
         };
         self.jobs[..n_blobs]
             .par_iter_mut()

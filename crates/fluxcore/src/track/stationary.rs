@@ -55,6 +55,9 @@ const MIN_PIXELS: usize = 8;
 #[derive(Debug, Clone, Default)]
 pub(super) struct Background {
     mean: Vec<f32>,
+    /// Whether a pixel has been seen free of objects: until then its model is unknown (an
+    /// object present from the first frame must not stay in the model as a ghost).
+    known: Vec<bool>,
     height: usize,
     width: usize,
     /// Frames seen so far (the first ones are averaged at once).
@@ -65,10 +68,13 @@ pub(super) struct Background {
 }
 
 impl Background {
-    /// Model value at image index `i`.
+    /// `value - model` at image index `i`; 0 where the model is not known yet.
     #[inline]
-    fn at(&self, i: usize) -> f32 {
-        self.mean[i]
+    fn diff(&self, i: usize, value: f32) -> f32 {
+        match (self.known.get(i), self.mean.get(i)) {
+            (Some(true), Some(m)) => value - m,
+            _ => 0.0,
+        }
     }
 
     /// Folds the frame into the model outside objects (`ids == 0`) at rate `rate` (faster
@@ -77,19 +83,26 @@ impl Background {
         let (h, w) = ir.dim();
         if self.mean.len() != h * w || self.height != h || self.width != w {
             self.mean = ir.iter().map(|v| v.to_f32()).collect();
+            self.known = ids.iter().map(|&id| id == 0).collect();
             (self.height, self.width, self.frames, self.sigma) = (h, w, 1, 0.0);
             return;
         }
         self.frames = self.frames.saturating_add(1);
         let a = rate.max(1.0 / self.frames as f32);
         let (mut dev, mut n) = (0.0f64, 0usize);
-        for ((m, v), &id) in self.mean.iter_mut().zip(ir.iter()).zip(ids) {
-            if id == 0 {
-                let d = v.to_f32() - *m;
-                dev += f64::from(d.abs());
-                n += 1;
-                *m += a * d;
+        let pixels = self.mean.iter_mut().zip(&mut self.known).zip(ir.iter());
+        for (((m, known), v), &id) in pixels.zip(ids) {
+            if id != 0 {
+                continue;
             }
+            if !*known {
+                (*m, *known) = (v.to_f32(), true);
+                continue;
+            }
+            let d = v.to_f32() - *m;
+            dev += f64::from(d.abs());
+            n += 1;
+            *m += a * d;
         }
         if n > 0 {
             self.sigma = (dev / n as f64 * (std::f64::consts::PI / 2.0).sqrt()) as f32;
@@ -143,7 +156,7 @@ fn contrast(
     for y in outer.y0..outer.y1 {
         for x in outer.x0..outer.x1 {
             let i = y * w + x;
-            let d = f64::from(ir.value(y, x) - bg.at(i));
+            let d = f64::from(bg.diff(i, ir.value(y, x)));
             if mask.contains(y as i64, x as i64) {
                 si += d;
                 ni += 1;
@@ -177,7 +190,7 @@ fn held_mask(
     let grow = (union.height().max(union.width()) / 4).max(2);
     let rect = union.expand_clipped(grow, bg.height, bg.width);
     let (w, tau) = (bg.width, bg.threshold());
-    let diff = |y: usize, x: usize| ir.value(y, x) - bg.at(y * w + x);
+    let diff = |y: usize, x: usize| bg.diff(y * w + x, ir.value(y, x));
     let free = |i: usize| ids[i] == 0 || ids[i] == own;
     let (mut warm, mut cold) = (0usize, 0usize);
     for y in union.y0..union.y1 {
@@ -425,5 +438,34 @@ fn paint(ids: &mut [u32], width: usize, mask: &SupportMap, when: impl Fn(u32) ->
                 ids[i] = to;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    /// An object standing in the first frame is not taken into the model: once it leaves,
+    /// its old place shows no contrast (no ghost), and the pixels are learnt from then on.
+    #[test]
+    fn an_object_in_the_first_frame_leaves_no_ghost_in_the_background() {
+        let (h, w) = (6, 8);
+        let object = |y: usize, x: usize| (2..4).contains(&y) && (3..6).contains(&x);
+        let with_object =
+            Array2::from_shape_fn((h, w), |(y, x)| if object(y, x) { 200u8 } else { 50 });
+        let empty = Array2::from_elem((h, w), 50u8);
+        let ids: Vec<u32> = (0..h * w)
+            .map(|i| u32::from(object(i / w, i % w)))
+            .collect();
+        let free = vec![0u32; h * w];
+        let mut bg = Background::default();
+        bg.update(with_object.view(), &ids, 0.02);
+        let at = 2 * w + 4;
+        assert_eq!(bg.diff(at, 50.0), 0.0, "unknown pixels show no contrast");
+        bg.update(empty.view(), &free, 0.02);
+        assert_eq!(bg.diff(at, 50.0), 0.0, "the empty place is learnt at once");
+        assert_eq!(bg.diff(at, 200.0), 150.0, "an object back there stands out");
+        assert_eq!(bg.diff(0, 50.0), 0.0);
     }
 }
