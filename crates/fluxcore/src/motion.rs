@@ -406,11 +406,25 @@ impl ColorMotion {
                         let seen = seen_all
                             .get((y / s) * seen_width..(y / s + 1) * seen_width)
                             .unwrap_or(&[]);
+                        if source != MotionSource::Rgb && row.len() == ir.len() {
+                            row.copy_from_slice(ir);
+                            if source == MotionSource::Ir || !seen.contains(&true) {
+                                return 0;
+                            }
+                        }
+                        // Only the blocks the visible detector flagged need the light test.
                         let blocks = row.chunks_mut(s).zip(ir.chunks(s)).zip(seen);
                         for (bx, ((out, ir), &seen)) in blocks.enumerate() {
+                            if !seen {
+                                if source == MotionSource::Rgb {
+                                    out.fill(false);
+                                    added += ir.iter().filter(|&&i| i).count();
+                                }
+                                continue;
+                            }
                             for (k, (o, &i)) in out.iter_mut().zip(ir).enumerate() {
                                 let x = bx * s + k;
-                                let visible = seen && !light.is_light(a.at(y, x), bg[x]);
+                                let visible = !light.is_light(a.at(y, x), bg[x]);
                                 *o = match source {
                                     MotionSource::Ir => i,
                                     MotionSource::Rgb => visible,
