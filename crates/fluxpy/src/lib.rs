@@ -3,6 +3,7 @@
 mod convert;
 mod errors;
 mod flux;
+mod folder;
 mod segment;
 mod synth;
 mod threads;
@@ -251,6 +252,8 @@ fn _fluxpy(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<track::PyEventRow>()?;
     m.add_class::<track::PyTrajectoryRow>()?;
     m.add_class::<track::PyFinished>()?;
+    m.add_function(wrap_pyfunction!(folder::track_folder, m)?)?;
+    m.add_function(wrap_pyfunction!(folder::list_images, m)?)?;
     m.add_function(wrap_pyfunction!(synth::synth_scene, m)?)?;
     m.add_function(wrap_pyfunction!(synth::synth_scene_names, m)?)?;
     m.add_function(wrap_pyfunction!(threads::set_num_threads, m)?)?;

@@ -115,7 +115,6 @@ pub enum CliError {
         /// The output file name both map to.
         output: String,
     },
-    /// The output path exists and is not a folder.
     /// The output folder is, contains or is inside an input folder.
     #[error(
         "output folder {} overlaps the input {} (it is, contains or is inside it, after \
@@ -134,6 +133,7 @@ pub enum CliError {
     #[error("interrupted by a signal; nothing was published")]
     Interrupted,
 
+    /// The output path exists and is not a folder.
     #[error("output {} exists and is not a folder", .0.display())]
     OutNotDir(PathBuf),
     /// The TOML configuration file is unreadable or invalid.

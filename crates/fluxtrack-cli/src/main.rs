@@ -5,19 +5,11 @@
 //! Errors are printed as `error: <message>` on stderr with exit code 1; usage errors found by
 //! the argument parser exit with code 2.
 
-mod config;
-mod demo;
-mod error;
-mod io;
-mod motion;
-mod synth;
-mod track;
-
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-
-use crate::error::{CliError, Result};
+use fluxtrack::error::{CliError, Result};
+use fluxtrack::{demo, in_pool, io, motion, synth, track};
 
 /// Moving-object detection in infrared (or any grey) video from stationary cameras, with the
 /// flux tensor of Bunyak et al., "Flux Tensor Constrained Geodesic Active Contours with
@@ -84,21 +76,6 @@ enum Command {
     /// class 1 pedestrian and 3 car as in MOT17) and DIR/seqinfo.ini. Every folder appears
     /// only once complete.
     Synth(synth::SynthArgs),
-}
-
-/// Runs `f` inside a pool of `threads` workers (0 = rayon's default: one per core, or
-/// RAYON_NUM_THREADS). Inside, not beside: the serial steps between the parallel ones
-/// (post-processing, tracking, writing) then run on a worker, instead of on a main thread
-/// that competes for the cores with workers still spinning after the last parallel step.
-fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> Result<R> + Send) -> Result<R> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| CliError::Threads {
-            threads,
-            message: e.to_string(),
-        })?
-        .install(f)
 }
 
 fn run(cli: Cli) -> Result<()> {
