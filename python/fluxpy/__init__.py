@@ -36,6 +36,7 @@ from ._fluxpy import (
     shape_split,
     signed_distance,
 )
+from .folder import track_folder
 from .tracking import FrameResult, TrackedObject, Tracker, TrackingResult, track_video
 
 __all__ = [
@@ -62,5 +63,6 @@ __all__ = [
     "shape_split",
     "signed_distance",
     "synth",
+    "track_folder",
     "track_video",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any, Literal, final
 
 import numpy as np
@@ -29,11 +30,13 @@ __all__ = [
     "flux_video",
     "get_num_threads",
     "levelset_step",
+    "list_images",
     "set_num_threads",
     "shape_split",
     "signed_distance",
     "synth_scene",
     "synth_scene_names",
+    "track_folder",
 ]
 
 __version__: str
@@ -157,6 +160,13 @@ def synth_scene(
 
 def synth_scene_names() -> list[str]:
     """The scene names."""
+
+def track_folder(argv: list[str]) -> dict[str, Any]:
+    """Runs ``fluxtrack track`` with the arguments ``argv`` (those after ``fluxtrack track``)
+    in this process, the GIL released; returns its summary. Use fluxpy.track_folder."""
+
+def list_images(dir: str | os.PathLike[str]) -> list[str]:
+    """The images of a folder in the order fluxtrack reads them (natural order)."""
 
 def set_num_threads(n: int) -> None:
     """Sets the worker threads of every fluxpy call; 0 restores the default."""
