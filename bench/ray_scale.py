@@ -97,6 +97,28 @@ def run_ray(seqs: list[Path], out: Path, slots: int) -> tuple[float, float]:
     return wall, sum(s.wall_seconds for s in summaries)
 
 
+def run_streams(cams: dict[str, list], slots: int | None) -> float:
+    """Frames/s of the cameras through StreamTracker actors (``slots`` None: one local
+    Tracker per camera, one camera after another)."""
+    import fluxpy
+    from fluxpy.ray import track_streams
+
+    frames = sum(len(v) for v in cams.values())
+    t0 = time.perf_counter()
+    if slots is None:
+        for v in cams.values():
+            t = fluxpy.Tracker(keep_history=False)
+            for ir, rgb in v:
+                t.update(ir, rgb)
+            t.finish()
+    else:
+        res = track_streams(cams, keep_frames=False)
+        bad = [r for r in res.values() if not r.ok]
+        if bad:
+            raise SystemExit(f"{bad[0].name}: {bad[0].error}")
+    return frames / (time.perf_counter() - t0)
+
+
 def span(v: list[float], fmt: str = "{:.1f}") -> str:
     return f"{fmt.format(min(v))}..{fmt.format(max(v))}" if len(v) > 1 else fmt.format(v[0])
 
@@ -107,6 +129,9 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--size", default="320x240", help="WxH")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--streams", type=int, default=2, help="cameras for the actor measurement (0: none)"
+    )
     ap.add_argument("--json", type=Path, help="also write the measurements here")
     args = ap.parse_args()
     w, h = (int(v) for v in args.size.split("x"))
@@ -149,6 +174,20 @@ def main() -> None:
                 runs[method].append(frames / wall)
                 shutil.rmtree(out)
                 print(f"run {r + 1} {method:7s} {frames / wall:7.1f} frames/s", flush=True)
+        streams: dict[str, list[float]] = {"local": [], "actors": []}
+        if args.streams:
+            from fluxpy.ray.streams import folder_frames
+
+            cams = {s.name: list(folder_frames(s)) for s in seqs[: args.streams]}
+            run_streams(cams, 1)  # warm-up: actors' processes started
+            for r in range(args.repeat):
+                streams["local"].append(run_streams(cams, None))
+                streams["actors"].append(run_streams(cams, 1))
+                print(
+                    f"run {r + 1} streams local {streams['local'][-1]:.1f}, actors "
+                    f"{streams['actors'][-1]:.1f} frames/s",
+                    flush=True,
+                )
         ray.shutdown()
 
         ratio = [a / b for a, b in zip(runs["ray-2"], runs["ray-1"])]
@@ -163,6 +202,12 @@ def main() -> None:
         print(f"  ray-2 / cli:   {span(vs_cli, '{:.2f}')}x")
         print(f"  overhead per sequence (1 worker): {span(overhead, '{:.3f}')} s (target < 0.5)")
         print(f"  local Ray start-up (once): {startup:.2f} s")
+        if args.streams:
+            print(
+                f"  {args.streams} streams: local Trackers one after another "
+                f"{span(streams['local'])} frames/s, {args.streams} StreamTracker actors "
+                f"{span(streams['actors'])} frames/s"
+            )
         if args.json:
             args.json.write_text(
                 json.dumps(
