@@ -239,6 +239,18 @@ def test_stream_actors_equal_a_local_tracker_and_a_dead_actor_is_reported(
         assert order[name] == list(range(len(want_frames)))
         # Something was tracked and handed out as it became final.
         assert sum(len(f.ended.observations) for f in r.frames) + len(r.final.observations) > 0
+    # The actor alone, one frame per call, frames put into the object store.
+    frames = list(folder_frames(scenes["traffic"]))
+    actor = StreamTracker.remote()
+    refs = [actor.update.remote(ray.put(ir), ray.put(rgb)) for ir, rgb in frames]
+    got = [r for r in ray.get(refs) if r is not None]
+    final = ray.get(actor.finish.remote())
+    ray.kill(actor)
+    want_frames, want_final = local_results(frames)
+    assert len(got) + len(final.frames) == len(want_frames) == len(frames)
+    for a, b in zip(got + final.frames, want_frames):
+        assert_same_frame(a, b)
+    assert_same_result(final, want_final)
     dead = results["doomed"]
     assert not dead.ok and "Actor" in dead.error and dead.final is None
     assert dead.frames_done < len(crossing)

@@ -6,8 +6,9 @@ A stream is stateful (the flux tensor's FIFO, the open tracks), so it lives in a
 :mod:`fluxpy.tracking` pickle as they are). :func:`track_streams` feeds N sources to N
 actors concurrently: each frame is put into Ray's object store once (``ray.put``, one copy
 into shared memory) and the actor reads it there without a copy (a read-only numpy view,
-which the Tracker takes as it is); a few frames per camera are in flight so that reading,
-tracking and gathering overlap; results are gathered in order per camera.
+which the Tracker takes as it is); frames go in batches (one call and one object for a few
+frames), a few batches per camera in flight so that reading, tracking and gathering
+overlap; results are gathered in order per camera.
 """
 
 from __future__ import annotations
@@ -38,8 +39,10 @@ class _StreamTracker:
     Create it with ``StreamTracker.remote(threads=1, **config)`` (the :class:`fluxpy.Tracker`
     sections; ``threads``: the fluxpy worker threads of its process, one per reserved CPU);
     feed it with ``actor.update.remote(ir, rgb)`` (arrays or object refs of arrays: Ray
-    resolves refs given as arguments, zero-copy on the same node) and end the stream with
-    ``actor.finish.remote()``. Calls from one caller run in the order they were made.
+    resolves refs given as arguments, zero-copy on the same node), or with
+    ``actor.update_many.remote(ref)`` for a list of ``(ir, rgb)`` frames put at once, and end
+    the stream with ``actor.finish.remote()``. Calls from one caller run in the order they
+    were made.
     """
 
     def __init__(self, *, threads: int = 1, **config: Any) -> None:
@@ -53,6 +56,12 @@ class _StreamTracker:
     ) -> FrameResult | None:
         """:meth:`fluxpy.Tracker.update`."""
         return self._tracker.update(ir, rgb)
+
+    def update_many(self, frames: list[Frame]) -> list[FrameResult | None]:
+        """:meth:`fluxpy.Tracker.update` on each ``(ir, rgb)`` of ``frames`` in order: one
+        call for several frames (a Ray call costs about a millisecond, or several on a busy
+        machine; a frame of 320x240 takes 3-7 ms to track)."""
+        return [self._tracker.update(ir, rgb) for ir, rgb in frames]
 
     def finish(self) -> TrackingResult:
         """:meth:`fluxpy.Tracker.finish`."""
@@ -156,7 +165,8 @@ def track_streams(
     config: Mapping[str, Any] | None = None,
     address: str | None = None,
     actors: Mapping[str, Any] | None = None,
-    in_flight: int = 4,
+    batch: int = 4,
+    in_flight: int = 2,
     keep_frames: bool = True,
     on_result: Callable[[str, FrameResult], None] | None = None,
 ) -> dict[str, StreamResult]:
@@ -175,8 +185,14 @@ def track_streams(
     actors : mapping of name to actor handle, optional
         Actors to use for some cameras (made with ``StreamTracker.options(...).remote()``
         to place them); the others are made here, and killed at the end.
-    in_flight : int, default 4
-        Frames per camera submitted and not yet gathered.
+    batch : int, default 4
+        Frames per actor call: a call costs about a millisecond (several on a busy machine),
+        a 320x240 frame 3-7 ms of tracking, so batches keep the actors busy; but a live
+        camera's frame waits for its batch to fill (``batch=1``: each frame sent as soon as
+        it arrives).
+    in_flight : int, default 2
+        Calls (batches) per camera submitted and not yet gathered, so that reading,
+        tracking and gathering overlap.
     keep_frames : bool, default True
         Keep every FrameResult in :attr:`StreamResult.frames` (False for endless streams:
         use ``on_result``).
@@ -191,8 +207,8 @@ def track_streams(
     """
     from .archive import ensure_ray
 
-    if in_flight < 1:
-        raise ConfigError(f"in_flight must be at least 1, got {in_flight}")
+    if in_flight < 1 or batch < 1:
+        raise ConfigError(f"batch and in_flight must be at least 1, got {batch}, {in_flight}")
     named = _sources(sources)
     ensure_ray(address)
     given = dict(actors or {})
@@ -222,16 +238,21 @@ def track_streams(
             for name in list(feeding):
                 q = queues[name]
                 while name in feeding and len(q) < in_flight:
+                    chunk: list[Frame] = []
                     try:
-                        ir, rgb = next(frames[name])
+                        while len(chunk) < batch:
+                            ir, rgb = next(frames[name])
+                            chunk.append((ir, rgb))
                     except StopIteration:
-                        q.append((True, handles[name].finish.remote()))
                         feeding.discard(name)
                     except Exception as e:  # a source that fails stops its stream only
                         fail(name, e)
-                    else:
-                        rgb_ref = None if rgb is None else ray.put(rgb)
-                        q.append((False, handles[name].update.remote(ray.put(ir), rgb_ref)))
+                        break
+                    if chunk:
+                        # One object per batch: the actor reads the frames in place.
+                        q.append((False, handles[name].update_many.remote(ray.put(chunk))))
+                    if name not in feeding:
+                        q.append((True, handles[name].finish.remote()))
             heads = {queues[n][0][1]: n for n in active if queues[n]}
             if not heads:
                 break
@@ -249,8 +270,10 @@ def track_streams(
                         deliver(name, r)
                     results[name].final = value
                     active.discard(name)
-                elif value is not None:
-                    deliver(name, value)
+                else:
+                    for r in value:
+                        if r is not None:
+                            deliver(name, r)
     finally:
         for handle in made.values():
             try:
