@@ -14,7 +14,8 @@ time), started once and warmed up; its start-up time is printed apart. Throughpu
 over the wall time of the whole batch; the per-task overhead is the batch's wall time on one
 worker minus the sum of the tasks' own ``fluxtrack track`` times, per sequence (scheduling,
 argument and result transfer, staging and publishing). Ranges are min..max over the runs.
-The machine may be shared: rerun when the ranges are wide.
+The machine may be shared: each run prints the load average after it (above the core
+count, other processes took cores from the run); rerun when the ranges are wide.
 
     python bench/ray_scale.py [--sequences 8] [--frames 100] [--size 320x240] [--repeat 3]
 """
@@ -97,22 +98,23 @@ def run_ray(seqs: list[Path], out: Path, slots: int) -> tuple[float, float]:
     return wall, sum(s.wall_seconds for s in summaries)
 
 
-def run_streams(cams: dict[str, list], slots: int | None) -> float:
-    """Frames/s of the cameras through StreamTracker actors (``slots`` None: one local
-    Tracker per camera, one camera after another)."""
+def run_streams(cams: dict[str, list], actors: dict | None) -> float:
+    """Frames/s of the cameras through the StreamTracker ``actors`` (started and warmed up
+    before: their start-up is not counted), or (None) through one local Tracker per camera,
+    one camera after another."""
     import fluxpy
     from fluxpy.ray import track_streams
 
     frames = sum(len(v) for v in cams.values())
     t0 = time.perf_counter()
-    if slots is None:
+    if actors is None:
         for v in cams.values():
             t = fluxpy.Tracker(keep_history=False)
             for ir, rgb in v:
                 t.update(ir, rgb)
             t.finish()
     else:
-        res = track_streams(cams, keep_frames=False)
+        res = track_streams(cams, actors=actors, keep_frames=False)
         bad = [r for r in res.values() if not r.ok]
         if bad:
             raise SystemExit(f"{bad[0].name}: {bad[0].error}")
@@ -173,16 +175,26 @@ def main() -> None:
                         overhead.append((wall - inside) / args.sequences)
                 runs[method].append(frames / wall)
                 shutil.rmtree(out)
-                print(f"run {r + 1} {method:7s} {frames / wall:7.1f} frames/s", flush=True)
+                load = os.getloadavg()[0]
+                print(
+                    f"run {r + 1} {method:7s} {frames / wall:7.1f} frames/s "
+                    f"(load average {load:.1f} after)",
+                    flush=True,
+                )
         streams: dict[str, list[float]] = {"local": [], "actors": []}
         if args.streams:
+            from fluxpy.ray import StreamTracker
             from fluxpy.ray.streams import folder_frames
 
             cams = {s.name: list(folder_frames(s)) for s in seqs[: args.streams]}
-            run_streams(cams, 1)  # warm-up: actors' processes started
+            t0 = time.perf_counter()
+            actors = {name: StreamTracker.remote() for name in cams}
+            ray.get([a.latency.remote() for a in actors.values()])
+            actor_startup = time.perf_counter() - t0
+            run_streams(cams, actors)  # warm-up
             for r in range(args.repeat):
                 streams["local"].append(run_streams(cams, None))
-                streams["actors"].append(run_streams(cams, 1))
+                streams["actors"].append(run_streams(cams, actors))
                 print(
                     f"run {r + 1} streams local {streams['local'][-1]:.1f}, actors "
                     f"{streams['actors'][-1]:.1f} frames/s",
@@ -206,7 +218,8 @@ def main() -> None:
             print(
                 f"  {args.streams} streams: local Trackers one after another "
                 f"{span(streams['local'])} frames/s, {args.streams} StreamTracker actors "
-                f"{span(streams['actors'])} frames/s"
+                f"{span(streams['actors'])} frames/s (their start-up, once: "
+                f"{actor_startup:.2f} s)"
             )
         if args.json:
             args.json.write_text(
