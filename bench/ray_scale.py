@@ -98,7 +98,7 @@ def run_ray(seqs: list[Path], out: Path, slots: int) -> tuple[float, float]:
     return wall, sum(s.wall_seconds for s in summaries)
 
 
-def run_streams(cams: dict[str, list], actors: dict | None) -> float:
+def run_streams(cams: dict[str, list], actors: dict | None, batch: int = 4) -> float:
     """Frames/s of the cameras through the StreamTracker ``actors`` (started and warmed up
     before: their start-up is not counted), or (None) through one local Tracker per camera,
     one camera after another."""
@@ -114,7 +114,7 @@ def run_streams(cams: dict[str, list], actors: dict | None) -> float:
                 t.update(ir, rgb)
             t.finish()
     else:
-        res = track_streams(cams, actors=actors, keep_frames=False)
+        res = track_streams(cams, actors=actors, batch=batch, keep_frames=False)
         bad = [r for r in res.values() if not r.ok]
         if bad:
             raise SystemExit(f"{bad[0].name}: {bad[0].error}")
@@ -134,6 +134,7 @@ def main() -> None:
     ap.add_argument(
         "--streams", type=int, default=2, help="cameras for the actor measurement (0: none)"
     )
+    ap.add_argument("--batch", type=int, default=4, help="frames per actor call")
     ap.add_argument("--json", type=Path, help="also write the measurements here")
     args = ap.parse_args()
     w, h = (int(v) for v in args.size.split("x"))
@@ -194,7 +195,7 @@ def main() -> None:
             run_streams(cams, actors)  # warm-up
             for r in range(args.repeat):
                 streams["local"].append(run_streams(cams, None))
-                streams["actors"].append(run_streams(cams, actors))
+                streams["actors"].append(run_streams(cams, actors, args.batch))
                 print(
                     f"run {r + 1} streams local {streams['local'][-1]:.1f}, actors "
                     f"{streams['actors'][-1]:.1f} frames/s",
@@ -218,6 +219,7 @@ def main() -> None:
             print(
                 f"  {args.streams} streams: local Trackers one after another "
                 f"{span(streams['local'])} frames/s, {args.streams} StreamTracker actors "
+                f"(batches of {args.batch}) "
                 f"{span(streams['actors'])} frames/s (their start-up, once: "
                 f"{actor_startup:.2f} s)"
             )
