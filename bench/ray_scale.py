@@ -85,8 +85,9 @@ def run_cli(exe: Path, seqs: list[Path], out: Path, threads: int) -> float:
     return time.perf_counter() - t0
 
 
-def run_ray(seqs: list[Path], out: Path, slots: int) -> tuple[float, float]:
-    """(wall time of the batch, sum of the tasks' own fluxtrack track times)."""
+def run_ray(seqs: list[Path], out: Path, slots: int) -> tuple[float, float, float]:
+    """(wall time of the batch, sum of the tasks' own fluxtrack track times, the tasks' CPU
+    time over their wall time)."""
     from fluxpy.ray import track_sequences
 
     t0 = time.perf_counter()
@@ -95,7 +96,8 @@ def run_ray(seqs: list[Path], out: Path, slots: int) -> tuple[float, float]:
     bad = [s for s in summaries if not s.ok]
     if bad:
         raise SystemExit(f"{bad[0].name}: {bad[0].error}")
-    return wall, sum(s.wall_seconds for s in summaries)
+    busy = sum(s.cpu_seconds for s in summaries) / sum(s.task_seconds for s in summaries)
+    return wall, sum(s.wall_seconds for s in summaries), busy
 
 
 def run_streams(cams: dict[str, list], actors: dict | None, batch: int = 4) -> float:
@@ -163,6 +165,7 @@ def main() -> None:
 
         runs: dict[str, list[float]] = {"cli": [], "cli-1t": [], "ray-1": [], "ray-2": []}
         overhead: list[float] = []
+        cpu_share: dict[str, list[float]] = {"ray-1": [], "ray-2": []}
         for r in range(args.repeat):
             for method in runs:
                 out = work / f"out-{method}-{r}"
@@ -171,7 +174,8 @@ def main() -> None:
                 elif method == "cli-1t":
                     wall = run_cli(exe, seqs, out, 1)
                 else:
-                    wall, inside = run_ray(seqs, out, int(method[-1]))
+                    wall, inside, busy = run_ray(seqs, out, int(method[-1]))
+                    cpu_share[method].append(busy)
                     if method == "ray-1":
                         overhead.append((wall - inside) / args.sequences)
                 runs[method].append(frames / wall)
@@ -215,6 +219,11 @@ def main() -> None:
         print(f"  ray-2 / cli:   {span(vs_cli, '{:.2f}')}x")
         print(f"  overhead per sequence (1 worker): {span(overhead, '{:.3f}')} s (target < 0.5)")
         print(f"  local Ray start-up (once): {startup:.2f} s")
+        print(
+            "  CPU time of a task over its wall time (1: never waited): "
+            f"1 worker {span(cpu_share['ray-1'], '{:.2f}')}, "
+            f"2 workers {span(cpu_share['ray-2'], '{:.2f}')}"
+        )
         if args.streams:
             print(
                 f"  {args.streams} streams: local Trackers one after another "
@@ -232,6 +241,8 @@ def main() -> None:
                         "ray2_over_cli": vs_cli,
                         "overhead_s": overhead,
                         "startup_s": startup,
+                        "cpu_share": cpu_share,
+                        "streams_fps": streams,
                         "median_fps": {k: float(np.median(v)) for k, v in runs.items()},
                     },
                     indent=2,

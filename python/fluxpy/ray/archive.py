@@ -86,6 +86,10 @@ class SequenceSummary:
         Wall time of the ``fluxtrack track`` run in the task.
     task_seconds : float
         Wall time of the whole task in the worker (staging, run, publish).
+    cpu_seconds : float
+        CPU time (user + system, every thread) the worker process spent on the task: well
+        under ``task_seconds`` times its threads when it waited (for the disk, or for cores
+        that other processes held).
     node : str
         Host name of the worker that published it.
     pid : int
@@ -103,6 +107,7 @@ class SequenceSummary:
     error: str | None = None
     wall_seconds: float = 0.0
     task_seconds: float = 0.0
+    cpu_seconds: float = 0.0
     node: str = ""
     pid: int = 0
     details: dict[str, Any] = field(default_factory=dict)
@@ -212,7 +217,7 @@ def run_sequence(
     staging folder and publishes ``OUT/<name>``; returns the fields of a
     :class:`SequenceSummary`. Bad input is returned as ``error``, not raised (Ray would not
     retry it anyway)."""
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     s = SequenceSpec(**{**spec, "args": tuple(spec.get("args", ()))})
     out_dir = Path(out)
     final = out_dir / s.name
@@ -243,6 +248,7 @@ def run_sequence(
         "events": dict(details["events"]),
         "wall_seconds": float(details["wall_seconds"]),
         "task_seconds": time.perf_counter() - started,
+        "cpu_seconds": time.process_time() - cpu,
         "details": details,
     }
 
