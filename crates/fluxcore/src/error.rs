@@ -127,6 +127,40 @@ pub enum Error {
         /// Columns of the offending array.
         got_width: usize,
     },
+    /// A homography (a matrix given or read from text) cannot be used: wrong count of
+    /// numbers, a non-finite value, or a singular matrix.
+    #[error("invalid homography: {0}")]
+    Homography(String),
+    /// Point pairs that do not determine a homography: fewer than 4, duplicated, or
+    /// collinear (the message says which).
+    #[error("cannot estimate a homography: {0}")]
+    DegeneratePoints(String),
+    /// A region-of-interest mask has another size than the IR frames.
+    #[error(
+        "the ROI mask is {got_height}x{got_width} (height x width) but the IR frames are \
+         {expected_height}x{expected_width}; give a mask of the IR frames' size"
+    )]
+    RoiSize {
+        /// Rows of the IR frames.
+        expected_height: usize,
+        /// Columns of the IR frames.
+        expected_width: usize,
+        /// Rows of the mask.
+        got_height: usize,
+        /// Columns of the mask.
+        got_width: usize,
+    },
+    /// A region-of-interest mask watches no pixel.
+    #[error(
+        "the ROI mask ({height}x{width}) watches no pixel; nonzero pixels are the ones \
+         watched"
+    )]
+    EmptyRoi {
+        /// Rows of the mask.
+        height: usize,
+        /// Columns of the mask.
+        width: usize,
+    },
     /// An output buffer given to [`FluxTensor::push_into`](crate::FluxTensor::push_into) does
     /// not hold one value per pixel of the frame.
     #[error("the output {what} holds {got} values but the frame has {expected} pixels")]

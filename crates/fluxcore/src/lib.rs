@@ -20,6 +20,7 @@ pub mod levelset;
 pub mod morphology;
 pub mod motion;
 pub mod pipeline;
+pub mod register;
 pub mod segment;
 pub mod shape;
 pub mod track;
@@ -33,6 +34,7 @@ pub use motion::{ColorMotion, MotionConfig, MotionSource};
 pub use pipeline::{
     FrameOutput, MotionStats, OwnedFrameOutput, Pipeline, PipelineConfig, Preset, StageTimes,
 };
+pub use register::{estimate_homography, Estimate, Homography};
 pub use segment::{SegmentConfig, SegmentStats, Segmenter, StageConfig};
 pub use shape::SplitConfig;
 pub use track::{
