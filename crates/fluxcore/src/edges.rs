@@ -259,6 +259,9 @@ struct GradScratch {
 pub struct EdgeIndicators {
     config: EdgeConfig,
     kernel: Vec<f32>,
+    /// Where the colour frame shows the scene (`H x W`), when it was warped onto the IR
+    /// grid; shared, since every blob's job reads it.
+    coverage: Option<std::sync::Arc<Array2<bool>>>,
 }
 
 /// Normalised Gaussian weights for offsets `-r..=r`, `r = ceil(3 sigma)`.
@@ -292,7 +295,17 @@ impl EdgeIndicators {
         Ok(EdgeIndicators {
             kernel: gaussian_kernel(config.sigma),
             config,
+            coverage: None,
         })
+    }
+
+    /// Takes `g_RGB` as flat (1, so that `g_F = g_IR` whatever the fusion) where
+    /// `coverage` (`H x W`, the frames' size) is false: there the colour frame warped onto
+    /// the IR grid repeats its border ([`crate::register`]) and shows no outline. `None`
+    /// (the default) uses the colour frame everywhere; a map of another size than a frame
+    /// is not used on it.
+    pub fn set_coverage(&mut self, coverage: Option<Array2<bool>>) {
+        self.coverage = coverage.map(std::sync::Arc::new);
     }
 
     /// The configuration.
@@ -400,6 +413,16 @@ impl EdgeIndicators {
                     s.j11[i] += x * x * inv;
                     s.j12[i] += x * y * inv;
                     s.j22[i] += y * y * inv;
+                }
+            }
+            if let Some(cov) = self.coverage.as_deref().filter(|c| c.dim() == rgb.dim()) {
+                // A zero tensor: every colour edge function gives g_RGB = 1 there.
+                let rw = rect.width().max(1);
+                for (i, ((a, b), c)) in s.j11.iter_mut().zip(&mut s.j12).zip(&mut s.j22).enumerate()
+                {
+                    if !cov[(rect.y0 + i / rw, rect.x0 + i % rw)] {
+                        (*a, *b, *c) = (0.0, 0.0, 0.0);
+                    }
                 }
             }
         }

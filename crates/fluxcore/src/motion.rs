@@ -170,6 +170,11 @@ pub struct ColorMotion {
     stats: (f32, f32),
     /// Frames fused in this stream.
     frames: usize,
+    /// Where visible motion may join `FGM` (the IR pixels that see the colour frame),
+    /// `H x W` row-major; every pixel when `None`.
+    coverage: Option<Vec<bool>>,
+    /// The region of interest, `H x W` row-major ([`set_roi`](ColorMotion::set_roi)).
+    roi: Option<Vec<bool>>,
 }
 
 /// The background is updated on one row in this many per frame (the rows take turns),
@@ -206,7 +211,42 @@ impl ColorMotion {
             morph: MorphScratch::default(),
             stats: (0.0, 0.0),
             frames: 0,
+            coverage: None,
+            roi: None,
         })
+    }
+
+    /// Lets visible motion join `FGM` only where `coverage` (`H x W`, the IR frames' size)
+    /// is true: the pixels that see the colour frame when it is warped onto the IR grid
+    /// ([`crate::register::coverage`]); `None` for every pixel.
+    pub fn set_coverage(&mut self, coverage: Option<ArrayView2<'_, bool>>) {
+        self.coverage = coverage.map(|c| c.iter().copied().collect());
+    }
+
+    /// Watches only the pixels where `roi` (`H x W`, the frames' size) is true, as
+    /// [`FluxTensor::set_roi`] does: the visible detector freezes its `rgb_scale` blocks
+    /// that hold no watched pixel, and the fused mask is false outside the region. Starts
+    /// a new stream.
+    ///
+    /// # Errors
+    /// [`Error::EmptyRoi`] when `roi` watches no pixel.
+    pub fn set_roi(&mut self, roi: Option<ArrayView2<'_, bool>>) -> Result<()> {
+        self.reset();
+        let Some(roi) = roi else {
+            self.roi = None;
+            return self.tensor.set_roi(None);
+        };
+        let (h, w) = roi.dim();
+        let s = self.cfg.rgb_scale;
+        let mut blocks = Array2::from_elem((h.div_ceil(s), w.div_ceil(s)), false);
+        for ((y, x), &m) in roi.indexed_iter() {
+            if m {
+                blocks[(y / s, x / s)] = true;
+            }
+        }
+        self.tensor.set_roi(Some(blocks.view()))?;
+        self.roi = Some(roi.iter().copied().collect());
+        Ok(())
     }
 
     /// The options.
@@ -342,6 +382,12 @@ impl ColorMotion {
         let ir = row_major(ir_mask, &mut self.ir_rows);
         let seen_all = row_major(self.rgb_mask.view(), &mut self.seen_rows);
         let background = &self.background;
+        let (coverage, roi) = (self.coverage.as_deref(), self.roi.as_deref());
+        // Outside the colour frame's view or the region, visible motion is not evidence.
+        let allowed = |i: usize| {
+            coverage.is_none_or(|c| c.get(i) == Some(&true))
+                && roi.is_none_or(|r| r.get(i) == Some(&true))
+        };
         let mut added = 0usize;
         if let Some(fused) = self.fused.as_slice_mut() {
             added = dispatch!(&rgb_t, a => {
@@ -360,7 +406,9 @@ impl ColorMotion {
                         for (bx, ((out, ir), &seen)) in blocks.enumerate() {
                             for (k, (o, &i)) in out.iter_mut().zip(ir).enumerate() {
                                 let x = bx * s + k;
-                                let visible = seen && !light.is_light(a.at(y, x), bg[x]);
+                                let visible = seen
+                                    && allowed(y * w + x)
+                                    && !light.is_light(a.at(y, x), bg[x]);
                                 *o = match source {
                                     MotionSource::Ir => i,
                                     MotionSource::Rgb => visible,
@@ -384,6 +432,9 @@ impl ColorMotion {
                 self.flux.min_area,
                 &mut self.morph,
             );
+            if let (Some(r), Some(f)) = (&self.roi, self.fused.as_slice_mut()) {
+                f.iter_mut().zip(r).for_each(|(m, &r)| *m &= r);
+            }
         }
         let rate = self.cfg.background_rate;
         let fused = &self.fused;

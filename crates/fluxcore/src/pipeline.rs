@@ -13,11 +13,13 @@ use std::time::{Duration, Instant};
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
+use crate::dispatch;
 use crate::edges::check_inputs;
 use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
 use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
 use crate::motion::{ColorMotion, MotionConfig, MotionSource};
+use crate::register::{self, Homography};
 use crate::segment::{SegmentConfig, SegmentStats, Segmenter};
 use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
 
@@ -89,6 +91,13 @@ pub struct PipelineConfig {
     pub segment: SegmentConfig,
     /// Tracking (Section VI).
     pub track: TrackConfig,
+    /// The homography from RGB to IR pixel coordinates ([`Homography`]; TOML
+    /// `homography = [[a, b, c], [d, e, f], [g, h, i]]`) when the colour frames are not
+    /// registered with the IR frames: each is then warped onto the IR grid before motion
+    /// fusion and the edges ([`crate::register`]), and may have another size. `None`: the
+    /// colour frames are registered already (same size).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub homography: Option<Homography>,
 }
 
 impl PipelineConfig {
@@ -101,6 +110,7 @@ impl PipelineConfig {
                 motion: MotionConfig::paper(),
                 segment: SegmentConfig::paper(),
                 track: TrackConfig::paper(),
+                homography: None,
             },
         }
     }
@@ -415,6 +425,11 @@ pub struct Pipeline {
     frames_in: u64,
     regions: Array2<u32>,
     times: StageTimes,
+    /// The region of interest ([`Pipeline::set_roi`]).
+    roi: Option<Array2<bool>>,
+    /// The (colour, IR) frame sizes the coverage of the warped colour frames was computed
+    /// for.
+    coverage_for: Option<((usize, usize), (usize, usize))>,
 }
 
 impl Pipeline {
@@ -439,8 +454,71 @@ impl Pipeline {
             frames_in: 0,
             regions: Array2::zeros((0, 0)),
             times: StageTimes::default(),
+            roi: None,
+            coverage_for: None,
             cfg,
         })
+    }
+
+    /// Watches only the pixels where `roi` is true (`H x W`, the IR frames' size; CDnet's
+    /// `ROI.bmp` with nonzero = watched), or every pixel with `None`; starts a new stream.
+    ///
+    /// Nothing outside the region becomes motion or an object, and what moves outside does
+    /// not change the motion inside: both detectors see the pixels outside frozen at the
+    /// stream's first frame, so their spatial windows carry no change across the border
+    /// ([`FluxTensor::set_roi`]), and the motion mask is false outside.
+    ///
+    /// ```rust
+    /// use fluxcore::{FrameView, Pipeline, PipelineConfig};
+    /// use ndarray::{s, Array2};
+    ///
+    /// // Watch the left half; one square crosses it, another moves in the right half.
+    /// let roi = Array2::from_shape_fn((60, 120), |(_, x)| x < 60);
+    /// let mut pipeline = Pipeline::new(PipelineConfig::default())?.with_roi(roi.view())?;
+    /// for t in 0..40 {
+    ///     let mut ir = Array2::<u8>::from_elem((60, 120), 40);
+    ///     ir.slice_mut(s![10..22, 2 + t..14 + t]).fill(200);
+    ///     ir.slice_mut(s![36..48, 64 + t..76 + t]).fill(200);
+    ///     pipeline.update(FrameView::U8(ir.view()), None)?;
+    /// }
+    /// let (_tail, summary) = pipeline.finish()?;
+    /// assert_eq!(summary.trajectories.len(), 1);
+    /// // A mask of another size than the frames.
+    /// let wrong = Array2::from_elem((10, 10), true);
+    /// let mut p = Pipeline::new(PipelineConfig::default())?.with_roi(wrong.view())?;
+    /// let ir = Array2::<u8>::zeros((60, 120));
+    /// let err = p.update(FrameView::U8(ir.view()), None).err();
+    /// assert!(matches!(err, Some(fluxcore::Error::RoiSize { .. })));
+    /// # Ok::<(), fluxcore::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::EmptyRoi`] when `roi` watches no pixel; a mask of another size than the IR
+    /// frames is [`Error::RoiSize`] at [`update`](Pipeline::update).
+    ///
+    /// [`FluxTensor::set_roi`]: crate::FluxTensor::set_roi
+    pub fn set_roi(&mut self, roi: Option<ArrayView2<'_, bool>>) -> Result<()> {
+        self.flux.set_roi(roi)?;
+        if let Some(c) = &mut self.color {
+            c.set_roi(roi)?;
+        }
+        self.roi = roi.map(|r| r.to_owned());
+        self.reset();
+        Ok(())
+    }
+
+    /// The pipeline watching only `roi` ([`set_roi`](Pipeline::set_roi)).
+    ///
+    /// # Errors
+    /// As [`set_roi`](Pipeline::set_roi).
+    pub fn with_roi(mut self, roi: ArrayView2<'_, bool>) -> Result<Self> {
+        self.set_roi(Some(roi))?;
+        Ok(self)
+    }
+
+    /// The region of interest, if one is set.
+    pub fn roi(&self) -> Option<ArrayView2<'_, bool>> {
+        self.roi.as_ref().map(Array2::view)
     }
 
     /// The pipeline with its tracker's history kept (`true`, the default) or bounded
@@ -520,11 +598,14 @@ impl Pipeline {
 
     /// Takes the next frame; returns the result of frame `frames_in - 1 - latency` once
     /// there is one. The colour frame, when given, must be registered with the IR frame
-    /// (same size) and given for every frame of the stream or for none.
+    /// (same size) unless the configuration has a [`homography`](PipelineConfig::homography)
+    /// (then it is warped onto the IR grid, any size), and given for every frame of the
+    /// stream or for none.
     ///
     /// # Errors
     /// [`Error::Modality`] when RGB is given for some frames and not others,
-    /// [`Error::SizeMismatch`] for an RGB frame of another size, the detector's errors for
+    /// [`Error::SizeMismatch`] for an RGB frame of another size without a homography,
+    /// [`Error::RoiSize`] when the region of interest has another size, the detector's errors for
     /// a frame of another shape or type than the first, and the input errors of every
     /// stage. After an error the pipeline is unchanged and can take the next frame.
     pub fn update(
@@ -532,7 +613,25 @@ impl Pipeline {
         ir: FrameView<'_>,
         rgb: Option<ColorView<'_>>,
     ) -> Result<Option<FrameOutput<'_>>> {
-        check_inputs(ir, rgb)?;
+        match (rgb, self.cfg.homography.is_some()) {
+            // Warped onto the IR grid: any size.
+            (Some(c), true) => {
+                ir.validate()?;
+                c.validate()?;
+            }
+            _ => check_inputs(ir, rgb)?,
+        }
+        if let Some(roi) = &self.roi {
+            let ((h, w), (rh, rw)) = (ir.dim(), roi.dim());
+            if (rh, rw) != (h, w) {
+                return Err(Error::RoiSize {
+                    expected_height: h,
+                    expected_width: w,
+                    got_height: rh,
+                    got_width: rw,
+                });
+            }
+        }
         if let Some(with) = self.with_rgb {
             if with != rgb.is_some() {
                 return Err(Error::Modality {
@@ -555,10 +654,30 @@ impl Pipeline {
         let t0 = Instant::now();
         // The slot being overwritten holds a frame whose result is already out.
         OwnedFrame::store(&mut self.ring_ir[slot], ir);
-        match rgb {
-            Some(c) => OwnedColor::store(&mut self.ring_rgb[slot], c),
-            None => self.ring_rgb[slot] = None,
-        }
+        let rgb = match (rgb, &self.cfg.homography) {
+            (Some(c), Some(h)) => {
+                // Warped straight into the ring: no per-frame buffer.
+                register::warp_rgb_into(h, c, ir.dim(), &mut self.ring_rgb[slot])?;
+                let sizes = (c.dim(), ir.dim());
+                if self.coverage_for != Some(sizes) {
+                    let seen = register::coverage(h, c.dim(), ir.dim());
+                    if let Some(col) = &mut self.color {
+                        col.set_coverage(Some(seen.view()));
+                    }
+                    self.segmenter.set_coverage(Some(seen));
+                    self.coverage_for = Some(sizes);
+                }
+                self.ring_rgb[slot].as_ref().map(OwnedColor::view)
+            }
+            (Some(c), None) => {
+                OwnedColor::store(&mut self.ring_rgb[slot], c);
+                Some(dispatch!(map c, a => a.reborrow()))
+            }
+            (None, _) => {
+                self.ring_rgb[slot] = None;
+                None
+            }
+        };
         let out = self.flux.push(ir)?;
         let visible = match (&mut self.color, rgb) {
             (Some(c), Some(rgb)) => c.push(rgb)?,

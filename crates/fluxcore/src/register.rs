@@ -251,7 +251,8 @@ impl Sample for f32 {
 fn source(inv: &[[f64; 3]; 3], x: usize, y: usize, (sh, sw): (usize, usize)) -> (f32, f32, bool) {
     match project(inv, x as f64, y as f64) {
         Some((u, v)) => {
-            let inside = (-0.5..=sw as f64 - 0.5).contains(&u) && (-0.5..=sh as f64 - 0.5).contains(&v);
+            let inside =
+                (-0.5..=sw as f64 - 0.5).contains(&u) && (-0.5..=sh as f64 - 0.5).contains(&v);
             let cu = u.clamp(0.0, (sw - 1) as f64) as f32;
             let cv = v.clamp(0.0, (sh - 1) as f64) as f32;
             (cu, cv, inside)
@@ -375,11 +376,13 @@ pub fn coverage(h: &Homography, rgb_dim: (usize, usize), ir_dim: (usize, usize))
         return seen;
     }
     if let Some(s) = seen.as_slice_mut() {
-        s.par_chunks_mut(ow.max(1)).enumerate().for_each(|(y, row)| {
-            for (x, v) in row.iter_mut().enumerate() {
-                *v = source(&h.inv, x, y, rgb_dim).2;
-            }
-        });
+        s.par_chunks_mut(ow.max(1))
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, v) in row.iter_mut().enumerate() {
+                    *v = source(&h.inv, x, y, rgb_dim).2;
+                }
+            });
     }
     seen
 }
@@ -404,9 +407,16 @@ fn normalise(p: &[[f64; 2]]) -> (Vec<[f64; 2]>, Matrix3<f64>) {
     let cx = p.iter().map(|q| q[0]).sum::<f64>() / n;
     let cy = p.iter().map(|q| q[1]).sum::<f64>() / n;
     let d = p.iter().map(|q| (q[0] - cx).hypot(q[1] - cy)).sum::<f64>() / n;
-    let s = if d > 0.0 { std::f64::consts::SQRT_2 / d } else { 1.0 };
+    let s = if d > 0.0 {
+        std::f64::consts::SQRT_2 / d
+    } else {
+        1.0
+    };
     let t = Matrix3::new(s, 0.0, -s * cx, 0.0, s, -s * cy, 0.0, 0.0, 1.0);
-    let q = p.iter().map(|q| [s * (q[0] - cx), s * (q[1] - cy)]).collect();
+    let q = p
+        .iter()
+        .map(|q| [s * (q[0] - cx), s * (q[1] - cy)])
+        .collect();
     (q, t)
 }
 
@@ -440,7 +450,11 @@ fn check_points(q: &[[f64; 2]], name: &str) -> Result<()> {
     // All points on one line: the scatter matrix has a (near) zero eigenvalue.
     let n = q.len() as f64;
     let (sxx, sxy, syy) = q.iter().fold((0.0, 0.0, 0.0), |(a, b, c), p| {
-        (a + p[0] * p[0] / n, b + p[0] * p[1] / n, c + p[1] * p[1] / n)
+        (
+            a + p[0] * p[0] / n,
+            b + p[0] * p[1] / n,
+            c + p[1] * p[1] / n,
+        )
     });
     let half_tr = 0.5 * (sxx + syy);
     let disc = (0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy).sqrt();
@@ -635,8 +649,13 @@ mod tests {
     fn identity_warp_is_exact_and_buffers_are_reused() {
         let rgb = Array3::from_shape_fn((17, 23, 3), |(y, x, c)| (7 * x + 11 * y + 3 * c) as u8);
         let mut out = None;
-        warp_rgb_into(&Homography::identity(), ColorView::U8(rgb.view()), (17, 23), &mut out)
-            .unwrap();
+        warp_rgb_into(
+            &Homography::identity(),
+            ColorView::U8(rgb.view()),
+            (17, 23),
+            &mut out,
+        )
+        .unwrap();
         let ptr = match &out {
             Some(OwnedColor::U8(a)) => {
                 assert_eq!(a, &rgb);
@@ -648,8 +667,13 @@ mod tests {
         assert!(matches!(&out, Some(OwnedColor::U8(a)) if a.as_ptr() == ptr));
         // Another type gets a buffer of its own.
         let f = rgb.mapv(f32::from);
-        warp_rgb_into(&Homography::identity(), ColorView::F32(f.view()), (17, 23), &mut out)
-            .unwrap();
+        warp_rgb_into(
+            &Homography::identity(),
+            ColorView::F32(f.view()),
+            (17, 23),
+            &mut out,
+        )
+        .unwrap();
         assert!(matches!(&out, Some(OwnedColor::F32(a)) if a == &f));
     }
 
@@ -671,9 +695,13 @@ mod tests {
         for ((y, x, c), &v) in w.indexed_iter() {
             let [u, s] = apply(&h.inverse(), [x as f64, y as f64]);
             let (cu, cs) = (u.clamp(0.0, (sw - 1) as f64), s.clamp(0.0, (sh - 1) as f64));
-            assert!((f64::from(v) - ramp(cu, cs)).abs() < 1e-3, "({y}, {x}, {c})");
+            assert!(
+                (f64::from(v) - ramp(cu, cs)).abs() < 1e-3,
+                "({y}, {x}, {c})"
+            );
             if c == 0 {
-                let within = (-0.5..=sw as f64 - 0.5).contains(&u) && (-0.5..=sh as f64 - 0.5).contains(&s);
+                let within =
+                    (-0.5..=sw as f64 - 0.5).contains(&u) && (-0.5..=sh as f64 - 0.5).contains(&s);
                 assert_eq!(seen[(y, x)], within);
                 if within {
                     inside += 1;
@@ -692,13 +720,19 @@ mod tests {
             let rgb: Vec<[f64; 2]> = (0..n)
                 .map(|k| {
                     let t = k as f64;
-                    [20.0 + 600.0 * (0.37 * t).fract(), 15.0 + 450.0 * (0.61 * t + 0.2).fract()]
+                    [
+                        20.0 + 600.0 * (0.37 * t).fract(),
+                        15.0 + 450.0 * (0.61 * t + 0.2).fract(),
+                    ]
                 })
                 .collect();
             let ir: Vec<[f64; 2]> = rgb.iter().map(|&p| apply(&h, p)).collect();
             let e = estimate_homography(&rgb, &ir).unwrap();
             assert!(e.max_error < 1e-7, "{n}: {e:?}");
-            for (p, q) in [[0.0, 0.0], [639.0, 479.0], [320.0, 100.0]].iter().map(|p| (p, apply(&h, *p))) {
+            for (p, q) in [[0.0, 0.0], [639.0, 479.0], [320.0, 100.0]]
+                .iter()
+                .map(|p| (p, apply(&h, *p)))
+            {
                 let got = e.homography.map(p[0], p[1]).unwrap();
                 assert!((got.0 - q[0]).abs() < 1e-6 && (got.1 - q[1]).abs() < 1e-6);
             }
@@ -709,10 +743,11 @@ mod tests {
     fn degenerate_pairs_say_why() {
         let sq = [[0.0, 0.0], [100.0, 0.0], [100.0, 80.0], [0.0, 80.0]];
         let ir = [[3.0, 1.0], [53.0, 2.0], [52.0, 43.0], [2.0, 41.0]];
-        let says = |rgb: &[[f64; 2]], ir: &[[f64; 2]], what: &str| match estimate_homography(rgb, ir) {
-            Err(Error::DegeneratePoints(m)) => assert!(m.contains(what), "{m}"),
-            other => panic!("{what}: {other:?}"),
-        };
+        let says =
+            |rgb: &[[f64; 2]], ir: &[[f64; 2]], what: &str| match estimate_homography(rgb, ir) {
+                Err(Error::DegeneratePoints(m)) => assert!(m.contains(what), "{m}"),
+                other => panic!("{what}: {other:?}"),
+            };
         says(&sq[..3], &ir[..3], "at least 4 point pairs, got 3");
         says(&sq, &ir[..3], "4 RGB points but 3 IR points");
         let mut dup = sq;
@@ -721,8 +756,18 @@ mod tests {
         let mut dup_ir = ir;
         dup_ir[2] = dup_ir[0];
         says(&sq, &dup_ir, "pairs 1 and 3 have the same IR point");
-        let line = [[0.0, 0.0], [10.0, 5.0], [20.0, 10.0], [40.0, 20.0], [-6.0, -3.0]];
-        says(&line, &[ir[0], ir[1], ir[2], ir[3], [9.0, 9.0]], "all 5 RGB points lie on one line");
+        let line = [
+            [0.0, 0.0],
+            [10.0, 5.0],
+            [20.0, 10.0],
+            [40.0, 20.0],
+            [-6.0, -3.0],
+        ];
+        says(
+            &line,
+            &[ir[0], ir[1], ir[2], ir[3], [9.0, 9.0]],
+            "all 5 RGB points lie on one line",
+        );
         let three = [[0.0, 0.0], [50.0, 0.0], [100.0, 0.0], [0.0, 80.0]];
         says(&three, &ir, "pairs 1, 2 and 3 lie on one line");
         let mut nan = sq;

@@ -332,6 +332,12 @@ impl Segmenter {
         self.edges.set_ir_noise(sigma);
     }
 
+    /// Where the colour frames show the scene, when they are warped onto the IR grid
+    /// ([`EdgeIndicators::set_coverage`]).
+    pub fn set_coverage(&mut self, coverage: Option<Array2<bool>>) {
+        self.edges.set_coverage(coverage);
+    }
+
     /// `g_F` of the frame last segmented, as the segmenter computed it around each blob.
     pub(crate) fn fused_edges<'i, 'c>(
         &self,

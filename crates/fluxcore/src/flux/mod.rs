@@ -67,15 +67,16 @@ mod layout;
 mod tests;
 mod threshold;
 
-use ndarray::{Array2, Array3, ArrayView2};
+use ndarray::{Array2, Array3, ArrayView2, Zip};
 use rayon::iter::Either;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::aligned::AlignedBuf;
+use crate::dispatch;
 use crate::error::{Error, Result};
 use crate::filters::Kernel;
-use crate::frame::{FrameView, PixelType};
+use crate::frame::{FrameView, OwnedFrame, PixelType};
 use crate::morphology::{packed_words, postprocess_packed, unpack, MorphScratch};
 use kernels::{run_band, threshold_row, BandContext};
 use layout::{band_rows, column_tiles, padded_width, BandScratch, RawLayout, RawRing};
@@ -253,7 +254,7 @@ struct Buffers {
 impl Buffers {
     /// The motion mask `FGM` from the thresholded trace: closing, hole filling and small-blob
     /// removal on the packed bits, then unpacked into `out` (or the detector's own mask).
-    fn finish_mask(&mut self, cfg: &FluxConfig, out: Option<&mut [bool]>) {
+    fn finish_mask(&mut self, cfg: &FluxConfig, out: Option<&mut [bool]>, roi: Option<&Roi>) {
         let (h, w) = (self.height, self.width);
         postprocess_packed(
             &mut self.mask_bits,
@@ -264,7 +265,45 @@ impl Buffers {
             cfg.min_area,
             &mut self.morph,
         );
-        unpack(&self.mask_bits, w, h, out.unwrap_or(&mut self.mask[..]));
+        let mask = out.unwrap_or(&mut self.mask[..]);
+        unpack(&self.mask_bits, w, h, mask);
+        if let Some(watched) = roi.and_then(|r| r.mask.as_slice()) {
+            // After the post-processing too: a closing or a filled hole may reach out.
+            mask.par_chunks_mut(w.max(1))
+                .zip(watched.par_chunks(w.max(1)))
+                .for_each(|(m, r)| m.iter_mut().zip(r).for_each(|(m, &r)| *m &= r));
+        }
+    }
+}
+
+/// A region of interest (see [`FluxTensor::set_roi`]): its mask, the frame the pixels
+/// outside it are frozen at, and the frame the detector is given.
+#[derive(Debug, Clone)]
+struct Roi {
+    /// `H x W`, standard layout; true where watched.
+    mask: Array2<bool>,
+    frozen: Option<OwnedFrame>,
+    frame: Option<OwnedFrame>,
+}
+
+impl Roi {
+    /// Writes `frame` into `self.frame` with the pixels outside the region replaced by the
+    /// stream's first frame (`first`: this is it).
+    fn apply(&mut self, frame: FrameView<'_>, first: bool) {
+        if first || self.frozen.is_none() {
+            OwnedFrame::store(&mut self.frozen, frame);
+        }
+        OwnedFrame::store(&mut self.frame, frame);
+        let mask = &self.mask;
+        if let (Some(f), Some(z)) = (self.frame.as_mut(), self.frozen.as_ref()) {
+            dispatch!(zip (f, z), (f, z) => {
+                Zip::from(f).and(z).and(mask).par_for_each(|v, &z, &m| {
+                    if !m {
+                        *v = z;
+                    }
+                });
+            }, else ());
+        }
     }
 }
 
@@ -323,6 +362,8 @@ pub struct FluxTensor {
     /// `T` and the noise of the latest result.
     last_threshold: f32,
     last_noise_sigma: f32,
+    /// The region of interest, if any.
+    roi: Option<Roi>,
 }
 
 impl FluxTensor {
@@ -350,7 +391,68 @@ impl FluxTensor {
             flushing: false,
             last_threshold: 0.0,
             last_noise_sigma: 0.0,
+            roi: None,
         })
+    }
+
+    /// Watches only the pixels where `roi` is true (`H x W`, the frames' size; CDnet's
+    /// `ROI.bmp` with nonzero = watched), or every pixel with `None`; starts a new stream.
+    ///
+    /// Outside the region the detector is given the stream's first frame, frozen: the
+    /// trace is a local average over a `W x W` window of derivatives in time, so a frame
+    /// that does not change outside the region adds nothing to it, and motion outside
+    /// cannot reach the pixels inside through the windows (masking the result alone would
+    /// let it). The automatic threshold's noise level is the median over the region, and
+    /// the mask `FGM` is false outside it (after the post-processing, which may otherwise
+    /// reach out). Inside the region, within a window of its border, the trace is that of
+    /// a scene still outside.
+    ///
+    /// ```rust
+    /// use fluxcore::{FluxConfig, FluxTensor, FrameView};
+    /// use ndarray::Array2;
+    ///
+    /// let mut ft = FluxTensor::new(FluxConfig::default())?;
+    /// // Watch the left half only; a square moves in the right half.
+    /// let roi = Array2::from_shape_fn((48, 64), |(_, x)| x < 32);
+    /// ft.set_roi(Some(roi.view()))?;
+    /// let mut any = false;
+    /// for t in 0..20 {
+    ///     let frame = Array2::from_shape_fn((48, 64), |(y, x)| {
+    ///         if (20..28).contains(&y) && (36 + t..44 + t).contains(&x) { 220u8 } else { 40 }
+    ///     });
+    ///     if let Some(r) = ft.push(FrameView::U8(frame.view()))? {
+    ///         any |= r.mask.iter().any(|&m| m);
+    ///     }
+    /// }
+    /// assert!(!any);
+    /// # Ok::<(), fluxcore::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::EmptyRoi`] when `roi` watches no pixel; a mask of another size than the
+    /// frames is [`Error::RoiSize`] at the first frame.
+    pub fn set_roi(&mut self, roi: Option<ArrayView2<'_, bool>>) -> Result<()> {
+        self.roi = match roi {
+            Some(m) => {
+                if !m.iter().any(|&v| v) {
+                    let (height, width) = m.dim();
+                    return Err(Error::EmptyRoi { height, width });
+                }
+                Some(Roi {
+                    mask: m.as_standard_layout().into_owned(),
+                    frozen: None,
+                    frame: None,
+                })
+            }
+            None => None,
+        };
+        self.reset();
+        Ok(())
+    }
+
+    /// The region of interest, if one is set.
+    pub fn roi(&self) -> Option<ArrayView2<'_, bool>> {
+        self.roi.as_ref().map(|r| r.mask.view())
     }
 
     /// The configuration.
@@ -395,6 +497,18 @@ impl FluxTensor {
     /// Validates `frame` against the stream without changing any state.
     fn check(&self, frame: &FrameView<'_>) -> Result<()> {
         frame.validate()?;
+        if let Some(r) = &self.roi {
+            let (h, w) = frame.dim();
+            let (rh, rw) = r.mask.dim();
+            if (rh, rw) != (h, w) {
+                return Err(Error::RoiSize {
+                    expected_height: h,
+                    expected_width: w,
+                    got_height: rh,
+                    got_width: rw,
+                });
+            }
+        }
         if self.frames_in > 0 {
             if let Some(b) = &self.buffers {
                 let (h, w) = frame.dim();
@@ -464,7 +578,7 @@ impl FluxTensor {
     /// detector is unchanged and stays usable.
     pub fn push(&mut self, frame: FrameView<'_>) -> Result<Option<FluxFrameRef<'_>>> {
         self.check(&frame)?;
-        Ok(if self.feed(&frame, None) {
+        Ok(if self.feed_watched(&frame, None) {
             self.current()
         } else {
             None
@@ -494,8 +608,31 @@ impl FluxTensor {
                 });
             }
         }
-        let ready = self.feed(&frame, Some((trace_out, mask_out)));
+        let ready = self.feed_watched(&frame, Some((trace_out, mask_out)));
         Ok(ready.then(|| self.frames_out - 1))
+    }
+
+    /// [`feed`](Self::feed) of the frame as the region of interest has it, if one is set.
+    fn feed_watched(
+        &mut self,
+        frame: &FrameView<'_>,
+        out: Option<(&mut [f32], &mut [bool])>,
+    ) -> bool {
+        let first = self.frames_in == 0;
+        let Some(roi) = self.roi.as_mut() else {
+            return self.feed(frame, out);
+        };
+        roi.apply(*frame, first);
+        // Out of the region while the detector runs (which reads the region's mask).
+        let watched = roi.frame.take();
+        let ready = match &watched {
+            Some(f) => self.feed(&f.view(), out),
+            None => self.feed(frame, out),
+        };
+        if let Some(r) = self.roi.as_mut() {
+            r.frame = watched;
+        }
+        ready
     }
 
     /// Takes a checked frame into the stream and runs the filters; true when a result is
@@ -689,7 +826,10 @@ impl FluxTensor {
         let trace: &[f32] = out_trace.as_deref().unwrap_or(&b.trace[..]);
         let level = match self.noise.level() {
             Some(l) if self.flushing => l,
-            _ => self.noise.update(trace, h, w),
+            _ => {
+                let roi = self.roi.as_ref().and_then(|r| r.mask.as_slice());
+                self.noise.update_in(trace, h, w, roi)
+            }
         };
         self.last_threshold = if threshold.is_finite() {
             threshold
@@ -702,7 +842,7 @@ impl FluxTensor {
             t
         };
         self.last_noise_sigma = self.noise.sigma().unwrap_or(0.0);
-        b.finish_mask(&self.config, mask_out);
+        b.finish_mask(&self.config, mask_out, self.roi.as_ref());
         self.frames_out += 1;
         true
     }

@@ -206,8 +206,22 @@ impl NoiseLevel {
     }
 
     /// Takes the trace of the next result (`h x w`, row-major) into the level.
+    #[cfg(test)]
     pub(super) fn update(&mut self, trace: &[f32], h: usize, w: usize) -> f32 {
-        let median = self.sample_median(trace, h, w).max(self.floor);
+        self.update_in(trace, h, w, None)
+    }
+
+    /// [`update`](Self::update) with the median taken over the pixels of `roi` only (`h x
+    /// w`, row-major): outside a region of interest the detector sees a frozen frame,
+    /// whose trace is no sample of the sensor's noise.
+    pub(super) fn update_in(
+        &mut self,
+        trace: &[f32],
+        h: usize,
+        w: usize,
+        roi: Option<&[bool]>,
+    ) -> f32 {
+        let median = self.sample_median(trace, h, w, roi).max(self.floor);
         let level = match self.level {
             Some(l) if self.results >= self.warmup => {
                 if median <= l {
@@ -225,14 +239,30 @@ impl NoiseLevel {
 
     /// The median of the trace on a regular grid of about [`SAMPLES`] pixels (the trace is
     /// a `W x W` average, so neighbours carry little new information).
-    fn sample_median(&mut self, trace: &[f32], h: usize, w: usize) -> f32 {
+    fn sample_median(&mut self, trace: &[f32], h: usize, w: usize, roi: Option<&[bool]>) -> f32 {
         let stride = ((h * w) as f64 / SAMPLES as f64).sqrt().floor().max(1.0) as usize;
         self.samples.clear();
         for y in (stride / 2..h).step_by(stride) {
             if let Some(row) = trace.get(y * w..(y + 1) * w) {
-                self.samples
-                    .extend(row.iter().skip(stride / 2).step_by(stride).copied());
+                match roi.and_then(|r| r.get(y * w..(y + 1) * w)) {
+                    Some(watched) => self.samples.extend(
+                        row.iter()
+                            .zip(watched)
+                            .skip(stride / 2)
+                            .step_by(stride)
+                            .filter(|(_, &m)| m)
+                            .map(|(&v, _)| v),
+                    ),
+                    None => self
+                        .samples
+                        .extend(row.iter().skip(stride / 2).step_by(stride).copied()),
+                }
             }
+        }
+        if let (true, Some(r)) = (self.samples.is_empty(), roi) {
+            // A region too small for the grid: all of its pixels.
+            self.samples
+                .extend(trace.iter().zip(r).filter(|(_, &m)| m).map(|(&v, _)| v));
         }
         if self.samples.is_empty() {
             return 0.0;
