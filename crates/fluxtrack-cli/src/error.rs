@@ -144,6 +144,14 @@ pub enum CliError {
         /// What is wrong with it.
         message: String,
     },
+    /// An input file (point pairs, a homography, a ROI mask) does not hold what it must.
+    #[error("{}: {message}", .path.display())]
+    InputFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A bad command-line value that clap cannot check by itself.
     #[error("{0}")]
     Usage(String),

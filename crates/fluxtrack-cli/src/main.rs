@@ -10,6 +10,7 @@ mod demo;
 mod error;
 mod io;
 mod motion;
+mod register;
 mod synth;
 mod track;
 
@@ -26,6 +27,8 @@ use crate::error::{CliError, Result};
 #[command(name = "fluxtrack", version)]
 #[command(after_help = "Examples:\n  \
     fluxtrack track --ir ir/ --rgb rgb/ --out results/ --overlays\n  \
+    fluxtrack register --points pairs.csv --out H.txt\n  \
+    fluxtrack track --ir ir/ --rgb rgb/ --homography H.txt --roi roi.png --out results/\n  \
     fluxtrack motion --input frames/ --out results/\n  \
     fluxtrack motion --input frames/ --out results/ --config flux.toml --threshold 6\n  \
     fluxtrack demo --out fluxtrack_demo --frames 120 --size 320x240\n  \
@@ -84,6 +87,14 @@ enum Command {
     /// class 1 pedestrian and 3 car as in MOT17) and DIR/seqinfo.ini. Every folder appears
     /// only once complete.
     Synth(synth::SynthArgs),
+    /// Estimates the homography from RGB to IR pixel coordinates from point pairs.
+    ///
+    /// The paper's manual registration: pick the same scene points in a colour and an IR
+    /// frame, list them in PAIRS.csv (rgb_x,rgb_y,ir_x,ir_y per line, 0-based pixel
+    /// coordinates, at least 4 pairs, no 3 on a line), and get H.txt for `track
+    /// --homography`. Normalised DLT, least squares with more than 4 pairs. Prints the
+    /// reprojection error (RMS and largest, in IR pixels) and the matrix.
+    Register(register::RegisterArgs),
 }
 
 /// Runs `f` inside a pool of `threads` workers (0 = rayon's default: one per core, or
@@ -126,6 +137,10 @@ fn run(cli: Cli) -> Result<()> {
                 score(s.mot.mota()),
             );
             println!("report: {}", s.report.display());
+        }
+        Command::Register(args) => {
+            let s = register::run(&args)?;
+            println!("fluxtrack register: {s}");
         }
         Command::Synth(args) => {
             let s = in_pool(args.threads, || synth::run(&args))?;

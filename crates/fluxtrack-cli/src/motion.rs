@@ -39,6 +39,11 @@ pub struct MotionArgs {
     /// Worker threads for the detector and the PNG encoding (0 = one per core)
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
+    /// Region of interest: an image of the frames' size whose nonzero pixels are watched
+    /// (CDnet's ROI.bmp); outside it nothing is motion, and what moves there does not
+    /// reach the masks inside
+    #[arg(long, value_name = "MASK.png")]
+    pub roi: Option<PathBuf>,
     /// Detector settings.
     #[command(flatten)]
     pub flux: FluxArgs,
@@ -81,6 +86,10 @@ pub fn run(args: &MotionArgs) -> Result<MotionSummary> {
     let header = io::check_headers(&inputs)?;
     let names = io::output_names(&inputs, "motion")?;
     let n = inputs.len();
+    let roi = match &args.roi {
+        Some(p) => Some(crate::register::read_roi(p, header, &args.input)?),
+        None => None,
+    };
 
     let staging = Staging::create(&args.out, "motion")?;
     let progress = io::progress_bar(inputs.len() as u64, "motion");
@@ -88,7 +97,7 @@ pub fn run(args: &MotionArgs) -> Result<MotionSummary> {
         inputs,
         header,
         names,
-        config,
+        (config, roi),
         staging.path(),
         progress.clone(),
     );
@@ -108,7 +117,7 @@ fn pipeline(
     inputs: Vec<PathBuf>,
     header: Header,
     names: Vec<OsString>,
-    config: FluxConfig,
+    (config, roi): (FluxConfig, Option<ndarray::Array2<bool>>),
     dir: &Path,
     progress: ProgressBar,
 ) -> Result<Duration> {
@@ -166,7 +175,7 @@ fn pipeline(
         })
         .map_err(|e| CliError::Internal(format!("cannot start the writer thread: {e}")))?;
 
-    let detected = detect(frame_rx, mask_tx, config, n);
+    let detected = detect(frame_rx, mask_tx, (config, roi), n);
     // Both channels are closed now: the reader stops at its next send, the writer drains.
     let read = reader
         .join()
@@ -191,7 +200,7 @@ fn pipeline(
 fn detect(
     frames: Receiver<Result<Frame>>,
     masks: SyncSender<(u64, Vec<u8>)>,
-    config: FluxConfig,
+    (config, roi): (FluxConfig, Option<ndarray::Array2<bool>>),
     n: usize,
 ) -> Result<Duration> {
     let writer_gone = || CliError::Internal("the mask writer stopped".into());
@@ -199,6 +208,7 @@ fn detect(
         mask.iter().map(|&m| if m { 255 } else { 0 }).collect()
     };
     let mut ft = FluxTensor::new(config)?;
+    ft.set_roi(roi.as_ref().map(|r| r.view()))?;
     let mut elapsed = Duration::ZERO;
     let mut received = 0usize;
     for frame in frames {

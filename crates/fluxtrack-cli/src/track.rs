@@ -63,6 +63,16 @@ pub struct TrackArgs {
     /// overrides the preset and the config file [default: fused; paper preset: ir]
     #[arg(long, value_name = "ir|rgb|fused")]
     pub motion: Option<MotionSource>,
+    /// Homography from RGB to IR pixel coordinates (three lines of three numbers, as
+    /// `fluxtrack register` writes): the colour frames are warped onto the IR grid before
+    /// fusion, so they may have another size and field of view
+    #[arg(long, value_name = "H.txt")]
+    pub homography: Option<PathBuf>,
+    /// Region of interest: an image of the IR frames' size whose nonzero pixels are
+    /// watched (CDnet's ROI.bmp); nothing outside it becomes an object, and what moves
+    /// there does not change the motion inside
+    #[arg(long, value_name = "MASK.png")]
+    pub roi: Option<PathBuf>,
     /// Worker threads (0 = one per core)
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub threads: usize,
@@ -377,6 +387,20 @@ fn grey_to_rgb(f: &Frame) -> Array3<u8> {
     }
 }
 
+/// A colour frame warped onto the IR grid, for the overlays.
+fn warped_background(
+    h: &fluxcore::Homography,
+    rgb: &Array3<u8>,
+    ir_dim: (usize, usize),
+) -> Result<Array3<u8>> {
+    let mut out = None;
+    fluxcore::register::warp_rgb_into(h, ColorView::U8(rgb.view()), ir_dim, &mut out)?;
+    match out {
+        Some(fluxcore::OwnedColor::U8(a)) => Ok(a),
+        _ => Err(CliError::Internal("warped overlay background".into())),
+    }
+}
+
 /// The colour frame the next result's overlay is drawn on (results come `latency` frames
 /// after their input, in order); an empty one when no overlays are drawn.
 fn next_background(backgrounds: &mut VecDeque<Array3<u8>>, overlays: bool) -> Array3<u8> {
@@ -543,12 +567,14 @@ impl Streamed {
     }
 }
 
-/// The RGB frames paired with `ir_paths`: the same count and the same size as the IR frames.
+/// The RGB frames paired with `ir_paths` and their header: the same count, and the same
+/// size as the IR frames unless they are `warped` by a homography.
 fn rgb_inputs(
     args: &TrackArgs,
     ir_paths: &[PathBuf],
     header: Header,
-) -> Result<Option<Vec<PathBuf>>> {
+    warped: bool,
+) -> Result<Option<(Vec<PathBuf>, Header)>> {
     let Some(dir) = &args.rgb else {
         return Ok(None);
     };
@@ -564,10 +590,11 @@ fn rgb_inputs(
         )));
     }
     let h = io::check_headers(&paths)?;
-    if (h.width, h.height) != (header.width, header.height) {
+    if !warped && (h.width, h.height) != (header.width, header.height) {
         return Err(CliError::Usage(format!(
             "the RGB frames ({}, ...) are {}x{} but the IR frames ({}, ...) are \
-             {}x{}; the two must be registered to the same size",
+             {}x{}; the two must be registered to the same size, or give --homography \
+             H.txt (from `fluxtrack register`) to warp the colour frames onto the IR grid",
             paths[0].display(),
             h.width,
             h.height,
@@ -576,7 +603,7 @@ fn rgb_inputs(
             header.height
         )));
     }
-    Ok(Some(paths))
+    Ok(Some((paths, h)))
 }
 
 /// The checked input frames of a run.
@@ -584,6 +611,8 @@ struct Sources<'a> {
     ir_paths: &'a [PathBuf],
     rgb_paths: Option<&'a [PathBuf]>,
     header: Header,
+    /// The colour frames' header (their size differs with a homography).
+    rgb_header: Header,
 }
 
 /// Decodes, tracks and writes every frame into the staging folders of `out` (and, with
@@ -600,7 +629,9 @@ fn track_frames(
         ir_paths,
         rgb_paths,
         header,
+        rgb_header,
     } = sources;
+    let homography = pipeline.config().homography;
     let progress = io::progress_bar(ir_paths.len() as u64, "track");
     // Backgrounds of the overlays for the frames still in flight.
     let mut backgrounds: VecDeque<Array3<u8>> = VecDeque::new();
@@ -613,7 +644,11 @@ fn track_frames(
                 .map(|(k, p)| {
                     let ir = io::decode(p, header)?;
                     let rgb = match rgb_paths {
-                        Some(r) => Some(io::decode_rgb(&r[base + k], header.width, header.height)?),
+                        Some(r) => Some(io::decode_rgb(
+                            &r[base + k],
+                            rgb_header.width,
+                            rgb_header.height,
+                        )?),
                         None => None,
                     };
                     Ok((ir, rgb))
@@ -623,9 +658,10 @@ fn track_frames(
                 io::check_interrupted()?;
                 let (ir, rgb) = frame?;
                 if args.overlays {
-                    backgrounds.push_back(match &rgb {
-                        Some(c) => c.clone(),
-                        None => grey_to_rgb(&ir),
+                    backgrounds.push_back(match (&rgb, &homography) {
+                        (Some(c), Some(h)) => warped_background(h, c, ir.view().dim())?,
+                        (Some(c), None) => c.clone(),
+                        (None, _) => grey_to_rgb(&ir),
                     });
                 }
                 let rgb_view = rgb.as_ref().map(|a| ColorView::U8(a.view()));
@@ -704,6 +740,9 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     if let Some(m) = args.motion {
         config.motion.source = m;
     }
+    if let Some(p) = &args.homography {
+        config.homography = Some(crate::register::read_homography(p)?);
+    }
     config.validate()?;
     if config.motion.source == MotionSource::Rgb && args.rgb.is_none() {
         return Err(CliError::Usage(
@@ -717,9 +756,18 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         .collect();
     io::check_output_apart(&args.out, &inputs)?;
     let header = io::check_headers(&ir_paths)?;
-    let rgb_paths = rgb_inputs(args, &ir_paths, header)?;
+    let rgb = rgb_inputs(args, &ir_paths, header, config.homography.is_some())?;
+    let (rgb_paths, rgb_header) = match rgb {
+        Some((paths, h)) => (Some(paths), h),
+        None => (None, header),
+    };
+    let roi = match &args.roi {
+        Some(p) => Some(crate::register::read_roi(p, header, &args.ir)?),
+        None => None,
+    };
     let names = io::output_names(&ir_paths, "masks")?;
     let mut pipeline = Pipeline::new(config)?.with_keep_history(!args.no_history);
+    pipeline.set_roi(roi.as_ref().map(|r| r.view()))?;
     let mut out = Outputs {
         masks: Staging::create(&args.out, "masks")?,
         motion: Staging::create(&args.out, "motion")?,
@@ -747,6 +795,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
             ir_paths: &ir_paths,
             rgb_paths: rgb_paths.as_deref(),
             header,
+            rgb_header,
         },
         &mut motion,
     )?;
