@@ -21,6 +21,7 @@ from ._errors import (
     FormatError,
     ModalityError,
     NonFiniteError,
+    RegistrationError,
     ShapeError,
 )
 from ._fluxpy import (
@@ -36,6 +37,7 @@ from ._fluxpy import (
     shape_split,
     signed_distance,
 )
+from .register import HomographyEstimate, estimate_homography, read_homography, warp_rgb
 from .tracking import FrameResult, TrackedObject, Tracker, TrackingResult, track_video
 
 __all__ = [
@@ -46,8 +48,10 @@ __all__ = [
     "FluxTensor",
     "FormatError",
     "FrameResult",
+    "HomographyEstimate",
     "ModalityError",
     "NonFiniteError",
+    "RegistrationError",
     "Segmenter",
     "ShapeError",
     "TrackedObject",
@@ -55,12 +59,15 @@ __all__ = [
     "TrackingResult",
     "__version__",
     "edge_indicators",
+    "estimate_homography",
     "flux_video",
     "get_num_threads",
     "levelset_step",
+    "read_homography",
     "set_num_threads",
     "shape_split",
     "signed_distance",
     "synth",
     "track_video",
+    "warp_rgb",
 ]

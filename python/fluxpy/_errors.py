@@ -13,6 +13,7 @@ from ._fluxpy import (
     FormatError,
     ModalityError,
     NonFiniteError,
+    RegistrationError,
     ShapeError,
 )
 
@@ -23,5 +24,6 @@ __all__ = [
     "FormatError",
     "ModalityError",
     "NonFiniteError",
+    "RegistrationError",
     "ShapeError",
 ]

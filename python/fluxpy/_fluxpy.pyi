@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, Literal, final
 
 import numpy as np
@@ -16,6 +17,7 @@ __all__ = [
     "FormatError",
     "ModalityError",
     "NonFiniteError",
+    "RegistrationError",
     "Segmenter",
     "ShapeError",
     "_Event",
@@ -26,14 +28,17 @@ __all__ = [
     "_Trajectory",
     "__version__",
     "edge_indicators",
+    "estimate_homography",
     "flux_video",
     "get_num_threads",
     "levelset_step",
+    "read_homography",
     "set_num_threads",
     "shape_split",
     "signed_distance",
     "synth_scene",
     "synth_scene_names",
+    "warp_rgb",
 ]
 
 __version__: str
@@ -58,6 +63,9 @@ class ModalityError(FluxError, ValueError):
 
 class FormatError(FluxError, ValueError):
     """A file does not hold what its format requires (a MOTChallenge text file, a mask image)."""
+
+class RegistrationError(FluxError, ValueError):
+    """A homography cannot be used (wrong count of numbers, non-finite, singular) or point pairs do not determine one (fewer than 4, duplicated, collinear)."""
 
 @final
 class FluxFrame:
@@ -157,6 +165,22 @@ def synth_scene(
 
 def synth_scene_names() -> list[str]:
     """The scene names."""
+
+def estimate_homography(
+    rgb_points: Sequence[Sequence[float]], ir_points: Sequence[Sequence[float]]
+) -> tuple[npt.NDArray[np.float64], float, float]:
+    """(matrix (3, 3), rms_error, max_error) of the homography mapping each [x, y] of
+    rgb_points onto ir_points. Use fluxpy.estimate_homography instead."""
+
+def read_homography(path: str) -> npt.NDArray[np.float64]:
+    """The (3, 3) matrix of a homography text file."""
+
+def warp_rgb(
+    rgb: npt.NDArray[np.uint8 | np.uint16 | np.float32],
+    homography: Sequence[Sequence[float]],
+    shape: tuple[int, int],
+) -> npt.NDArray[np.uint8 | np.uint16 | np.float32]:
+    """The (H, W, 3) colour frame rgb warped onto an IR grid of shape (H, W)."""
 
 def set_num_threads(n: int) -> None:
     """Sets the worker threads of every fluxpy call; 0 restores the default."""
@@ -303,9 +327,26 @@ class _Finished:
 class _Tracker:
     """The compiled pipeline that :class:`fluxpy.Tracker` wraps."""
 
-    def __new__(cls, *, keep_history: bool = True, **config: Any) -> _Tracker: ...
+    def __new__(
+        cls,
+        *,
+        keep_history: bool = True,
+        homography: Sequence[Sequence[float]] | None = None,
+        roi: npt.NDArray[np.bool_] | None = None,
+        **config: Any,
+    ) -> _Tracker: ...
     @staticmethod
-    def from_toml(path: str, *, keep_history: bool = True) -> _Tracker: ...
+    def from_toml(
+        path: str,
+        *,
+        keep_history: bool = True,
+        homography: Sequence[Sequence[float]] | None = None,
+        roi: npt.NDArray[np.bool_] | None = None,
+    ) -> _Tracker: ...
+    @property
+    def homography(self) -> list[list[float]] | None: ...
+    @property
+    def roi(self) -> npt.NDArray[np.bool_] | None: ...
     @property
     def keep_history(self) -> bool: ...
     @property

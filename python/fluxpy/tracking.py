@@ -18,7 +18,9 @@ from typing import Any, NamedTuple, Union
 import numpy as np
 import numpy.typing as npt
 
+from ._errors import ShapeError
 from ._fluxpy import _Finished, _Frame, _Object, _Tracker
+from .register import as_homography
 
 __all__ = [
     "TRAJECTORY_COLUMNS",
@@ -243,6 +245,16 @@ def _observation_row(frame: int, o: _Object) -> tuple[float, ...]:
     return tuple(float(row[c]) for c in TRAJECTORY_COLUMNS)
 
 
+def _roi(roi: npt.ArrayLike | None) -> npt.NDArray[np.bool_] | None:
+    """A region of interest as the compiled module takes it: bool, 2-D, C-contiguous."""
+    if roi is None:
+        return None
+    a = np.asarray(roi)
+    if a.ndim != 2:
+        raise ShapeError(f"roi must have shape (H, W), got an array of shape {a.shape}")
+    return np.ascontiguousarray(a != 0)
+
+
 class Tracker:
     """Motion detection (Section II), segmentation (III–V) and tracking (VI) of a stream.
 
@@ -258,6 +270,21 @@ class Tracker:
         same in both modes, and so is everything handed out (split between the frames and
         :meth:`finish`) unless a revision had to be decided while its tracks were still
         open or a track stayed open for very long (it then comes in pieces).
+    homography : array-like, shape (3, 3), optional
+        The homography from RGB to IR pixel coordinates (``x`` column, ``y`` row, 0-based,
+        pixel centres at integers; :func:`fluxpy.estimate_homography` finds one,
+        :func:`fluxpy.read_homography` reads ``fluxtrack register``'s file) when the colour
+        frames are not registered with the IR frames: each is then warped onto the IR
+        grid (bilinear) before fusion, and may have another size. Where the colour frame
+        does not reach, visible motion and colour edges are not used. A singular or
+        non-finite matrix raises :class:`~fluxpy.RegistrationError`.
+    roi : array-like, shape (H, W), optional
+        Region of interest of the IR frames' size, nonzero = watched (CDnet's
+        ``ROI.bmp``): nothing outside it becomes motion or an object, and what moves outside
+        does not change the motion inside (the detectors see the pixels outside frozen at
+        the stream's first frame, so their spatial windows carry no change across the
+        border). Another size than the frames raises :class:`~fluxpy.ShapeError` at the
+        first :meth:`update`; an all-zero mask raises it at once.
     **config
         ``preset`` (``"default"`` or ``"paper"``: exactly the paper's system, IR-only
         motion and T = 4) and up to four sections, each a dict of one stage's options;
@@ -294,19 +321,57 @@ class Tracker:
     >>> paper = fluxpy.Tracker(preset="paper")  # doctest: +SKIP
     >>> ir_only = fluxpy.Tracker(motion="ir")  # doctest: +SKIP
     >>> live = fluxpy.Tracker(keep_history=False)  # doctest: +SKIP
+    >>> wide = fluxpy.Tracker(homography=fluxpy.read_homography("H.txt"))  # doctest: +SKIP
+    >>> fence = fluxpy.Tracker(roi=cv2.imread("ROI.bmp", 0))  # doctest: +SKIP
     """
 
-    def __init__(self, *, keep_history: bool = True, **config: Any) -> None:
-        self._inner = _Tracker(keep_history=keep_history, **config)
+    def __init__(
+        self,
+        *,
+        keep_history: bool = True,
+        homography: npt.ArrayLike | None = None,
+        roi: npt.ArrayLike | None = None,
+        **config: Any,
+    ) -> None:
+        self._inner = _Tracker(
+            keep_history=keep_history,
+            homography=None if homography is None else as_homography(homography),
+            roi=_roi(roi),
+            **config,
+        )
 
     @classmethod
-    def from_toml(cls, path: PathLike, *, keep_history: bool = True) -> Tracker:
+    def from_toml(
+        cls,
+        path: PathLike,
+        *,
+        keep_history: bool = True,
+        homography: npt.ArrayLike | None = None,
+        roi: npt.ArrayLike | None = None,
+    ) -> Tracker:
         """A tracker configured by a TOML file with ``[flux]``, ``[segment.edges]``,
         ``[segment.contour]``, ``[segment.split]``, ``[segment.stage]`` and ``[track]``
-        tables (the form :meth:`config_toml` writes)."""
+        tables and an optional top-level ``homography`` (the form :meth:`config_toml`
+        writes); ``homography`` and ``roi`` as for the constructor."""
         self = cls.__new__(cls)
-        self._inner = _Tracker.from_toml(os.fspath(path), keep_history=keep_history)
+        self._inner = _Tracker.from_toml(
+            os.fspath(path),
+            keep_history=keep_history,
+            homography=None if homography is None else as_homography(homography),
+            roi=_roi(roi),
+        )
         return self
+
+    @property
+    def homography(self) -> npt.NDArray[np.float64] | None:
+        """The homography (RGB to IR) the colour frames are warped by, or None."""
+        h = self._inner.homography
+        return None if h is None else np.asarray(h, dtype=np.float64)
+
+    @property
+    def roi(self) -> npt.NDArray[np.bool_] | None:
+        """The region of interest (bool (H, W)), or None."""
+        return self._inner.roi
 
     @property
     def keep_history(self) -> bool:

@@ -55,6 +55,13 @@ create_exception!(
     FluxError,
     "A file does not hold what its format requires (a MOTChallenge text file, a mask image)."
 );
+create_exception!(
+    fluxpy,
+    RegistrationError,
+    FluxError,
+    "A homography cannot be used (wrong count of numbers, non-finite, singular) or point pairs \
+     do not determine one (fewer than 4, duplicated, collinear)."
+);
 
 /// Adds every exception class to `m`, each `FluxError` subclass also deriving from its
 /// builtin error (`FluxError` first, so the method resolution order is the one of
@@ -63,7 +70,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     let flux = py.get_type::<FluxError>();
     m.add("FluxError", &flux)?;
-    let classes: [(&str, Bound<'_, PyType>, Bound<'_, PyType>); 6] = [
+    let classes: [(&str, Bound<'_, PyType>, Bound<'_, PyType>); 7] = [
         (
             "ConfigError",
             py.get_type::<ConfigError>(),
@@ -94,6 +101,11 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
             py.get_type::<FormatError>(),
             py.get_type::<PyValueError>(),
         ),
+        (
+            "RegistrationError",
+            py.get_type::<RegistrationError>(),
+            py.get_type::<PyValueError>(),
+        ),
     ];
     for (name, class, builtin) in classes {
         if !class.is_subclass(&builtin)? {
@@ -116,7 +128,10 @@ pub fn from_core(e: Error) -> PyErr {
         | Error::SizeMismatch { .. }
         | Error::ArrayShape { .. }
         | Error::EmptyVideo { .. }
-        | Error::OutputSize { .. } => ShapeError::new_err(msg),
+        | Error::OutputSize { .. }
+        | Error::RoiSize { .. }
+        | Error::EmptyRoi { .. } => ShapeError::new_err(msg),
+        Error::Homography(_) | Error::DegeneratePoints(_) => RegistrationError::new_err(msg),
         Error::DtypeMismatch { .. } => DtypeError::new_err(msg),
         Error::Modality { .. } => ModalityError::new_err(msg),
         Error::NonFinite { .. } | Error::OutOfRange { .. } => NonFiniteError::new_err(msg),

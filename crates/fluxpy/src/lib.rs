@@ -3,6 +3,7 @@
 mod convert;
 mod errors;
 mod flux;
+mod register;
 mod segment;
 mod synth;
 mod threads;
@@ -251,6 +252,9 @@ fn _fluxpy(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<track::PyEventRow>()?;
     m.add_class::<track::PyTrajectoryRow>()?;
     m.add_class::<track::PyFinished>()?;
+    m.add_function(wrap_pyfunction!(register::estimate_homography, m)?)?;
+    m.add_function(wrap_pyfunction!(register::read_homography, m)?)?;
+    m.add_function(wrap_pyfunction!(register::warp_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(synth::synth_scene, m)?)?;
     m.add_function(wrap_pyfunction!(synth::synth_scene_names, m)?)?;
     m.add_function(wrap_pyfunction!(threads::set_num_threads, m)?)?;

@@ -8,7 +8,7 @@ use fluxcore::{
     FluxConfig, MotionConfig, OwnedFrameOutput, Pipeline, PipelineConfig, TrackConfig,
     TrackedObject, TrackingSummary,
 };
-use numpy::{IntoPyArray, PyArray2};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -257,21 +257,50 @@ impl PyTracker {
                 .with_keep_history(keep_history),
         })
     }
+
+    /// With a homography (RGB to IR) and a region of interest (bool, C-contiguous),
+    /// checked by `python/fluxpy/tracking.py`.
+    fn with_inputs(
+        mut self,
+        homography: Option<[[f64; 3]; 3]>,
+        roi: Option<PyReadonlyArray2<'_, bool>>,
+    ) -> PyResult<Self> {
+        if let Some(m) = homography {
+            let mut cfg = self.inner.config().clone();
+            cfg.homography = Some(crate::register::homography(m)?);
+            let keep = self.inner.keeps_history();
+            self = PyTracker::build(cfg, keep)?;
+        }
+        if let Some(r) = roi {
+            self.inner.set_roi(Some(r.as_array())).map_err(from_core)?;
+        }
+        Ok(self)
+    }
 }
 
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (*, keep_history=true, **config))]
-    fn new(keep_history: bool, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        PyTracker::build(config_from_kwargs(config)?, keep_history)
+    #[pyo3(signature = (*, keep_history=true, homography=None, roi=None, **config))]
+    fn new(
+        keep_history: bool,
+        homography: Option<[[f64; 3]; 3]>,
+        roi: Option<PyReadonlyArray2<'_, bool>>,
+        config: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        PyTracker::build(config_from_kwargs(config)?, keep_history)?.with_inputs(homography, roi)
     }
 
     /// A tracker configured by a TOML file (tables [flux], [motion], [segment.edges],
     /// [segment.contour], [segment.split], [segment.stage], [track]; a top-level preset).
     #[staticmethod]
-    #[pyo3(signature = (path, *, keep_history=true))]
-    fn from_toml(path: std::path::PathBuf, keep_history: bool) -> PyResult<Self> {
+    #[pyo3(signature = (path, *, keep_history=true, homography=None, roi=None))]
+    fn from_toml(
+        path: std::path::PathBuf,
+        keep_history: bool,
+        homography: Option<[[f64; 3]; 3]>,
+        roi: Option<PyReadonlyArray2<'_, bool>>,
+    ) -> PyResult<Self> {
         let text = std::fs::read_to_string(&path).map_err(|e| {
             FormatError::new_err(format!(
                 "cannot read the config file {}: {e}",
@@ -285,7 +314,19 @@ impl PyTracker {
                 e.to_string().trim_start_matches("invalid configuration: ")
             ))
         })?;
-        PyTracker::build(cfg, keep_history)
+        PyTracker::build(cfg, keep_history)?.with_inputs(homography, roi)
+    }
+
+    /// The homography (RGB to IR) the colour frames are warped by, if any.
+    #[getter]
+    fn homography(&self) -> Option<[[f64; 3]; 3]> {
+        self.inner.config().homography.map(|h| h.matrix())
+    }
+
+    /// The region of interest, if any.
+    #[getter]
+    fn roi<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<bool>>> {
+        self.inner.roi().map(|r| r.to_owned().into_pyarray(py))
     }
 
     /// Whether the whole history is kept until finish (False: bounded, for endless streams).
