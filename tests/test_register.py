@@ -18,7 +18,9 @@ from fluxpy.eval import mot
 cv2 = pytest.importorskip("cv2")
 
 
-def camera(scale: float = 0.53, degrees: float = 2.0, shift: tuple[float, float] = (2.0, -1.5)) -> np.ndarray:
+def camera(
+    scale: float = 0.53, degrees: float = 2.0, shift: tuple[float, float] = (2.0, -1.5)
+) -> np.ndarray:
     """RGB 640x480 to IR 320x240: scale, a small rotation and a shift, centre to centre."""
     c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
     to_centre = np.array([[1, 0, -319.5], [0, 1, -239.5], [0, 0, 1]])
@@ -131,7 +133,9 @@ def test_bad_homographies_are_errors(tmp_path) -> None:
     with pytest.raises(fluxpy.FormatError, match="cannot read"):
         fluxpy.read_homography(tmp_path / "missing.txt")
     path.write_text("# from fluxtrack register\n0.5, 0, 4\n0 0.5 -2\n0 0 1\n")
-    np.testing.assert_array_equal(fluxpy.read_homography(path), [[0.5, 0, 4], [0, 0.5, -2], [0, 0, 1]])
+    np.testing.assert_array_equal(
+        fluxpy.read_homography(path), [[0.5, 0, 4], [0, 0.5, -2], [0, 0, 1]]
+    )
 
 
 # --- the tracker ---------------------------------------------------------------------
@@ -153,7 +157,9 @@ def test_tracking_through_a_homography_matches_the_registered_run() -> None:
     # The same with the homography estimated from 8 hand-picked (noisy) pairs.
     rng = np.random.default_rng(3)
     rgb_pts = rng.uniform([40, 40], [600, 440], size=(8, 2))
-    est, rms, _ = fluxpy.estimate_homography(rgb_pts, project(h, rgb_pts) + rng.normal(0, 0.3, (8, 2)))
+    est, rms, _ = fluxpy.estimate_homography(
+        rgb_pts, project(h, rgb_pts) + rng.normal(0, 0.3, (8, 2))
+    )
     assert rms < 0.5
     _, estimated = fluxpy.track_video(sc.ir, big, homography=est)
     c = mot.score_mot(estimated.mot_rows(), gt)
@@ -187,7 +193,9 @@ def test_a_roi_keeps_objects_inside_and_tracks_them_as_before() -> None:
             if x + w + 12 > half:
                 continue
             total += 1
-            ious = mot.box_iou(np.array([[x, y, w, hh]]), np.array([p.bbox for p in b.objects]).reshape(-1, 4))
+            ious = mot.box_iou(
+                np.array([[x, y, w, hh]]), np.array([p.bbox for p in b.objects]).reshape(-1, 4)
+            )
             matched += bool(ious.size and ious.max() > 0.8)
     assert total > 50 and matched >= 0.95 * total, (matched, total)
 

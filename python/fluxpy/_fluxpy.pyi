@@ -65,7 +65,8 @@ class FormatError(FluxError, ValueError):
     """A file does not hold what its format requires (a MOTChallenge text file, a mask image)."""
 
 class RegistrationError(FluxError, ValueError):
-    """A homography cannot be used (wrong count of numbers, non-finite, singular) or point pairs do not determine one (fewer than 4, duplicated, collinear)."""
+    """A homography cannot be used (wrong count of numbers, non-finite, singular) or point
+    pairs do not determine one (fewer than 4, duplicated, collinear)."""
 
 @final
 class FluxFrame:

@@ -674,7 +674,7 @@ mod tests {
             &mut out,
         )
         .unwrap();
-        assert!(matches!(&out, Some(OwnedColor::F32(a)) if a == &f));
+        assert!(matches!(&out, Some(OwnedColor::F32(a)) if *a == f));
     }
 
     /// A linear ramp is reproduced exactly by bilinear sampling wherever the point lies in

@@ -66,8 +66,11 @@ fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| CliError::io("cannot read", path, e))
 }
 
+/// `[x, y]` points.
+type Points = Vec<[f64; 2]>;
+
 /// The point pairs of a CSV file: `(rgb, ir)` lists.
-pub fn read_pairs(path: &Path) -> Result<(Vec<[f64; 2]>, Vec<[f64; 2]>)> {
+pub fn read_pairs(path: &Path) -> Result<(Points, Points)> {
     let text = read_text(path)?;
     let (mut rgb, mut ir) = (Vec::new(), Vec::new());
     let mut first = true;
