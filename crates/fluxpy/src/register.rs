@@ -6,8 +6,8 @@ use fluxcore::{dispatch, OwnedColor};
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
 
-use crate::errors::{from_core, FormatError, ShapeError};
 use crate::convert::PixelArray;
+use crate::errors::{from_core, FormatError, ShapeError};
 
 /// A homography from a 3x3 nested list (RGB to IR); errors as `fluxcore::Error`.
 pub fn homography(m: [[f64; 3]; 3]) -> PyResult<Homography> {
@@ -36,9 +36,8 @@ pub fn read_homography<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        FormatError::new_err(format!("cannot read {}: {e}", path.display()))
-    })?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| FormatError::new_err(format!("cannot read {}: {e}", path.display())))?;
     let h: Homography = text.parse().map_err(|e: fluxcore::Error| {
         let err = from_core(e);
         // The file's name leads the message, as the CLI's does.
