@@ -21,6 +21,7 @@ EXCEPTIONS = {
     "NonFiniteError": ValueError,
     "ModalityError": ValueError,
     "FormatError": ValueError,
+    "RegistrationError": ValueError,
 }
 
 
