@@ -38,7 +38,8 @@ pub struct TrackArgs {
     #[arg(long, value_name = "DIR")]
     pub ir: PathBuf,
     /// Folder of the registered colour frames, paired with the IR frames by sorted order
-    /// (same count and size as the IR frames; read as 8-bit RGB)
+    /// (same count and size as the IR frames, any size with --homography; read as 8-bit
+    /// RGB)
     #[arg(long, value_name = "DIR")]
     pub rgb: Option<PathBuf>,
     /// Output folder: masks/ (FGR, 0/255), motion/ (FGM, 0/255), tracks.txt
