@@ -4,6 +4,7 @@ mod convert;
 mod errors;
 mod flux;
 mod folder;
+mod register;
 mod segment;
 mod synth;
 mod threads;
@@ -254,6 +255,9 @@ fn _fluxpy(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<track::PyFinished>()?;
     m.add_function(wrap_pyfunction!(folder::track_folder, m)?)?;
     m.add_function(wrap_pyfunction!(folder::list_images, m)?)?;
+    m.add_function(wrap_pyfunction!(register::estimate_homography, m)?)?;
+    m.add_function(wrap_pyfunction!(register::read_homography, m)?)?;
+    m.add_function(wrap_pyfunction!(register::warp_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(synth::synth_scene, m)?)?;
     m.add_function(wrap_pyfunction!(synth::synth_scene_names, m)?)?;
     m.add_function(wrap_pyfunction!(threads::set_num_threads, m)?)?;
