@@ -105,6 +105,22 @@ impl PipelineConfig {
         }
     }
 
+    /// These settings, given for 30 fps, for a video of `fps` frames per second: the
+    /// tracker's time-like values through [`TrackConfig::for_frame_rate`] and the visible
+    /// detector's background rate with the same time constant. The flux tensor's filters
+    /// are kept: they are derivatives over consecutive frames, whose lengths set the
+    /// detector's noise suppression rather than a duration. Unchanged at 30 fps.
+    pub fn for_frame_rate(&self, fps: f64) -> Self {
+        let k = fps / TrackConfig::REFERENCE_FPS;
+        if k == 1.0 || !k.is_finite() || k <= 0.0 {
+            return self.clone();
+        }
+        let mut cfg = self.clone();
+        cfg.track = self.track.for_frame_rate(fps);
+        cfg.motion.background_rate = crate::track::rate_for_frame_rate(self.motion.background_rate, k);
+        cfg
+    }
+
     /// Checks every stage's values.
     ///
     /// # Errors

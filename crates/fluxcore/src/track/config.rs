@@ -226,6 +226,58 @@ impl TrackConfig {
         Ok(())
     }
 
+    /// The frame rate the frame-counted and per-frame values are given for (the defaults,
+    /// presets and config files alike): 30 frames per second.
+    pub const REFERENCE_FPS: f64 = 30.0;
+
+    /// These settings, given for [`REFERENCE_FPS`](Self::REFERENCE_FPS), for a video of
+    /// `fps` frames per second, so that they keep their meaning in seconds and pixels per
+    /// second. With `k = fps / 30`:
+    ///
+    /// - durations in frames (`max_coast`, `revise_window`, `min_duration`,
+    ///   `fragment_age`) are multiplied by `k` and rounded (a nonzero one stays at least 1;
+    ///   0 stays 0, so a revision turned off stays off);
+    /// - speeds in pixels per frame (`initial_velocity_sigma`, `stationary_max_speed`) are
+    ///   divided by `k`, the acceleration `accel_sigma` (pixels per frame²) by `k²`;
+    /// - the background model's rate per frame keeps its time constant:
+    ///   `1 - (1 - rate)^(1/k)`;
+    /// - the centroid `gate` widens by `1/k` below 30 fps (an object moves further between
+    ///   two frames than the prediction can follow) and is kept above (the centroid's
+    ///   jitter from the segmentation, not the motion, then sets it).
+    ///
+    /// Pixel sizes, fractions and Kalman measurement noise do not depend on time and are
+    /// kept. At 30 fps (or for a `fps` that is not finite and positive) the settings are
+    /// returned unchanged, bit for bit.
+    pub fn for_frame_rate(&self, fps: f64) -> Self {
+        let k = fps / Self::REFERENCE_FPS;
+        if k == 1.0 || !k.is_finite() || k <= 0.0 {
+            return *self;
+        }
+        let frames = |n: usize| -> usize {
+            if n == 0 {
+                0
+            } else {
+                ((n as f64 * k).round() as usize).clamp(1, 100_000)
+            }
+        };
+        TrackConfig {
+            max_coast: frames(self.max_coast),
+            revise_window: frames(self.revise_window),
+            min_duration: frames(self.min_duration),
+            fragment_age: frames(self.fragment_age),
+            initial_velocity_sigma: self.initial_velocity_sigma / k,
+            stationary_max_speed: self.stationary_max_speed / k,
+            accel_sigma: self.accel_sigma / (k * k),
+            background_rate: rate_for_frame_rate(self.background_rate, k),
+            gate: if k < 1.0 {
+                (f64::from(self.gate) / k) as f32
+            } else {
+                self.gate
+            },
+            ..*self
+        }
+    }
+
     /// The paper's tracker (Section VI), as first implemented here: the additions after the
     /// paper (`join_fragments`, `absorb_any_size`, `stationary`) turned off.
     pub fn paper() -> Self {
@@ -243,5 +295,47 @@ impl TrackConfig {
             box_margin: self.box_margin,
             gate: self.gate,
         }
+    }
+}
+
+/// A running mean's rate per frame at 30 fps, for frames `k` times as frequent: the same
+/// decay per second, `1 - (1 - rate)^(1/k)`, in `(0, 1]`.
+pub(crate) fn rate_for_frame_rate(rate: f32, k: f64) -> f32 {
+    let r = 1.0 - (1.0 - f64::from(rate)).powf(1.0 / k);
+    (r as f32).clamp(f32::MIN_POSITIVE, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_rate_scaling_keeps_seconds_and_is_the_identity_at_30_fps() {
+        let d = TrackConfig::default();
+        assert_eq!(d.for_frame_rate(30.0), d);
+        assert_eq!(d.for_frame_rate(f64::NAN), d);
+        let fast = d.for_frame_rate(60.0);
+        assert_eq!(
+            (fast.max_coast, fast.revise_window, fast.min_duration, fast.fragment_age),
+            (30, 600, 16, 10)
+        );
+        assert!((fast.stationary_max_speed - 0.15).abs() < 1e-12);
+        assert!((fast.accel_sigma - 0.15 / 4.0).abs() < 1e-12);
+        assert_eq!(fast.gate, d.gate);
+        // Two frames at 60 fps decay the background as one frame at 30 fps.
+        let r = f64::from(fast.background_rate);
+        assert!(((1.0 - r) * (1.0 - r) - 0.98).abs() < 1e-6, "{r}");
+        let slow = d.for_frame_rate(10.0);
+        assert_eq!((slow.max_coast, slow.min_duration, slow.fragment_age), (5, 3, 2));
+        assert!((slow.gate - 75.0).abs() < 1e-4);
+        slow.validate().unwrap();
+        // A revision turned off stays off; a nonzero duration never becomes 0.
+        let off = TrackConfig {
+            revise_window: 0,
+            max_coast: 1,
+            ..d
+        }
+        .for_frame_rate(5.0);
+        assert_eq!((off.revise_window, off.max_coast), (0, 1));
     }
 }

@@ -63,6 +63,7 @@ mod types;
 
 use ndarray::{Array2, ArrayView2};
 
+pub(crate) use config::rate_for_frame_rate;
 pub use config::TrackConfig;
 pub use distance::{multi_stage_distance, DistanceParams, Match, MatchStage};
 pub use graph::{CorrespondenceGraph, GraphEdge, GraphEventKind, GraphNode, TrajectorySegment};
