@@ -11,8 +11,8 @@ pub enum CliError {
     /// The input folder does not exist.
     #[error("input folder {} does not exist", .0.display())]
     InputMissing(PathBuf),
-    /// The input path is not a folder.
-    #[error("input {} is not a folder", .0.display())]
+    /// The input path is a single image, not a folder of images nor a video.
+    #[error("input {} is not a folder of images nor a video file", .0.display())]
     InputNotDir(PathBuf),
     /// The input folder holds no image with a known extension.
     #[error(
@@ -128,6 +128,56 @@ pub enum CliError {
         out: PathBuf,
         /// The input it overlaps.
         input: PathBuf,
+    },
+
+    /// `ffmpeg` or `ffprobe` is not installed (or not on PATH).
+    #[error(
+        "{program} not found: reading and writing video files needs FFmpeg; install it \
+         (e.g. `apt-get install ffmpeg`) so that ffmpeg and ffprobe are on PATH, or give \
+         folders of images"
+    )]
+    FfmpegMissing {
+        /// `ffmpeg` or `ffprobe`.
+        program: &'static str,
+    },
+    /// ffprobe or ffmpeg cannot read a video file at all.
+    #[error("cannot read the video {}: {message}", .path.display())]
+    VideoUnreadable {
+        /// The file.
+        path: PathBuf,
+        /// FFmpeg's explanation.
+        message: String,
+    },
+    /// A media file without a video stream.
+    #[error("{} holds no video stream", .0.display())]
+    NoVideoStream(PathBuf),
+    /// IR and RGB inputs with different frame counts.
+    #[error(
+        "{} holds {ir_frames} frames but {} holds {rgb_frames}; IR and RGB frames are \
+         paired in order, so the counts must agree",
+        .ir.display(), .rgb.display()
+    )]
+    CountMismatch {
+        /// The IR input.
+        ir: PathBuf,
+        /// Its frames.
+        ir_frames: usize,
+        /// The RGB input.
+        rgb: PathBuf,
+        /// Its frames.
+        rgb_frames: usize,
+    },
+    /// An ffmpeg run (decoding or encoding) failed.
+    #[error("ffmpeg failed {action} {} ({status}): {stderr}", .path.display())]
+    Ffmpeg {
+        /// "reading", "writing".
+        action: &'static str,
+        /// The video file.
+        path: PathBuf,
+        /// Its exit status.
+        status: String,
+        /// The last lines it printed.
+        stderr: String,
     },
 
     /// SIGINT, SIGTERM or SIGHUP arrived during the run.

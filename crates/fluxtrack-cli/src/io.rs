@@ -344,6 +344,29 @@ impl StagedFile {
         Ok(staged)
     }
 
+    /// The staged file of `path` for a writer that fills [`tmp_path`](Self::tmp_path)
+    /// itself (another process, over a whole run); [`sync`](Self::sync) it before the
+    /// commit.
+    pub fn reserve(path: &Path) -> Self {
+        StagedFile {
+            tmp: partial_sibling(path),
+            path: path.to_path_buf(),
+            done: false,
+        }
+    }
+
+    /// The temporary sibling the file is written to.
+    pub fn tmp_path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Syncs the written file to the disk (a missing one is an error).
+    pub fn sync(&self) -> Result<()> {
+        File::open(&self.tmp)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| CliError::io("cannot write", &self.path, e))
+    }
+
     /// Renames the file into place.
     pub fn commit(mut self) -> Result<()> {
         fs::rename(&self.tmp, &self.path)

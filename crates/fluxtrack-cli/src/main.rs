@@ -1,4 +1,5 @@
-//! `fluxtrack`: flux tensor motion detection over folders of frames, a self-contained demo
+//! `fluxtrack`: flux tensor motion detection over folders of frames or video files, a
+//! self-contained demo
 //! on a generated sequence with ground truth, and the generator of synthetic registered
 //! IR + RGB sequences.
 //!
@@ -12,6 +13,7 @@ mod io;
 mod motion;
 mod synth;
 mod track;
+mod video;
 
 use std::process::ExitCode;
 
@@ -26,6 +28,7 @@ use crate::error::{CliError, Result};
 #[command(name = "fluxtrack", version)]
 #[command(after_help = "Examples:\n  \
     fluxtrack track --ir ir/ --rgb rgb/ --out results/ --overlays\n  \
+    fluxtrack track --ir ir.mp4 --rgb rgb.mp4 --out results/ --overlay-video tracks.mp4\n  \
     fluxtrack motion --input frames/ --out results/\n  \
     fluxtrack motion --input frames/ --out results/ --config flux.toml --threshold 6\n  \
     fluxtrack demo --out fluxtrack_demo --frames 120 --size 320x240\n  \
@@ -37,21 +40,24 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Tracks moving objects in folders of registered IR (+ RGB) frames.
+    /// Tracks moving objects in folders or video files of registered IR (+ RGB) frames.
     ///
     /// Runs the whole system (flux tensor motion detection, fused-edge active contours,
     /// shape split, correspondence-graph tracking with Kalman + watershed group resolution)
-    /// and writes OUT/masks/<ir stem>.png (object masks FGR, 0/255), OUT/motion/<ir
-    /// stem>.png (motion masks FGM, 0/255), OUT/tracks.txt (MOTChallenge: frame (1-based),
-    /// id, bb_left, bb_top, bb_width, bb_height, 1, -1, -1), OUT/events.json (appearance,
-    /// disappearance, merge, split, stop, start with frame and ids) and, with --overlays,
-    /// OUT/overlays/<ir stem>.png. IR and RGB files are paired by sorted order. Prints
-    /// frames, fps per stage, objects and events.
+    /// and writes OUT/masks/<ir stem>.png (object masks FGR, 0/255; 000001.png ... for a
+    /// video), OUT/motion/<ir stem>.png (motion masks FGM, 0/255), OUT/tracks.txt
+    /// (MOTChallenge: frame (1-based), id, bb_left, bb_top, bb_width, bb_height, 1, -1,
+    /// -1), OUT/events.json (appearance, disappearance, merge, split, stop, start with frame
+    /// (1-based, as tracks.txt), image and ids), with --overlays OUT/overlays/<ir
+    /// stem>.png, and with --overlay-video an H.264 video of the overlays. IR and RGB frames
+    /// are paired in order. Prints frames, fps per stage, objects and events.
     Track(track::TrackArgs),
-    /// Motion masks for a folder of frames: OUT/motion/<input stem>.png, 0/255 8-bit grey.
+    /// Motion masks for a folder of frames or a video: OUT/motion/<input stem>.png (or
+    /// 000001.png ... for a video), 0/255 8-bit grey.
     ///
     /// Reads every image of the folder in natural order, checks that all have one size and
-    /// bit depth before starting, runs the streaming flux tensor detector and writes one
+    /// bit depth before starting (or decodes the video with FFmpeg), runs the streaming
+    /// flux tensor detector and writes one
     /// mask per input frame. Nothing is half-written: the masks appear in OUT/motion only
     /// once all are written (replacing an earlier OUT/motion), and nothing is left on error.
     /// Prints a summary line (frames, time, fps) on stdout.

@@ -1,7 +1,9 @@
-//! `fluxtrack motion`: flux tensor motion masks for a folder of frames.
+//! `fluxtrack motion`: flux tensor motion masks for a folder of frames or a video file.
 //!
 //! Pipeline: a reader thread decodes the frames in order (a few at a time, in parallel on
-//! rayon's global pool) into a bounded channel; the detector runs on the calling thread; the
+//! rayon's global pool; for a video, ffmpeg decodes and [`VideoReader`]'s thread cuts its
+//! output into frames, whose buffers the detector hands back) into a bounded channel; the
+//! detector runs on the calling thread; the
 //! masks go through a second bounded channel to a writer thread that encodes them as PNG in
 //! parallel on the same pool. Everything is written into a staging folder that becomes
 //! `OUT/motion` only once every mask is on disk.
@@ -20,6 +22,7 @@ use rayon::prelude::*;
 use crate::config::FluxArgs;
 use crate::error::{CliError, Result};
 use crate::io::{self, Frame, Header, Staging};
+use crate::video::{self, Input, VideoReader};
 
 /// Frames decoded ahead of the detector, and masks waiting for the encoder.
 const QUEUE: usize = 16;
@@ -29,11 +32,13 @@ const QUEUE: usize = 16;
 pub struct MotionArgs {
     /// Folder of frames: every .png, .bmp, .jpg, .jpeg, .tif, .tiff (any case), in natural
     /// order of their names (frame2 before frame10); 8- or 16-bit, grey or colour (converted
-    /// to grey), all of one size and bit depth
-    #[arg(long, short, value_name = "DIR")]
+    /// to grey), all of one size and bit depth. Or a video file (mp4, mkv, avi, mov ...,
+    /// read with FFmpeg: colour as its luma, grey formats of more than 8 bits as 16-bit)
+    #[arg(long, short, value_name = "DIR|VIDEO")]
     pub input: PathBuf,
-    /// Output folder: the masks go to OUT/motion/<input stem>.png (0/255 8-bit grey), which
-    /// appears only when every mask is written and replaces an existing OUT/motion
+    /// Output folder: the masks go to OUT/motion/<input stem>.png (0/255 8-bit grey;
+    /// 000001.png ... for a video), which appears only when every mask is written and
+    /// replaces an existing OUT/motion
     #[arg(long, short, value_name = "OUT")]
     pub out: PathBuf,
     /// Worker threads for the detector and the PNG encoding (0 = one per core)
@@ -76,24 +81,15 @@ impl std::fmt::Display for MotionSummary {
 pub fn run(args: &MotionArgs) -> Result<MotionSummary> {
     let start = Instant::now();
     let config = args.flux.resolve()?;
-    let inputs = io::list_images(&args.input)?;
+    let input = Input::open(&args.input)?;
     io::check_output_apart(&args.out, &[&args.input])?;
-    let header = io::check_headers(&inputs)?;
-    let names = io::output_names(&inputs, "motion")?;
-    let n = inputs.len();
+    let names = input.output_names("motion")?;
 
     let staging = Staging::create(&args.out, "motion")?;
-    let progress = io::progress_bar(inputs.len() as u64, "motion");
-    let detector = pipeline(
-        inputs,
-        header,
-        names,
-        config,
-        staging.path(),
-        progress.clone(),
-    );
+    let progress = io::progress_bar(input.len() as u64, "motion");
+    let detector = pipeline(input, names, config, staging.path(), progress.clone());
     progress.finish_and_clear();
-    let detector = detector?;
+    let (detector, n) = detector?;
     let masks = staging.commit()?;
     Ok(MotionSummary {
         frames: n,
@@ -103,36 +99,49 @@ pub fn run(args: &MotionArgs) -> Result<MotionSummary> {
     })
 }
 
-/// Reads, detects and writes every frame; returns the time spent in the detector.
+/// Where the detector's frames come from.
+enum Source {
+    /// The reader thread of a folder, and the frame count.
+    Folder(Receiver<Result<Frame>>, usize),
+    /// A video.
+    Video(Box<VideoReader<Frame>>),
+}
+
+impl Source {
+    fn next(&mut self) -> Option<Result<Frame>> {
+        match self {
+            Source::Folder(rx, _) => rx.recv().ok(),
+            Source::Video(v) => v.next_frame().transpose(),
+        }
+    }
+
+    fn recycle(&self, frame: Frame) {
+        if let Source::Video(v) = self {
+            v.recycle(frame);
+        }
+    }
+}
+
+/// Reads, detects and writes every frame; returns the time spent in the detector and the
+/// frames processed.
 fn pipeline(
-    inputs: Vec<PathBuf>,
-    header: Header,
+    input: Input,
     names: Vec<OsString>,
     config: FluxConfig,
     dir: &Path,
     progress: ProgressBar,
-) -> Result<Duration> {
-    let n = inputs.len();
+) -> Result<(Duration, usize)> {
+    let header = input.header();
     let (width, height) = (header.width as usize, header.height as usize);
-    let (frame_tx, frame_rx) = sync_channel::<Result<Frame>>(QUEUE);
-    let reader = thread::Builder::new()
-        .name("fluxtrack-reader".into())
-        .spawn(move || {
-            // Decodes a few frames at a time in parallel on the pool, delivering them in
-            // order; stops at the first error or when the detector hangs up.
-            let chunk = rayon::current_num_threads().max(1);
-            for paths in inputs.chunks(chunk) {
-                let frames: Vec<Result<Frame>> =
-                    paths.par_iter().map(|p| io::decode(p, header)).collect();
-                for frame in frames {
-                    let failed = frame.is_err();
-                    if frame_tx.send(frame).is_err() || failed {
-                        return;
-                    }
-                }
-            }
-        })
-        .map_err(|e| CliError::Internal(format!("cannot start the reader thread: {e}")))?;
+    let (frames, reader) = match input {
+        Input::Video(info) => (Source::Video(Box::new(VideoReader::open(&info)?)), None),
+        Input::Folder { paths, .. } => {
+            let n = paths.len();
+            let (rx, reader) = read_folder(paths, header)?;
+            (Source::Folder(rx, n), Some(reader))
+        }
+    };
+    let numbered = matches!(frames, Source::Video(_));
 
     let (mask_tx, mask_rx) = sync_channel::<(u64, Vec<u8>)>(QUEUE);
     let out_dir = dir.to_path_buf();
@@ -153,9 +162,16 @@ fn pipeline(
                     }
                 }
                 batch.par_iter().try_for_each(|(index, pixels)| {
-                    let name = names.get(*index as usize).ok_or_else(|| {
-                        CliError::Internal(format!("result for unknown frame {index}"))
-                    })?;
+                    let name = match names.get(*index as usize) {
+                        Some(n) => n.clone(),
+                        // A video may hold more frames than its packets promised.
+                        None if numbered => video::numbered_name(*index as usize),
+                        None => {
+                            return Err(CliError::Internal(format!(
+                                "result for unknown frame {index}"
+                            )))
+                        }
+                    };
                     io::write_gray8(&out_dir.join(name), width, height, pixels)?;
                     progress.inc(1);
                     Ok::<(), CliError>(())
@@ -166,11 +182,14 @@ fn pipeline(
         })
         .map_err(|e| CliError::Internal(format!("cannot start the writer thread: {e}")))?;
 
-    let detected = detect(frame_rx, mask_tx, config, n);
+    let detected = detect(frames, mask_tx, config);
     // Both channels are closed now: the reader stops at its next send, the writer drains.
-    let read = reader
-        .join()
-        .map_err(|_| CliError::Internal("the reader thread panicked".into()));
+    let read = match reader {
+        Some(r) => r
+            .join()
+            .map_err(|_| CliError::Internal("the reader thread panicked".into())),
+        None => Ok(()),
+    };
     let written = writer
         .join()
         .map_err(|_| CliError::Internal("the writer thread panicked".into()))
@@ -180,20 +199,46 @@ fn pipeline(
         // A failed writer closes its channel, which the detector sees as WriterGone.
         (_, Err(e)) => Err(e),
         (Err(e), Ok(_)) => Err(e),
-        (Ok(elapsed), Ok(count)) if count == n => Ok(elapsed),
-        (Ok(_), Ok(count)) => Err(CliError::Internal(format!(
+        (Ok((elapsed, n)), Ok(count)) if count == n => Ok((elapsed, n)),
+        (Ok((_, n)), Ok(count)) => Err(CliError::Internal(format!(
             "{count} masks written for {n} frames"
         ))),
     }
 }
 
+/// The reader thread of a folder: decodes the images in order into a bounded channel.
+fn read_folder(
+    inputs: Vec<PathBuf>,
+    header: Header,
+) -> Result<(Receiver<Result<Frame>>, thread::JoinHandle<()>)> {
+    let (frame_tx, frame_rx) = sync_channel::<Result<Frame>>(QUEUE);
+    let reader = thread::Builder::new()
+        .name("fluxtrack-reader".into())
+        .spawn(move || {
+            // Decodes a few frames at a time in parallel on the pool, delivering them in
+            // order; stops at the first error or when the detector hangs up.
+            let chunk = rayon::current_num_threads().max(1);
+            for paths in inputs.chunks(chunk) {
+                let frames: Vec<Result<Frame>> =
+                    paths.par_iter().map(|p| io::decode(p, header)).collect();
+                for frame in frames {
+                    let failed = frame.is_err();
+                    if frame_tx.send(frame).is_err() || failed {
+                        return;
+                    }
+                }
+            }
+        })
+        .map_err(|e| CliError::Internal(format!("cannot start the reader thread: {e}")))?;
+    Ok((frame_rx, reader))
+}
+
 /// The detector loop: frames in, masks (0/255 bytes, tagged with the frame index) out.
 fn detect(
-    frames: Receiver<Result<Frame>>,
+    mut frames: Source,
     masks: SyncSender<(u64, Vec<u8>)>,
     config: FluxConfig,
-    n: usize,
-) -> Result<Duration> {
+) -> Result<(Duration, usize)> {
     let writer_gone = || CliError::Internal("the mask writer stopped".into());
     let to_bytes = |mask: ndarray::ArrayView2<'_, bool>| -> Vec<u8> {
         mask.iter().map(|&m| if m { 255 } else { 0 }).collect()
@@ -201,7 +246,7 @@ fn detect(
     let mut ft = FluxTensor::new(config)?;
     let mut elapsed = Duration::ZERO;
     let mut received = 0usize;
-    for frame in frames {
+    while let Some(frame) = frames.next() {
         io::check_interrupted()?;
         let frame = frame?;
         received += 1;
@@ -212,11 +257,14 @@ fn detect(
             let item = (r.index, to_bytes(r.mask));
             masks.send(item).map_err(|_| writer_gone())?;
         }
+        frames.recycle(frame);
     }
-    if received != n {
-        return Err(CliError::Internal(format!(
-            "the reader delivered {received} of {n} frames"
-        )));
+    if let Source::Folder(_, n) = frames {
+        if received != n {
+            return Err(CliError::Internal(format!(
+                "the reader delivered {received} of {n} frames"
+            )));
+        }
     }
     let mut tail = Vec::new();
     let t0 = Instant::now();
@@ -225,5 +273,5 @@ fn detect(
     for item in tail {
         masks.send(item).map_err(|_| writer_gone())?;
     }
-    Ok(elapsed)
+    Ok((elapsed, received))
 }

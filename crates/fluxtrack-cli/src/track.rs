@@ -1,4 +1,5 @@
-//! `fluxtrack track`: the whole pipeline over folders of registered IR (+ RGB) frames.
+//! `fluxtrack track`: the whole pipeline over folders or video files of registered IR
+//! (+ RGB) frames.
 //!
 //! Every check that can fail on the inputs (folders, counts, sizes, depths) runs before the
 //! first frame is processed. Output folders are staged and appear only when complete;
@@ -24,6 +25,7 @@ use rayon::prelude::*;
 use crate::config::pipeline_config;
 use crate::error::{CliError, Result};
 use crate::io::{self, Frame, Header, Staging};
+use crate::video::{self, FrameBuf, Input, VideoReader, VideoWriter};
 
 /// Frames decoded at a time (in parallel).
 const CHUNK: usize = 8;
@@ -34,13 +36,25 @@ const TRAIL: usize = 40;
 #[derive(Args, Debug, Clone)]
 pub struct TrackArgs {
     /// Folder of IR frames (any image format `motion` reads; 8- or 16-bit, colour is
-    /// converted to grey), in natural order of their names
-    #[arg(long, value_name = "DIR")]
+    /// converted to grey), in natural order of their names; or a video file (mp4, mkv,
+    /// avi, mov ..., read with FFmpeg; grey formats of more than 8 bits as 16-bit)
+    #[arg(long, value_name = "DIR|VIDEO")]
     pub ir: PathBuf,
-    /// Folder of the registered colour frames, paired with the IR frames by sorted order
-    /// (same count and size as the IR frames; read as 8-bit RGB)
-    #[arg(long, value_name = "DIR")]
+    /// Folder or video file of the registered colour frames, paired with the IR frames in
+    /// order (same count and size as the IR frames; read as 8-bit RGB)
+    #[arg(long, value_name = "DIR|VIDEO")]
     pub rgb: Option<PathBuf>,
+    /// Frame rate of the input: the tracker's time-like settings (durations in frames,
+    /// speeds, the Kalman filter's acceleration, the background rates), given for 30 fps,
+    /// are scaled to it; also the rate of --overlay-video. Default: a video's own rate, 30
+    /// for folders
+    #[arg(long, value_name = "FPS")]
+    pub fps: Option<f64>,
+    /// Also write the overlays (as --overlays draws them) as an H.264 video (.mp4, .mkv,
+    /// .mov or .avi), encoded by ffmpeg while tracking, at the input's frame rate; it
+    /// appears only once complete
+    #[arg(long, value_name = "FILE.mp4")]
+    pub overlay_video: Option<PathBuf>,
     /// Output folder: masks/ (FGR, 0/255), motion/ (FGM, 0/255), tracks.txt
     /// (MOTChallenge), events.json, and overlays/ with --overlays
     #[arg(long, short, value_name = "OUT")]
@@ -100,6 +114,8 @@ pub struct TrackSummary {
     pub motion: MotionRange,
     /// The output folder.
     pub out: PathBuf,
+    /// The frame rate the settings were scaled to, and where it came from.
+    pub rate: (f64, &'static str),
 }
 
 /// The range of the detector's threshold and noise estimate over a run.
@@ -167,6 +183,7 @@ impl std::fmt::Display for TrackSummary {
             fps(self.stages[2]),
         )?;
         writeln!(f, "{}", self.motion)?;
+        writeln!(f, "frame rate {} fps ({})", self.rate.0, self.rate.1)?;
         let [a, d, m, s, stop, start] = self.events;
         write!(
             f,
@@ -184,6 +201,8 @@ struct Outputs {
     masks: Staging,
     motion: Staging,
     overlays: Option<Staging>,
+    /// The overlay video being encoded.
+    video: Option<VideoWriter>,
     names: Vec<OsString>,
     width: usize,
     height: usize,
@@ -210,16 +229,18 @@ impl Outputs {
             self.png(&self.masks, f.index)?,
             self.png(&self.motion, f.index)?,
         );
-        let overlay = match &self.overlays {
-            Some(stage) => {
-                extend_trails(&mut self.trails, f.objects);
-                let path = self.png(stage, f.index)?;
-                Some((
-                    path,
-                    draw_overlay(background.view(), f.ids, f.objects, &self.trails),
-                ))
-            }
-            None => None,
+        let overlay = if self.overlays.is_some() || self.video.is_some() {
+            extend_trails(&mut self.trails, f.objects);
+            let path = match &self.overlays {
+                Some(stage) => Some(self.png(stage, f.index)?),
+                None => None,
+            };
+            Some((
+                path,
+                draw_overlay(background.view(), f.ids, f.objects, &self.trails),
+            ))
+        } else {
+            None
         };
         // The three encodings in parallel.
         let (a, (b, c)) = rayon::join(
@@ -228,13 +249,17 @@ impl Outputs {
                 rayon::join(
                     || io::write_gray8(&pf, w, h, &motion),
                     || match &overlay {
-                        Some((p, px)) => io::write_rgb8(p, w, h, px),
-                        None => Ok(()),
+                        Some((Some(p), px)) => io::write_rgb8(p, w, h, px),
+                        _ => Ok(()),
                     },
                 )
             },
         );
-        a.and(b).and(c)
+        a.and(b).and(c)?;
+        match (&mut self.video, overlay) {
+            (Some(v), Some((_, px))) => v.push(px),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -406,8 +431,8 @@ fn json_string(s: &str) -> String {
     out
 }
 
-/// The events as a JSON array, each with its frame, the name of its image (`names[frame]`
-/// without `.png`), kind and ids.
+/// The events as a JSON array, each with its frame (1-based, as in `tracks.txt`), the name
+/// of its image (`names[frame - 1]` without `.png`), kind and ids.
 pub(crate) fn events_json(s: &TrackingSummary, names: &[OsString]) -> String {
     let mut out = String::from("[\n");
     for (k, e) in s.events.iter().enumerate() {
@@ -430,7 +455,7 @@ fn event_line(e: &fluxcore::Event, names: &[OsString]) -> String {
     let ids: Vec<String> = e.ids.iter().map(u64::to_string).collect();
     format!(
         "  {{\"frame\": {}, \"image\": {}, \"kind\": \"{}\", \"ids\": [{}]}}",
-        e.frame,
+        e.frame + 1,
         json_string(&image),
         e.kind.as_str(),
         ids.join(", "),
@@ -543,107 +568,185 @@ impl Streamed {
     }
 }
 
-/// The RGB frames paired with `ir_paths`: the same count and the same size as the IR frames.
-fn rgb_inputs(
-    args: &TrackArgs,
-    ir_paths: &[PathBuf],
-    header: Header,
-) -> Result<Option<Vec<PathBuf>>> {
+/// The first frame of an input, for messages: its first image, or the video.
+fn first_frame(input: &Input) -> &Path {
+    match input {
+        Input::Folder { paths, .. } => paths.first().map_or(input.path(), |p| p.as_path()),
+        Input::Video(v) => &v.path,
+    }
+}
+
+/// The RGB frames paired with the IR frames: the same count and the same size.
+fn rgb_inputs(args: &TrackArgs, ir: &Input) -> Result<Option<Input>> {
     let Some(dir) = &args.rgb else {
         return Ok(None);
     };
-    let paths = io::list_images(dir)?;
-    if paths.len() != ir_paths.len() {
-        return Err(CliError::Usage(format!(
-            "{} holds {} frames but {} holds {}; IR and RGB frames are paired by \
-             sorted order, so the counts must agree",
-            args.ir.display(),
-            ir_paths.len(),
-            dir.display(),
-            paths.len()
-        )));
+    let rgb = Input::open(dir)?;
+    if rgb.len() != ir.len() {
+        return Err(CliError::CountMismatch {
+            ir: args.ir.clone(),
+            ir_frames: ir.len(),
+            rgb: dir.clone(),
+            rgb_frames: rgb.len(),
+        });
     }
-    let h = io::check_headers(&paths)?;
+    let (h, header) = (rgb.header(), ir.header());
     if (h.width, h.height) != (header.width, header.height) {
         return Err(CliError::Usage(format!(
             "the RGB frames ({}, ...) are {}x{} but the IR frames ({}, ...) are \
              {}x{}; the two must be registered to the same size",
-            paths[0].display(),
+            first_frame(&rgb).display(),
             h.width,
             h.height,
-            ir_paths[0].display(),
+            first_frame(ir).display(),
             header.width,
             header.height
         )));
     }
-    Ok(Some(paths))
+    Ok(Some(rgb))
+}
+
+/// The frames of one input, in order: images decoded [`CHUNK`] at a time in parallel, or
+/// a video's frames from its reader.
+enum Stream<T: FrameBuf> {
+    Folder {
+        paths: Vec<PathBuf>,
+        header: Header,
+        next: usize,
+        ready: VecDeque<Result<T>>,
+        decode: fn(&Path, Header) -> Result<T>,
+    },
+    Video(Box<VideoReader<T>>),
+}
+
+fn decode_grey(p: &Path, h: Header) -> Result<Frame> {
+    io::decode(p, h)
+}
+
+fn decode_colour(p: &Path, h: Header) -> Result<Array3<u8>> {
+    io::decode_rgb(p, h.width, h.height)
+}
+
+impl<T: FrameBuf> Stream<T> {
+    fn open(input: &Input, decode: fn(&Path, Header) -> Result<T>) -> Result<Self> {
+        Ok(match input {
+            Input::Folder { paths, header, .. } => Stream::Folder {
+                paths: paths.clone(),
+                header: *header,
+                next: 0,
+                ready: VecDeque::new(),
+                decode,
+            },
+            Input::Video(info) => Stream::Video(Box::new(VideoReader::open(info)?)),
+        })
+    }
+
+    fn next_frame(&mut self) -> Result<Option<T>> {
+        match self {
+            Stream::Folder {
+                paths,
+                header,
+                next,
+                ready,
+                decode,
+            } => {
+                if ready.is_empty() && *next < paths.len() {
+                    let end = (*next + CHUNK).min(paths.len());
+                    let (h, decode) = (*header, *decode);
+                    ready.extend(
+                        paths[*next..end]
+                            .par_iter()
+                            .map(|p| decode(p, h))
+                            .collect::<Vec<_>>(),
+                    );
+                    *next = end;
+                }
+                ready.pop_front().transpose()
+            }
+            Stream::Video(v) => v.next_frame(),
+        }
+    }
+
+    fn recycle(&self, frame: T) {
+        if let Stream::Video(v) = self {
+            v.recycle(frame);
+        }
+    }
 }
 
 /// The checked input frames of a run.
-struct Sources<'a> {
-    ir_paths: &'a [PathBuf],
-    rgb_paths: Option<&'a [PathBuf]>,
-    header: Header,
+struct Sources {
+    ir: Stream<Frame>,
+    rgb: Option<Stream<Array3<u8>>>,
+    /// Whether the output names are numbered (a video): more are made as frames come.
+    numbered: bool,
+    frames: usize,
+}
+
+impl Sources {
+    /// The next IR frame and its RGB frame; `None` when either input has ended.
+    fn next_pair(&mut self) -> Result<Option<(Frame, Option<Array3<u8>>)>> {
+        let Some(ir) = self.ir.next_frame()? else {
+            return Ok(None);
+        };
+        let rgb = match &mut self.rgb {
+            Some(s) => match s.next_frame()? {
+                Some(c) => Some(c),
+                None => return Ok(None),
+            },
+            None => None,
+        };
+        Ok(Some((ir, rgb)))
+    }
 }
 
 /// Decodes, tracks and writes every frame into the staging folders of `out` (and, with
-/// `--no-history`, what became final into `streamed`).
+/// `--no-history`, what became final into `streamed`); also returns the frames read.
 fn track_frames(
     args: &TrackArgs,
     pipeline: &mut Pipeline,
     out: &mut Outputs,
     mut streamed: Option<&mut Streamed>,
-    sources: Sources<'_>,
+    mut sources: Sources,
     motion: &mut MotionRange,
-) -> Result<TrackingSummary> {
-    let Sources {
-        ir_paths,
-        rgb_paths,
-        header,
-    } = sources;
-    let progress = io::progress_bar(ir_paths.len() as u64, "track");
+) -> Result<(TrackingSummary, usize)> {
+    let draw = args.overlays || args.overlay_video.is_some();
+    let progress = io::progress_bar(sources.frames as u64, "track");
     // Backgrounds of the overlays for the frames still in flight.
     let mut backgrounds: VecDeque<Array3<u8>> = VecDeque::new();
+    let mut read = 0usize;
     let result = (|| -> Result<TrackingSummary> {
-        for (c, chunk) in ir_paths.chunks(CHUNK).enumerate() {
-            let base = c * CHUNK;
-            let frames: Vec<Result<(Frame, Option<Array3<u8>>)>> = chunk
-                .par_iter()
-                .enumerate()
-                .map(|(k, p)| {
-                    let ir = io::decode(p, header)?;
-                    let rgb = match rgb_paths {
-                        Some(r) => Some(io::decode_rgb(&r[base + k], header.width, header.height)?),
-                        None => None,
-                    };
-                    Ok((ir, rgb))
-                })
-                .collect();
-            for frame in frames {
-                io::check_interrupted()?;
-                let (ir, rgb) = frame?;
-                if args.overlays {
-                    backgrounds.push_back(match &rgb {
-                        Some(c) => c.clone(),
-                        None => grey_to_rgb(&ir),
-                    });
+        while let Some((ir, rgb)) = sources.next_pair()? {
+            io::check_interrupted()?;
+            if sources.numbered && out.names.len() <= read {
+                out.names.push(video::numbered_name(read));
+            }
+            read += 1;
+            if draw {
+                backgrounds.push_back(match &rgb {
+                    Some(c) => c.clone(),
+                    None => grey_to_rgb(&ir),
+                });
+            }
+            let rgb_view = rgb.as_ref().map(|a| ColorView::U8(a.view()));
+            if let Some(f) = pipeline.update(ir.view(), rgb_view)? {
+                motion.add(f.motion_stats);
+                out.write(&f, &next_background(&mut backgrounds, draw))?;
+                if let Some(st) = streamed.as_deref_mut() {
+                    st.add(f.ended, f.objects, &out.names)?;
+                    out.forget_trails(&f);
                 }
-                let rgb_view = rgb.as_ref().map(|a| ColorView::U8(a.view()));
-                if let Some(f) = pipeline.update(ir.view(), rgb_view)? {
-                    motion.add(f.motion_stats);
-                    out.write(&f, &next_background(&mut backgrounds, args.overlays))?;
-                    if let Some(st) = streamed.as_deref_mut() {
-                        st.add(f.ended, f.objects, &out.names)?;
-                        out.forget_trails(&f);
-                    }
-                    progress.inc(1);
-                }
+                progress.inc(1);
+            }
+            sources.ir.recycle(ir);
+            if let (Some(s), Some(c)) = (&sources.rgb, rgb) {
+                s.recycle(c);
             }
         }
         let (tail, summary): (Vec<OwnedFrameOutput>, TrackingSummary) = pipeline.finish()?;
         for f in &tail {
             motion.add(f.motion_stats);
-            let bg = next_background(&mut backgrounds, args.overlays);
+            let bg = next_background(&mut backgrounds, draw);
             out.write(&f.view(), &bg)?;
             if let Some(st) = streamed.as_deref_mut() {
                 st.add(&f.ended, &f.objects, &out.names)?;
@@ -656,7 +759,7 @@ fn track_frames(
         Ok(summary)
     })();
     progress.finish_and_clear();
-    result
+    result.map(|s| (s, read))
 }
 
 /// Writes `tracks.txt` and `events.json` (or closes their streamed copies), then publishes
@@ -671,9 +774,12 @@ fn publish(
         masks,
         motion,
         overlays,
+        video,
         names,
         ..
     } = out;
+    // Waits for the encoder: its failure is an error before anything is published.
+    let video = video.map(VideoWriter::finish).transpose()?;
     let (tracks, events_file) = match streamed {
         Some(st) => st.finish()?,
         None => (
@@ -689,6 +795,9 @@ fn publish(
     motion.commit()?;
     if let Some(o) = overlays {
         o.commit()?;
+    }
+    if let Some(v) = video {
+        v.commit()?;
     }
     tracks.commit()?;
     events_file.commit()
@@ -711,14 +820,27 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         ));
     }
     let mut motion = MotionRange::new(config.flux.threshold);
-    let ir_paths = io::list_images(&args.ir)?;
-    let inputs: Vec<&Path> = std::iter::once(args.ir.as_path())
+    let ir = Input::open(&args.ir)?;
+    let mut inputs: Vec<&Path> = std::iter::once(args.ir.as_path())
         .chain(args.rgb.as_deref())
         .collect();
     io::check_output_apart(&args.out, &inputs)?;
-    let header = io::check_headers(&ir_paths)?;
-    let rgb_paths = rgb_inputs(args, &ir_paths, header)?;
-    let names = io::output_names(&ir_paths, "masks")?;
+    inputs.push(&args.out);
+    if let Some(v) = &args.overlay_video {
+        io::check_output_apart(v, &inputs)?;
+    }
+    let rgb = rgb_inputs(args, &ir)?;
+    let rate = video::frame_rate(args.fps, &ir)?;
+    let rate_from = match (args.fps, ir.rate()) {
+        (Some(_), _) => "--fps",
+        (None, Some(_)) => "the video's rate",
+        (None, None) => "the default for folders",
+    };
+    // The settings are given for 30 fps: identical at 30, scaled otherwise.
+    let config = config.for_frame_rate(rate.fps);
+    config.validate()?;
+    let header = ir.header();
+    let names = ir.output_names("masks")?;
     let mut pipeline = Pipeline::new(config)?.with_keep_history(!args.no_history);
     let mut out = Outputs {
         masks: Staging::create(&args.out, "masks")?,
@@ -728,26 +850,35 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         } else {
             None
         },
+        video: None,
         names,
         width: header.width as usize,
         height: header.height as usize,
         trails: HashMap::new(),
     };
+    if let Some(path) = &args.overlay_video {
+        out.video = Some(VideoWriter::create(path, out.width, out.height, &rate)?);
+    }
     let mut streamed = if args.no_history {
         Some(Streamed::create(&args.out)?)
     } else {
         None
     };
-    let summary = track_frames(
+    let sources = Sources {
+        ir: Stream::open(&ir, decode_grey)?,
+        rgb: match &rgb {
+            Some(r) => Some(Stream::open(r, decode_colour)?),
+            None => None,
+        },
+        numbered: matches!(ir, Input::Video(_)),
+        frames: ir.len(),
+    };
+    let (summary, frames) = track_frames(
         args,
         &mut pipeline,
         &mut out,
         streamed.as_mut(),
-        Sources {
-            ir_paths: &ir_paths,
-            rgb_paths: rgb_paths.as_deref(),
-            header,
-        },
+        sources,
         &mut motion,
     )?;
     let mut events = EventCounts::default();
@@ -760,7 +891,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     publish(args, out, &summary, streamed)?;
     let t = pipeline.stage_times();
     Ok(TrackSummary {
-        frames: ir_paths.len(),
+        frames,
         wall: start.elapsed(),
         stages: [t.motion, t.segment, t.track],
         objects,
@@ -768,6 +899,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         events,
         motion,
         out: args.out.clone(),
+        rate: (rate.fps, rate_from),
     })
 }
 
