@@ -191,6 +191,26 @@ fn h264_videos_track_like_the_png_folders_and_write_an_overlay_video() {
     for sub in ["masks", "motion", "overlays"] {
         assert_eq!(names(&vid.join(sub)), frames, "{sub}");
     }
+    // events.json counts frames from 1, as tracks.txt: frame N is image N of either run.
+    for run in [&png, &vid] {
+        let events = fs::read_to_string(run.join("events.json")).unwrap();
+        assert!(
+            events.contains("{\"frame\": 1, \"image\": \"000001\", \"kind\": \"appearance\""),
+            "{events}"
+        );
+        for line in events.lines().filter(|l| l.contains("\"frame\"")) {
+            let num = |key: &str| {
+                let rest = &line[line.find(key).unwrap() + key.len()..];
+                rest.trim_start_matches([' ', '"'])
+                    .split(|c: char| !c.is_ascii_digit())
+                    .next()
+                    .unwrap()
+                    .parse::<u32>()
+                    .unwrap()
+            };
+            assert_eq!(num("\"frame\":"), num("\"image\":"), "{line}");
+        }
+    }
     let (a, b) = (
         mot_rows(&png.join("tracks.txt")),
         mot_rows(&vid.join("tracks.txt")),
