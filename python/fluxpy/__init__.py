@@ -13,12 +13,13 @@ True
 
 from __future__ import annotations
 
-from . import synth
+from . import synth, video
 from ._errors import (
     ConfigError,
     DtypeError,
     FluxError,
     FormatError,
+    MissingDependencyError,
     ModalityError,
     NonFiniteError,
     ShapeError,
@@ -37,6 +38,7 @@ from ._fluxpy import (
     signed_distance,
 )
 from .tracking import FrameResult, TrackedObject, Tracker, TrackingResult, track_video
+from .video import frame_rate, frames
 
 __all__ = [
     "ConfigError",
@@ -46,6 +48,7 @@ __all__ = [
     "FluxTensor",
     "FormatError",
     "FrameResult",
+    "MissingDependencyError",
     "ModalityError",
     "NonFiniteError",
     "Segmenter",
@@ -56,6 +59,8 @@ __all__ = [
     "__version__",
     "edge_indicators",
     "flux_video",
+    "frame_rate",
+    "frames",
     "get_num_threads",
     "levelset_step",
     "set_num_threads",
@@ -63,4 +68,5 @@ __all__ = [
     "signed_distance",
     "synth",
     "track_video",
+    "video",
 ]

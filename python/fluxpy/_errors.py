@@ -21,7 +21,14 @@ __all__ = [
     "DtypeError",
     "FluxError",
     "FormatError",
+    "MissingDependencyError",
     "ModalityError",
     "NonFiniteError",
     "ShapeError",
 ]
+
+
+class MissingDependencyError(FluxError, ImportError):  # type: ignore[misc]
+    """An optional dependency is not installed (the message says which extra installs it,
+    such as ``pip install fluxpy[video]`` for PyAV)."""
+

@@ -303,7 +303,9 @@ class _Finished:
 class _Tracker:
     """The compiled pipeline that :class:`fluxpy.Tracker` wraps."""
 
-    def __new__(cls, *, keep_history: bool = True, **config: Any) -> _Tracker: ...
+    def __new__(
+        cls, *, keep_history: bool = True, fps: float | None = None, **config: Any
+    ) -> _Tracker: ...
     @staticmethod
     def from_toml(path: str, *, keep_history: bool = True) -> _Tracker: ...
     @property

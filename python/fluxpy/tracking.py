@@ -12,6 +12,7 @@ True
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Union
 
@@ -258,6 +259,12 @@ class Tracker:
         same in both modes, and so is everything handed out (split between the frames and
         :meth:`finish`) unless a revision had to be decided while its tracks were still
         open or a track stayed open for very long (it then comes in pieces).
+    fps : float, optional
+        The stream's frame rate. The time-like settings (durations in frames, speeds,
+        the Kalman filter's acceleration, the background rates) are given for 30 fps and
+        scaled to it, as ``fluxtrack track --fps`` does (``TrackConfig::for_frame_rate``
+        in Rust; unchanged at 30); :attr:`config` then shows the scaled values. Default:
+        the settings as given.
     **config
         ``preset`` (``"default"`` or ``"paper"``: exactly the paper's system, IR-only
         motion and T = 4) and up to four sections, each a dict of one stage's options;
@@ -296,7 +303,11 @@ class Tracker:
     >>> live = fluxpy.Tracker(keep_history=False)  # doctest: +SKIP
     """
 
-    def __init__(self, *, keep_history: bool = True, **config: Any) -> None:
+    def __init__(
+        self, *, keep_history: bool = True, fps: float | None = None, **config: Any
+    ) -> None:
+        if fps is not None:
+            config["fps"] = fps
         self._inner = _Tracker(keep_history=keep_history, **config)
 
     @classmethod
@@ -403,17 +414,42 @@ def frames_to_mot(frames: list[FrameResult]) -> npt.NDArray[np.float64]:
     return arr[np.lexsort((arr[:, 1], arr[:, 0]))]
 
 
+def _stream(
+    name: str, video: npt.ArrayLike | PathLike, ndim: int, grey: bool
+) -> tuple[Iterator[np.ndarray], int | None]:
+    """The frames of `video` one at a time, and their count when known (arrays)."""
+    from ._errors import ShapeError
+    from .video import frames
+
+    if isinstance(video, (str, os.PathLike)):
+        return frames(video, grey=grey), None
+    arr = np.asarray(video)
+    if arr.ndim != ndim:
+        shape = "(T, H, W)" if ndim == 3 else "(T, H, W, 3)"
+        raise ShapeError(f"{name} must be a {shape} video or a path, got shape {arr.shape}")
+    return iter(arr), len(arr)
+
+
 def track_video(
-    ir: npt.ArrayLike, rgb: npt.ArrayLike | None = None, **config: Any
+    ir: npt.ArrayLike | PathLike,
+    rgb: npt.ArrayLike | PathLike | None = None,
+    *,
+    fps: float | None = None,
+    **config: Any,
 ) -> tuple[list[FrameResult], TrackingResult]:
     """Runs a :class:`Tracker` over a whole video.
 
     Parameters
     ----------
-    ir : ndarray, shape (T, H, W)
-        IR frames.
-    rgb : ndarray, shape (T, H, W, 3), optional
-        Registered colour frames.
+    ir : ndarray, shape (T, H, W), or str or os.PathLike
+        IR frames: an array, or a folder of images or a video file, read one frame at a
+        time with :func:`fluxpy.frames` (``grey=True``: colour as its luma).
+    rgb : ndarray, shape (T, H, W, 3), or str or os.PathLike, optional
+        Registered colour frames, as an array, a folder or a video file.
+    fps : float, optional
+        The frame rate the settings are scaled to (see :class:`Tracker`). Default: the
+        video's own rate when `ir` is a video file; otherwise the settings as given (for
+        30 fps).
     **config
         The :class:`Tracker` sections.
 
@@ -422,23 +458,39 @@ def track_video(
     (list of FrameResult, TrackingResult)
         One result per frame in order (those returned while streaming and the tail), and
         what :meth:`Tracker.finish` returned.
+
+    Raises
+    ------
+    ShapeError
+        For arrays of the wrong dimensions, or IR and RGB inputs of different lengths.
+    FileNotFoundError, FormatError, MissingDependencyError
+        For paths, as :func:`fluxpy.frames`.
     """
     from ._errors import ShapeError
+    from .video import frame_rate
 
-    ir_arr = np.asarray(ir)
-    if ir_arr.ndim != 3:
-        raise ShapeError(f"ir must be a (T, H, W) video, got shape {ir_arr.shape}")
-    rgb_arr = None if rgb is None else np.asarray(rgb)
-    if rgb_arr is not None and (rgb_arr.ndim != 4 or len(rgb_arr) != len(ir_arr)):
+    ir_frames, n_ir = _stream("ir", ir, 3, grey=True)
+    rgb_frames, n_rgb = (None, None) if rgb is None else _stream("rgb", rgb, 4, grey=False)
+    if n_ir is not None and n_rgb is not None and n_ir != n_rgb:
         raise ShapeError(
-            f"rgb must be a (T, H, W, 3) video with the {len(ir_arr)} frames of ir, "
-            f"got shape {rgb_arr.shape}"
+            f"rgb must be a (T, H, W, 3) video with the {n_ir} frames of ir, got {n_rgb} frames"
         )
-    tracker = Tracker(**config)
-    frames: list[FrameResult] = []
-    for t in range(len(ir_arr)):
-        r = tracker.update(ir_arr[t], None if rgb_arr is None else rgb_arr[t])
+    if fps is None and isinstance(ir, (str, os.PathLike)):
+        fps = frame_rate(ir)
+    tracker = Tracker(fps=fps, **config)
+    results: list[FrameResult] = []
+    t = 0
+    for frame in ir_frames:
+        colour = None
+        if rgb_frames is not None:
+            colour = next(rgb_frames, None)
+            if colour is None:
+                raise ShapeError(f"rgb ends after {t} frames, before ir")
+        r = tracker.update(frame, colour)
         if r is not None:
-            frames.append(r)
+            results.append(r)
+        t += 1
+    if rgb_frames is not None and next(rgb_frames, None) is not None:
+        raise ShapeError(f"rgb has more frames than the {t} of ir")
     result = tracker.finish()
-    return frames + result.frames, result
+    return results + result.frames, result

@@ -3,11 +3,10 @@
 Video files are read and written with PyAV (the ``av`` package, the optional extra
 ``pip install fluxpy[video]``); folders of images need only Pillow.
 
->>> import numpy as np, fluxpy
->>> from pathlib import Path
->>> d = Path(getfixture("tmp_path"))  # doctest: +SKIP
->>> for f in fluxpy.frames(d / "ir"):  # doctest: +SKIP
+>>> import fluxpy
+>>> for f in fluxpy.frames("ir.mp4", grey=True):  # doctest: +SKIP
 ...     print(f.dtype, f.shape)
+uint8 (240, 320)
 """
 
 from __future__ import annotations
@@ -52,7 +51,8 @@ def _av() -> Any:
 
 def _natural_key(name: str) -> list[Any]:
     """Sort key of the CLI's natural order: digit runs by value, other text case-folded."""
-    return [(0, int(t), -len(t)) if t.isdigit() else (1, t.casefold()) for t in re.findall(r"\d+|\D+", name)]
+    tokens = re.findall(r"\d+|\D+", name)
+    return [(0, int(t), -len(t)) if t.isdigit() else (1, t.casefold()) for t in tokens]
 
 
 def _images(folder: Path) -> list[Path]:
@@ -66,15 +66,20 @@ def _images(folder: Path) -> list[Path]:
     return sorted(files, key=lambda p: (_natural_key(p.name), p.name))
 
 
-def _read_image(path: Path) -> np.ndarray:
+def _luma(rgb: np.ndarray) -> np.ndarray:
+    """Rec. 709 luma of uint8 RGB, rounded (the weights ``fluxtrack`` uses for images)."""
+    y = rgb.astype(np.float32) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    return np.clip(np.rint(y), 0, 255).astype(np.uint8)
+
+
+def _read_image(path: Path, grey: bool) -> np.ndarray:
     from PIL import Image
 
     with Image.open(path) as img:
-        if img.mode in ("L", "RGB"):
-            return np.asarray(img).copy()
         if img.mode in ("I;16", "I;16L", "I;16B", "I"):
             return np.asarray(img).astype(np.uint16)
-        return np.asarray(img.convert("RGB")).copy()
+        arr = np.asarray(img if img.mode in ("L", "RGB") else img.convert("RGB")).copy()
+    return _luma(arr) if grey and arr.ndim == 3 else arr
 
 
 def _is_deep_grey(pix_fmt: str) -> bool:
@@ -82,7 +87,7 @@ def _is_deep_grey(pix_fmt: str) -> bool:
     return pix_fmt.startswith("gray") and pix_fmt not in ("gray", "gray8") and "f32" not in pix_fmt
 
 
-def _video_frames(path: Path) -> Iterator[np.ndarray]:
+def _video_frames(path: Path, grey: bool) -> Iterator[np.ndarray]:
     av = _av()
     try:
         container = av.open(str(path))
@@ -96,7 +101,8 @@ def _video_frames(path: Path) -> Iterator[np.ndarray]:
         pix_fmt = stream.codec_context.pix_fmt or ""
         if _is_deep_grey(pix_fmt):
             fmt = "gray16le"
-        elif pix_fmt in ("gray", "gray8"):
+        elif grey or pix_fmt in ("gray", "gray8"):
+            # The luma plane, as ``fluxtrack`` reads colour video as grey.
             fmt = "gray"
         else:
             fmt = "rgb24"
@@ -125,7 +131,7 @@ def _video_frames(path: Path) -> Iterator[np.ndarray]:
             )
 
 
-def frames(path: PathLike) -> Iterator[npt.NDArray[Any]]:
+def frames(path: PathLike, grey: bool = False) -> Iterator[npt.NDArray[Any]]:
     """The frames of a folder of images or of a video file, one at a time.
 
     Parameters
@@ -134,13 +140,16 @@ def frames(path: PathLike) -> Iterator[npt.NDArray[Any]]:
         A folder (its ``.png``, ``.bmp``, ``.jpg``, ``.jpeg``, ``.tif``, ``.tiff`` files in
         natural order of their names, as ``fluxtrack`` reads them) or a video file (mp4,
         mkv, avi, mov ..., decoded with PyAV).
+    grey : bool, default False
+        Colour frames as grey ones: a video's luma plane (as ``fluxtrack`` reads it), an
+        image's Rec. 709 luma. For IR given as colour (an H.264 file is stored as YUV).
 
     Yields
     ------
     numpy.ndarray
-        uint8 (H, W) for grey frames, uint8 (H, W, 3) RGB for colour ones, uint16 (H, W)
-        for 16-bit grey images and for video in a grey format of more than 8 bits (such
-        as FFV1 ``gray16le``).
+        uint8 (H, W) for grey frames, uint8 (H, W, 3) RGB for colour ones (video stored as
+        YUV, such as H.264, is colour unless `grey`), uint16 (H, W) for 16-bit grey images
+        and for video in a grey format of more than 8 bits (such as FFV1 ``gray16le``).
 
     Raises
     ------
@@ -160,13 +169,13 @@ def frames(path: PathLike) -> Iterator[npt.NDArray[Any]]:
     p = Path(path)
     if p.is_dir():
         for f in _images(p):
-            yield _read_image(f)
+            yield _read_image(f, grey)
         return
     if not p.exists():
         raise FileNotFoundError(f"input not found: {p}")
     if p.suffix.lower() in IMAGE_EXTENSIONS:
         raise FormatError(f"{p} is one image, not a folder of images nor a video file")
-    yield from _video_frames(p)
+    yield from _video_frames(p, grey)
 
 
 def frame_rate(path: PathLike) -> float | None:

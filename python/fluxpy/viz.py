@@ -7,7 +7,9 @@ The renderings of the paper's Figures 7-10:
   (red) on the frame (Figs. 7 and 10), or the Fig. 8 (right) rendering with g_F in the blue
   channel,
 - :func:`segmentation_figure`: one captioned sheet of a frame's whole segmentation,
-- :func:`contours`, :func:`label_colors` and :func:`tile_sheet`, the building blocks.
+- :func:`contours`, :func:`label_colors` and :func:`tile_sheet`, the building blocks,
+- :func:`overlay_video`: the tracking overlays of a run (:func:`track_overlay` per frame,
+  with trails) as an H.264 video, as ``fluxtrack track --overlay-video`` writes them.
 
 Every picture is a mode "RGB" :class:`PIL.Image.Image`; tiles are framed the way the demo's
 contact sheet frames them (2 pixels of grey 90).
@@ -25,7 +27,9 @@ array([[1, 1, 1, 1],
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+from collections import deque
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -41,6 +45,7 @@ __all__ = [
     "contours",
     "edge_panel",
     "label_colors",
+    "overlay_video",
     "segmentation_figure",
     "tile_sheet",
     "track_overlay",
@@ -656,3 +661,69 @@ def track_overlay(
         text = f"{o.id}{'*' if o.in_group else ''}"
         draw.text((x * scale, max(0, y * scale - 6 * scale)), text, fill=colour, font=font)
     return np.asarray(out)
+
+
+def overlay_video(
+    path: str | os.PathLike[str],
+    frames: Iterable[npt.ArrayLike] | str | os.PathLike[str],
+    results: Sequence[Any],
+    fps: float = 30.0,
+    scale: int = 1,
+    trail: int = 40,
+) -> int:
+    """Writes the tracking overlays of a run as an H.264 video (needs PyAV).
+
+    Each frame is :func:`track_overlay` of the frame and its result, with the trail of
+    the last `trail` centroids of every object (as ``fluxtrack track --overlay-video``,
+    which draws them with its own small font); the video is written by
+    :func:`fluxpy.video.write_video` (``yuv420p``, odd sizes padded, renamed into place
+    once complete).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output video (``.mp4``, ``.mkv``, ``.mov`` or ``.avi``).
+    frames : iterable of array_like, or str or os.PathLike
+        The frames to draw on (colour or IR), or a folder or video file read with
+        :func:`fluxpy.frames`.
+    results : sequence of FrameResult
+        One result per frame, in order (the first list :func:`fluxpy.track_video`
+        returns).
+    fps : float
+        Frames per second of the video.
+    scale : int
+        Upscaling before drawing (see :func:`track_overlay`).
+    trail : int
+        Centroids kept per object for its trail.
+
+    Returns
+    -------
+    int
+        Frames written.
+
+    Raises
+    ------
+    ShapeError
+        When `frames` ends before `results`, or for frames of mixed shapes.
+    MissingDependencyError
+        When PyAV is not installed (``pip install fluxpy[video]``).
+    """
+    from .video import frames as read_frames
+    from .video import write_video
+
+    source = (
+        read_frames(frames) if isinstance(frames, (str, os.PathLike)) else iter(frames)
+    )
+    trails: dict[int, deque[tuple[float, float]]] = {}
+
+    def pictures() -> Iterator[np.ndarray]:
+        for k, r in enumerate(results):
+            frame = next(source, None)
+            if frame is None:
+                raise ShapeError(f"frames ends after {k} frames, before the {len(results)} results")
+            for o in r.objects:
+                trails.setdefault(o.id, deque(maxlen=trail)).append(o.centroid)
+            shown = {i: list(t) for i, t in trails.items()}
+            yield track_overlay(frame, r.labels, r.objects, shown, scale=scale)
+
+    return write_video(path, pictures(), fps=fps)

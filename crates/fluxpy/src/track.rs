@@ -261,10 +261,26 @@ impl PyTracker {
 
 #[pymethods]
 impl PyTracker {
+    /// `fps`: the frame rate of the stream; the settings, given for 30 fps, are scaled to
+    /// it (`PipelineConfig::for_frame_rate`).
     #[new]
-    #[pyo3(signature = (*, keep_history=true, **config))]
-    fn new(keep_history: bool, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        PyTracker::build(config_from_kwargs(config)?, keep_history)
+    #[pyo3(signature = (*, keep_history=true, fps=None, **config))]
+    fn new(
+        keep_history: bool,
+        fps: Option<f64>,
+        config: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let cfg = config_from_kwargs(config)?;
+        let cfg = match fps {
+            None => cfg,
+            Some(f) if f.is_finite() && f > 0.0 && f <= 1000.0 => cfg.for_frame_rate(f),
+            Some(f) => {
+                return Err(ConfigError::new_err(format!(
+                    "fps must be a number of frames per second in (0, 1000], got {f}"
+                )))
+            }
+        };
+        PyTracker::build(cfg, keep_history)
     }
 
     /// A tracker configured by a TOML file (tables [flux], [motion], [segment.edges],
