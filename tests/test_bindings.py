@@ -39,7 +39,11 @@ def test_every_exception_is_a_flux_error_and_its_builtin_error() -> None:
         other = TypeError if builtin is ValueError else ValueError
         assert not issubclass(cls, other), name
         assert cls.__doc__, name
-    assert set(EXCEPTIONS) | {"FluxError"} == set(_errors.__all__)
+    # The one class defined in Python: an optional dependency is missing (fluxpy[video]).
+    missing = fluxpy.MissingDependencyError
+    assert missing is _errors.MissingDependencyError
+    assert missing.__mro__[1:3] == (fluxpy.FluxError, ImportError), missing.__mro__
+    assert set(EXCEPTIONS) | {"FluxError", "MissingDependencyError"} == set(_errors.__all__)
 
 
 def test_exceptions_raise_catch_and_pickle() -> None:

@@ -99,8 +99,11 @@ def test_frames_of_folders_and_videos(av, crossing, tmp_path):
     assert rgb_frames[0].shape == (240, 320, 3) and rgb_frames[0].dtype == np.uint8
     grey = np.stack(list(fluxpy.frames(video, grey=True)))
     assert grey.shape == (12, 240, 320) and grey.dtype == np.uint8
-    err = np.abs(grey.astype(int) - crossing.ir[:12].astype(int))
-    assert err.mean() < 1.5, err.mean()
+    # crf 18 smooths the sensor noise away (a few levels) but keeps the levels: no offset
+    # nor scaling from the YUV range.
+    err = grey.astype(int) - crossing.ir[:12].astype(int)
+    assert np.abs(err).mean() < 3.0, np.abs(err).mean()
+    assert abs(err.mean()) < 0.5, err.mean()
 
 
 @needs_ffmpeg

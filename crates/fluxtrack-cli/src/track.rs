@@ -821,11 +821,11 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     }
     let mut motion = MotionRange::new(config.flux.threshold);
     let ir = Input::open(&args.ir)?;
-    let mut inputs: Vec<&Path> = std::iter::once(args.ir.as_path())
+    let inputs: Vec<&Path> = std::iter::once(args.ir.as_path())
         .chain(args.rgb.as_deref())
         .collect();
     io::check_output_apart(&args.out, &inputs)?;
-    inputs.push(&args.out);
+    // The video may go into OUT (beside masks/, motion/ ...), never over an input.
     if let Some(v) = &args.overlay_video {
         io::check_output_apart(v, &inputs)?;
     }

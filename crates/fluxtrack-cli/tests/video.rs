@@ -259,7 +259,8 @@ fn fps_sets_the_overlay_rate_and_scales_the_tracker() {
     let sc = tmp.path().join("scene");
     scene(&sc, 30);
     let out = tmp.path().join("out");
-    let overlay = tmp.path().join("o.mkv");
+    // Into OUT, which the run creates.
+    let overlay = out.join("o.mkv");
     let o = track(
         &sc.join("ir"),
         None,
@@ -273,8 +274,10 @@ fn fps_sets_the_overlay_rate_and_scales_the_tracker() {
         stdout(&o)
     );
     assert_eq!(probe(&overlay), (320, 240, 30, "15/1".to_string()));
-    // Folder names are kept for folders.
-    assert_eq!(names(&out.join("masks"))[0], "000001.png");
+    assert_eq!(
+        names(&out),
+        ["events.json", "masks", "motion", "o.mkv", "tracks.txt"]
+    );
     // A video's rate is its own: 25 fps here.
     let ir = tmp.path().join("ir.mp4");
     encode(&sc.join("ir"), &ir, "25");
