@@ -117,7 +117,8 @@ impl PipelineConfig {
         }
         let mut cfg = self.clone();
         cfg.track = self.track.for_frame_rate(fps);
-        cfg.motion.background_rate = crate::track::rate_for_frame_rate(self.motion.background_rate, k);
+        cfg.motion.background_rate =
+            crate::track::rate_for_frame_rate(self.motion.background_rate, k);
         cfg
     }
 

@@ -226,7 +226,7 @@ fn read_full(r: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<bool> {
     Ok(true)
 }
 
-fn contiguous<'a, T>(s: Option<&'a mut [T]>) -> std::io::Result<&'a mut [T]> {
+fn contiguous<T>(s: Option<&mut [T]>) -> std::io::Result<&mut [T]> {
     s.ok_or_else(|| std::io::Error::other("frame buffer not contiguous"))
 }
 
@@ -283,7 +283,9 @@ impl FrameBuf for Array3<u8> {
 enum Msg<T> {
     Frame(T),
     /// The stream ended (`partial`: inside a frame).
-    End { partial: bool },
+    End {
+        partial: bool,
+    },
     Failed(std::io::Error),
 }
 
@@ -494,10 +496,11 @@ impl Input {
                 header,
             });
         }
-        let image = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| io::IMAGE_EXTENSIONS.iter().any(|x| x.eq_ignore_ascii_case(e)));
+        let image = path.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+            io::IMAGE_EXTENSIONS
+                .iter()
+                .any(|x| x.eq_ignore_ascii_case(e))
+        });
         if image {
             return Err(CliError::InputNotDir(path.to_path_buf()));
         }
@@ -645,9 +648,10 @@ impl VideoWriter {
             Ok(())
         } else {
             // The writer stopped: ffmpeg died; its status and messages say why.
-            Err(self.close().err().unwrap_or_else(|| {
-                CliError::Internal("the video writer stopped early".into())
-            }))
+            Err(self
+                .close()
+                .err()
+                .unwrap_or_else(|| CliError::Internal("the video writer stopped early".into())))
         }
     }
 
@@ -655,11 +659,7 @@ impl VideoWriter {
     /// ffmpeg exited cleanly.
     fn close(&mut self) -> Result<ExitStatus> {
         self.frames = None;
-        let written = self
-            .writer
-            .take()
-            .map(|h| h.join())
-            .unwrap_or(Ok(Ok(())));
+        let written = self.writer.take().map(|h| h.join()).unwrap_or(Ok(Ok(())));
         let status = self
             .child
             .wait()
@@ -673,7 +673,11 @@ impl VideoWriter {
             action: "writing",
             path: self.path.clone(),
             status: status.to_string(),
-            stderr: if log.trim().is_empty() { reason } else { tail(&log) },
+            stderr: if log.trim().is_empty() {
+                reason
+            } else {
+                tail(&log)
+            },
         };
         match written {
             _ if !status.success() => Err(failed(String::new())),

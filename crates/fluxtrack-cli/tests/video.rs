@@ -96,7 +96,10 @@ fn fluxtrack_with_path(args: &[&str], path: &Path) -> Output {
 fn probe(video: &Path) -> (u32, u32, u32, String) {
     let o = Command::new("ffprobe")
         .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
-        .args(["-show_entries", "stream=width,height,nb_read_frames,avg_frame_rate"])
+        .args([
+            "-show_entries",
+            "stream=width,height,nb_read_frames,avg_frame_rate",
+        ])
         .args(["-of", "default=noprint_wrappers=1"])
         .arg(video)
         .output()
@@ -140,7 +143,11 @@ fn agreement(a: &[Row], b: &[Row]) -> f64 {
         if let Some(p) = best {
             matched += 1;
             let id = *pairs.entry(r.1).or_insert(p.1);
-            assert_eq!(id, p.1, "track {} of the first run is split in the second", r.1);
+            assert_eq!(
+                id, p.1,
+                "track {} of the first run is split in the second",
+                r.1
+            );
         }
     }
     matched as f64 / a.len().max(1) as f64
@@ -438,10 +445,7 @@ fn bad_video_inputs_give_clear_errors() {
     // An overlay video of unknown container, or that cannot be written: nothing published.
     let bad = tmp.path().join("tracks.gif");
     assert_eq!(
-        error_line(
-            &track(&ir, None, &out, &["--overlay-video", s(&bad)]),
-            &out
-        ),
+        error_line(&track(&ir, None, &out, &["--overlay-video", s(&bad)]), &out),
         format!(
             "error: cannot tell the container of {} from its name: use a name ending in \
              .mp4, .mkv, .mov or .avi",

@@ -316,7 +316,12 @@ mod tests {
         assert_eq!(d.for_frame_rate(f64::NAN), d);
         let fast = d.for_frame_rate(60.0);
         assert_eq!(
-            (fast.max_coast, fast.revise_window, fast.min_duration, fast.fragment_age),
+            (
+                fast.max_coast,
+                fast.revise_window,
+                fast.min_duration,
+                fast.fragment_age
+            ),
             (30, 600, 16, 10)
         );
         assert!((fast.stationary_max_speed - 0.15).abs() < 1e-12);
@@ -326,7 +331,10 @@ mod tests {
         let r = f64::from(fast.background_rate);
         assert!(((1.0 - r) * (1.0 - r) - 0.98).abs() < 1e-6, "{r}");
         let slow = d.for_frame_rate(10.0);
-        assert_eq!((slow.max_coast, slow.min_duration, slow.fragment_age), (5, 3, 2));
+        assert_eq!(
+            (slow.max_coast, slow.min_duration, slow.fragment_age),
+            (5, 3, 2)
+        );
         assert!((slow.gate - 75.0).abs() < 1e-4);
         slow.validate().unwrap();
         // A revision turned off stays off; a nonzero duration never becomes 0.
