@@ -7,8 +7,10 @@ and RGB frames as H.264 (crf 18, yuv420p) with the ffmpeg program, then runs
     fluxtrack track --ir ir.mp4  --rgb rgb.mp4  --out ...   (video files, decoded by ffmpeg)
 
 alternately, --repeat times each, and prints every wall time, the ratio video / PNG of
-each pair, and their range and median. The issue's target: decoding adds under 10 % to the
-wall time at 320x240 (a ratio below 1.10). The machine is shared and noisy: read the range.
+each pair, and their range and median; also the CPU time of each run (user + system, of
+fluxtrack and the ffmpeg processes it starts), which a busy machine disturbs less. The
+issue's target: decoding adds under 10 % to the wall time at 320x240 (a ratio below 1.10).
+The machine is shared and noisy: read the range.
 
     python bench/video_io.py [--fluxtrack target/release/fluxtrack] [--frames 200]
         [--size 320x240] [--repeat 5] [--threads 0]
@@ -17,6 +19,7 @@ wall time at 320x240 (a ratio below 1.10). The machine is shared and noisy: read
 from __future__ import annotations
 
 import argparse
+import resource
 import shutil
 import statistics
 import subprocess
@@ -37,10 +40,16 @@ def encode(frames: Path, video: Path) -> None:
     )
 
 
-def run(cmd: list[str]) -> float:
-    t0 = time.perf_counter()
+def cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def run(cmd: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds of one run (the CPU of its children, ffmpeg, included)."""
+    c0, t0 = cpu(), time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, cpu() - c0
 
 
 def main() -> int:
@@ -72,7 +81,8 @@ def main() -> int:
         video = [exe, "track", "--ir", str(d / "ir.mp4"), "--rgb", str(d / "rgb.mp4"),
                  "--out", str(d / "video"), *common]
         run(png)  # warm the page cache and the binary
-        ratios = []
+        run(video)
+        ratios, cpu_ratios = [], []
         for k in range(args.repeat):
             # Alternating, PNG first then video first, so that drift favours neither.
             if k % 2 == 0:
@@ -81,13 +91,18 @@ def main() -> int:
             else:
                 b = run(video)
                 a = run(png)
-            ratios.append(b / a)
-            print(f"run {k + 1}: PNG {a:.3f} s, video {b:.3f} s, ratio {b / a:.3f}")
-    lo, hi, med = min(ratios), max(ratios), statistics.median(ratios)
-    print(
-        f"{args.frames} frames of {args.size}: video / PNG wall time {lo:.3f}..{hi:.3f} "
-        f"(median {med:.3f}); target < {TARGET:.2f}"
-    )
+            ratios.append(b[0] / a[0])
+            cpu_ratios.append(b[1] / a[1])
+            print(
+                f"run {k + 1}: PNG {a[0]:.3f} s ({a[1]:.2f} s CPU), video {b[0]:.3f} s "
+                f"({b[1]:.2f} s CPU); ratio {ratios[-1]:.3f} wall, {cpu_ratios[-1]:.3f} CPU"
+            )
+    for what, r in (("wall", ratios), ("CPU", cpu_ratios)):
+        print(
+            f"{args.frames} frames of {args.size}: video / PNG {what} time "
+            f"{min(r):.3f}..{max(r):.3f} (median {statistics.median(r):.3f}); "
+            f"target < {TARGET:.2f}"
+        )
     return 0
 
 

@@ -82,7 +82,8 @@ class Event(NamedTuple):
     """A tracking event: a tuple ``(frame, kind, ids)`` with named fields."""
 
     frame: int
-    """0-based frame of the event."""
+    """0-based frame of the event (``events.json`` of ``fluxtrack track`` counts from 1, as
+    its ``tracks.txt``)."""
     kind: str
     """``"appearance"``, ``"disappearance"``, ``"merge"``, ``"split"``, ``"stop"`` (a moving
     object stands still) or ``"start"`` (it moves again)."""

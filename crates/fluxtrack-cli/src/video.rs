@@ -399,6 +399,8 @@ impl<T: FrameBuf> VideoReader<T> {
 
     /// Waits for ffmpeg and judges how the stream ended.
     fn end(&mut self, partial: bool) -> Result<()> {
+        // A signal ends ffmpeg too (one process group): no warning about the file then.
+        io::check_interrupted()?;
         let status = self
             .child
             .wait()
@@ -721,5 +723,48 @@ impl Drop for VideoWriter {
                 let _ = h.join();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_rates_parse_as_fractions() {
+        let ntsc = FrameRate::parse("30000/1001").unwrap();
+        assert_eq!(ntsc.ffmpeg, "30000/1001");
+        assert!((ntsc.fps - 29.970_03).abs() < 1e-4);
+        assert!(FrameRate::parse("0/0").is_none());
+        assert!(FrameRate::parse("25").is_none());
+        assert_eq!(FrameRate::from_fps(12.5).unwrap().ffmpeg, "12.5");
+        assert!(FrameRate::from_fps(f64::NAN).is_err());
+    }
+
+    #[test]
+    fn names_depths_containers_and_message_tails() {
+        assert_eq!(numbered_name(0), "000001.png");
+        assert_eq!(numbered_name(999_999), "1000000.png");
+        let info = |pix_fmt: &str| VideoInfo {
+            path: PathBuf::from("v.mkv"),
+            width: 4,
+            height: 2,
+            pix_fmt: pix_fmt.into(),
+            rate: None,
+            frames: 1,
+            announced: None,
+        };
+        for (f, d) in [
+            ("gray", Depth::Eight),
+            ("yuv420p", Depth::Eight),
+            ("yuv420p10le", Depth::Eight),
+            ("gray16le", Depth::Sixteen),
+            ("gray10le", Depth::Sixteen),
+        ] {
+            assert_eq!(info(f).grey_depth(), d, "{f}");
+        }
+        assert_eq!(muxer(Path::new("a/b.MKV")).unwrap(), "matroska");
+        assert!(muxer(Path::new("b.gif")).is_err());
+        assert_eq!(tail("a\n\n b \nc\nd\ne\n"), "b | c | d | e");
     }
 }
