@@ -13,12 +13,13 @@ True
 
 from __future__ import annotations
 
-from . import synth
+from . import synth, video
 from ._errors import (
     ConfigError,
     DtypeError,
     FluxError,
     FormatError,
+    MissingDependencyError,
     ModalityError,
     NonFiniteError,
     RegistrationError,
@@ -40,6 +41,7 @@ from ._fluxpy import (
 from .folder import track_folder
 from .register import HomographyEstimate, estimate_homography, read_homography, warp_rgb
 from .tracking import FrameResult, TrackedObject, Tracker, TrackingResult, track_video
+from .video import frame_rate, frames
 
 __all__ = [
     "ConfigError",
@@ -50,6 +52,7 @@ __all__ = [
     "FormatError",
     "FrameResult",
     "HomographyEstimate",
+    "MissingDependencyError",
     "ModalityError",
     "NonFiniteError",
     "RegistrationError",
@@ -62,6 +65,8 @@ __all__ = [
     "edge_indicators",
     "estimate_homography",
     "flux_video",
+    "frame_rate",
+    "frames",
     "get_num_threads",
     "levelset_step",
     "read_homography",
@@ -72,4 +77,5 @@ __all__ = [
     "track_folder",
     "track_video",
     "warp_rgb",
+    "video",
 ]

@@ -22,8 +22,15 @@ __all__ = [
     "DtypeError",
     "FluxError",
     "FormatError",
+    "MissingDependencyError",
     "ModalityError",
     "NonFiniteError",
     "RegistrationError",
     "ShapeError",
 ]
+
+
+class MissingDependencyError(FluxError, ImportError):  # type: ignore[misc]
+    """An optional dependency is not installed (the message says which extra installs it,
+    such as ``pip install fluxpy[video]`` for PyAV)."""
+

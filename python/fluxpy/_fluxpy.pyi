@@ -342,6 +342,7 @@ class _Tracker:
         cls,
         *,
         keep_history: bool = True,
+        fps: float | None = None,
         homography: Sequence[Sequence[float]] | None = None,
         roi: npt.NDArray[np.bool_] | None = None,
         **config: Any,

@@ -15,6 +15,7 @@ pub mod motion;
 pub mod register;
 pub mod synth;
 pub mod track;
+pub mod video;
 
 use clap::Parser;
 
