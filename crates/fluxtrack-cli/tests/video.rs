@@ -437,7 +437,8 @@ fn bad_video_inputs_give_clear_errors() {
         error_line(&track(&big, Some(&frames), &out, &[]), &out),
         format!(
             "error: the RGB frames ({}, ...) are 96x64 but the IR frames ({}, ...) are \
-             320x240; the two must be registered to the same size",
+             320x240; the two must be registered to the same size, or give --homography \
+             H.txt (from `fluxtrack register`) to warp the colour frames onto the IR grid",
             frames.join("000001.png").display(),
             big.display()
         )
