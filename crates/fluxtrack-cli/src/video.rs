@@ -322,6 +322,9 @@ impl<T: FrameBuf> VideoReader<T> {
         let header = info.header();
         let mut child = command("ffmpeg")
             .arg("-nostdin")
+            // One decoding thread: the pipeline's workers already hold the cores, and more
+            // threads only add frame-threading latency and switching.
+            .args(["-threads", "1"])
             .arg("-i")
             .arg(&info.path)
             // Every decoded frame once, whatever the timestamps say.
