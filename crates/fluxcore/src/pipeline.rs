@@ -641,15 +641,7 @@ impl Pipeline {
             _ => check_inputs(ir, rgb)?,
         }
         if let Some(roi) = &self.roi {
-            let ((h, w), (rh, rw)) = (ir.dim(), roi.dim());
-            if (rh, rw) != (h, w) {
-                return Err(Error::RoiSize {
-                    expected_height: h,
-                    expected_width: w,
-                    got_height: rh,
-                    got_width: rw,
-                });
-            }
+            register::check_roi_size(ir.dim(), roi.dim())?;
         }
         if let Some(with) = self.with_rgb {
             if with != rgb.is_some() {

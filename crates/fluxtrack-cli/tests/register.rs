@@ -43,19 +43,24 @@ fn pairs_csv(h: &Homography, noise: f64) -> String {
     text
 }
 
+/// `fluxtrack register --points CSV --out OUT`.
+fn register(csv: &Path, out: &Path) -> std::process::Output {
+    fluxtrack(&[
+        "register",
+        "--points",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 #[test]
 fn register_writes_the_homography_and_prints_its_error() {
     let tmp = tempfile::tempdir().unwrap();
     let (csv, out) = (tmp.path().join("pairs.csv"), tmp.path().join("H.txt"));
     let h = camera();
     write(&csv, &pairs_csv(&h, 0.3));
-    let o = fluxtrack(&[
-        "register",
-        "--points",
-        csv.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = register(&csv, &out);
     assert_ok(&o);
     let said = stdout(&o);
     assert!(
@@ -123,13 +128,7 @@ fn register_rejects_degenerate_and_malformed_pairs() {
         ("0,0,1,1\n10,zero,6,1\n", "line 2"),
     ] {
         write(&csv, text);
-        let o = fluxtrack(&[
-            "register",
-            "--points",
-            csv.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = register(&csv, &out);
         assert_eq!(o.status.code(), Some(1), "{text}");
         let err = stderr(&o);
         assert!(

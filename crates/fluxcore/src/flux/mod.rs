@@ -498,16 +498,7 @@ impl FluxTensor {
     fn check(&self, frame: &FrameView<'_>) -> Result<()> {
         frame.validate()?;
         if let Some(r) = &self.roi {
-            let (h, w) = frame.dim();
-            let (rh, rw) = r.mask.dim();
-            if (rh, rw) != (h, w) {
-                return Err(Error::RoiSize {
-                    expected_height: h,
-                    expected_width: w,
-                    got_height: rh,
-                    got_width: rw,
-                });
-            }
+            crate::register::check_roi_size(frame.dim(), r.mask.dim())?;
         }
         if self.frames_in > 0 {
             if let Some(b) = &self.buffers {
