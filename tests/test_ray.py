@@ -132,6 +132,8 @@ def test_track_sequences_match_the_cli_and_report_failures(
         assert s.frames == n and s.fps > 0 and s.objects >= 1
         assert s.events["appearance"] >= 1 and s.out == str(out / s.name)
         assert s.details["stage_seconds"]["motion"] > 0
+        io = s.details["io_seconds"]
+        assert io["read"] > 0 and io["write"] > 0 and min(io.values()) >= 0
         assert 0 < s.wall_seconds <= s.task_seconds and s.cpu_seconds > 0
     failed = summaries[3]
     assert not failed.ok and "no images" in failed.error and failed.frames == 0

@@ -77,7 +77,10 @@ def track_folder(
     dict
         The command's summary: ``frames``, ``wall_seconds``, ``fps`` (frames over the wall
         time, reading and writing included), ``stage_seconds`` (``motion``, ``segment``,
-        ``track``), ``objects``, ``pruned``, ``events`` (count per kind: ``appearance``,
+        ``track``), ``io_seconds`` (beside the pipeline, on threads of their own: ``read``,
+        decoding the image folders, None for videos; ``write`` and ``sync``, the result
+        images; ``read_wait`` and ``write_wait``, the pipeline waiting for them; ``publish``,
+        after the last frame), ``objects``, ``pruned``, ``events`` (count per kind: ``appearance``,
         ``disappearance``, ``merge``, ``split``, ``stop``, ``start``), ``threshold`` and
         ``noise_sigma`` (least and largest over the frames), ``out`` and ``text`` (what
         ``fluxtrack track`` prints).

@@ -57,6 +57,14 @@ fn summary_dict<'py>(py: Python<'py>, s: &TrackSummary) -> PyResult<Bound<'py, P
         stages.set_item(name, t.as_secs_f64())?;
     }
     d.set_item("stage_seconds", stages)?;
+    let io = PyDict::new(py);
+    io.set_item("read", s.io.read.map(|t| t.as_secs_f64()))?;
+    io.set_item("read_wait", s.io.read_wait.as_secs_f64())?;
+    io.set_item("write", s.io.write.write.as_secs_f64())?;
+    io.set_item("sync", s.io.write.sync.as_secs_f64())?;
+    io.set_item("write_wait", s.io.write.waited.as_secs_f64())?;
+    io.set_item("publish", s.io.publish.as_secs_f64())?;
+    d.set_item("io_seconds", io)?;
     d.set_item("objects", s.objects)?;
     d.set_item("pruned", s.pruned)?;
     let events = PyDict::new(py);

@@ -283,6 +283,18 @@ fn write_png(
     pixels: &[u8],
     color: ExtendedColorType,
 ) -> Result<()> {
+    write_png_file(path, width, height, pixels, color).map(drop)
+}
+
+/// Writes a PNG of `width x height` `color` pixels (fast compression) and returns the file,
+/// written but not yet synced.
+pub fn write_png_file(
+    path: &Path,
+    width: usize,
+    height: usize,
+    pixels: &[u8],
+    color: ExtendedColorType,
+) -> Result<File> {
     let file = File::create(path).map_err(|e| CliError::io("cannot create", path, e))?;
     let mut writer = BufWriter::new(file);
     let encoder =
@@ -296,8 +308,8 @@ fn write_png(
         })?;
     // Dropping a BufWriter flushes it and throws the error away: a full disk would pass.
     writer
-        .flush()
-        .map_err(|e| CliError::io("cannot write", path, e))
+        .into_inner()
+        .map_err(|e| CliError::io("cannot write", path, e.into_error()))
 }
 
 /// Writes an 8-bit grey PNG through a temporary sibling, renamed into place when complete.
@@ -462,17 +474,7 @@ pub struct Staging {
 impl Staging {
     /// Creates `OUT` if needed and the temporary folder. `OUT` must be a folder if it exists.
     pub fn create(out: &Path, name: &str) -> Result<Self> {
-        match fs::metadata(out) {
-            Ok(m) if m.is_dir() => {}
-            Ok(_) => return Err(CliError::OutNotDir(out.to_path_buf())),
-            Err(_) => {
-                fs::create_dir_all(out).map_err(|e| CliError::io("cannot create", out, e))?;
-                if let Ok(mut created) = CREATED_OUT.lock() {
-                    created.push(out.to_path_buf());
-                }
-            }
-        }
-        remove_stale_partials(out)?;
+        create_out(out)?;
         let tmp = out.join(format!(".{name}.partial-{}", std::process::id()));
         if tmp.exists() {
             // Left over from an earlier process with our pid that was killed.
@@ -499,8 +501,19 @@ impl Staging {
     }
 
     /// Moves the temporary folder to `OUT/NAME`, replacing what was there.
-    pub fn commit(mut self) -> Result<PathBuf> {
+    pub fn commit(self) -> Result<PathBuf> {
         sync_folder(&self.tmp)?;
+        self.rename_into_place()
+    }
+
+    /// Like [`commit`](Staging::commit), for a folder whose files were each synced already
+    /// (as they were written): only the folder itself is synced.
+    pub fn commit_synced(self) -> Result<PathBuf> {
+        sync_dir(&self.tmp)?;
+        self.rename_into_place()
+    }
+
+    fn rename_into_place(mut self) -> Result<PathBuf> {
         let target = self.final_path();
         if fs::symlink_metadata(&target).is_ok() {
             let old = self
@@ -541,6 +554,22 @@ impl Drop for Staging {
     }
 }
 
+/// Creates the output folder `out` if needed (a failed run removes it again once empty)
+/// and removes what killed runs left in it. `out` must be a folder if it exists.
+pub fn create_out(out: &Path) -> Result<()> {
+    match fs::metadata(out) {
+        Ok(m) if m.is_dir() => {}
+        Ok(_) => return Err(CliError::OutNotDir(out.to_path_buf())),
+        Err(_) => {
+            fs::create_dir_all(out).map_err(|e| CliError::io("cannot create", out, e))?;
+            if let Ok(mut created) = CREATED_OUT.lock() {
+                created.push(out.to_path_buf());
+            }
+        }
+    }
+    remove_stale_partials(out)
+}
+
 /// The OUT folders this process created: a failed run removes them once they are empty,
 /// whichever of its staging folders is dropped last.
 static CREATED_OUT: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
@@ -569,6 +598,10 @@ fn sync_folder(dir: &Path) -> Result<()> {
             .and_then(|f| f.sync_all())
             .map_err(|e| CliError::io("cannot write", f, e))
     })?;
+    sync_dir(dir)
+}
+
+fn sync_dir(dir: &Path) -> Result<()> {
     File::open(dir)
         .and_then(|d| d.sync_all())
         .map_err(|e| CliError::io("cannot write", dir, e))

@@ -12,6 +12,7 @@ pub mod demo;
 pub mod error;
 pub mod io;
 pub mod motion;
+pub mod overlap;
 pub mod register;
 pub mod synth;
 pub mod track;

@@ -20,15 +20,13 @@ use fluxcore::{
     TrackingSummary,
 };
 use ndarray::{Array3, ArrayView2, ArrayView3};
-use rayon::prelude::*;
 
 use crate::config::pipeline_config;
 use crate::error::{CliError, Result};
-use crate::io::{self, Frame, Header, Staging};
+use crate::io::{self, Frame, Staging};
+use crate::overlap;
 use crate::video::{self, FrameBuf, Input, VideoReader, VideoWriter};
 
-/// Frames decoded at a time (in parallel).
-const CHUNK: usize = 8;
 /// Centroids kept per object for the trails of the overlays.
 const TRAIL: usize = 40;
 
@@ -95,6 +93,17 @@ pub struct TrackArgs {
     /// (over the IR frame without --rgb), like the paper's Fig. 11
     #[arg(long)]
     pub overlays: bool,
+    /// The results to write, comma-separated: tracks (tracks.txt), events (events.json),
+    /// masks (masks/), motion (motion/), overlays (overlays/, as --overlays). Results left
+    /// out are not written, and an earlier run's copies of them in OUT stay as they are
+    #[arg(
+        long,
+        value_name = "LIST",
+        value_delimiter = ',',
+        num_args = 1..,
+        default_value = "tracks,events,masks,motion"
+    )]
+    pub outputs: Vec<OutputKind>,
     /// Bounded memory for endless inputs: each trajectory is revised and filtered as soon
     /// as nothing can change it any more, written out and forgotten. tracks.txt and
     /// events.json are then streamed (rows in the order trajectories end, each one's in
@@ -114,6 +123,8 @@ pub struct TrackSummary {
     pub wall: Duration,
     /// Time per stage: motion, segmentation, tracking.
     pub stages: [Duration; 3],
+    /// Time spent reading and writing, beside the pipeline.
+    pub io: TimeSpent,
     /// Objects kept after the segment filter.
     pub objects: usize,
     /// Ids dropped by the segment filter.
@@ -127,6 +138,43 @@ pub struct TrackSummary {
     pub out: PathBuf,
     /// The frame rate the settings were scaled to, and where it came from.
     pub rate: (f64, &'static str),
+}
+
+/// Where the time of a run went beside the pipeline: reading and writing run on threads of
+/// their own, overlapped with the pipeline, which waits only when they fall behind.
+#[derive(Debug, Clone, Copy)]
+pub struct TimeSpent {
+    /// Decoding the image folders, on their reading threads (`None` for a video: the ffmpeg
+    /// process decodes it).
+    pub read: Option<Duration>,
+    /// Time the pipeline waited for input frames.
+    pub read_wait: Duration,
+    /// Encoding, writing and syncing the result images (and the overlay video's frames),
+    /// on the writing threads, and the time the pipeline waited for them.
+    pub write: overlap::WriteTimes,
+    /// Writing `tracks.txt` and `events.json`, syncing everything to the disk and
+    /// publishing it, after the last frame.
+    pub publish: Duration,
+}
+
+impl std::fmt::Display for TimeSpent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = |d: Duration| d.as_secs_f64();
+        match self.read {
+            Some(r) => write!(f, "reading {:.2} s", s(r))?,
+            None => write!(f, "reading by ffmpeg")?,
+        }
+        write!(
+            f,
+            " (the pipeline waited {:.2} s), writing {:.2} s and syncing {:.2} s (waited \
+             {:.2} s), publishing {:.2} s",
+            s(self.read_wait),
+            s(self.write.write),
+            s(self.write.sync),
+            s(self.write.waited),
+            s(self.publish)
+        )
+    }
 }
 
 /// The range of the detector's threshold and noise estimate over a run.
@@ -193,6 +241,7 @@ impl std::fmt::Display for TrackSummary {
             fps(self.stages[1]),
             fps(self.stages[2]),
         )?;
+        writeln!(f, "time beside the pipeline: {}", self.io)?;
         writeln!(f, "{}", self.motion)?;
         writeln!(f, "frame rate {} fps ({})", self.rate.0, self.rate.1)?;
         let [a, d, m, s, stop, start] = self.events;
@@ -207,70 +256,90 @@ impl std::fmt::Display for TrackSummary {
     }
 }
 
-/// Output folders being written.
+/// The results `track` writes (`--outputs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OutputKind {
+    /// `tracks.txt`: the trajectories, MOTChallenge rows.
+    Tracks,
+    /// `events.json`: appearances, disappearances, merges, splits, stops and starts.
+    Events,
+    /// `masks/`: the objects' masks FGR, 0/255 PNGs.
+    Masks,
+    /// `motion/`: the motion masks FGM, 0/255 PNGs.
+    Motion,
+    /// `overlays/`: contours, ids and trails over the colour frames (as `--overlays`).
+    Overlays,
+}
+
+/// Which results a run writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Wanted {
+    tracks: bool,
+    events: bool,
+    masks: bool,
+    motion: bool,
+    overlays: bool,
+}
+
+impl Wanted {
+    fn of(args: &TrackArgs) -> Self {
+        let has = |k| args.outputs.contains(&k);
+        Wanted {
+            tracks: has(OutputKind::Tracks),
+            events: has(OutputKind::Events),
+            masks: has(OutputKind::Masks),
+            motion: has(OutputKind::Motion),
+            overlays: has(OutputKind::Overlays) || args.overlays,
+        }
+    }
+}
+
+/// Output folders being written, and the thread that writes them.
 struct Outputs {
-    masks: Staging,
-    motion: Staging,
+    /// First, so that it is dropped (and waited for) before the staging folders are removed.
+    writer: overlap::Writer,
+    masks: Option<Staging>,
+    motion: Option<Staging>,
     overlays: Option<Staging>,
-    /// The overlay video being encoded.
-    video: Option<VideoWriter>,
+    /// Whether overlays are drawn (for `overlays/` or the overlay video).
+    draw: bool,
     names: Vec<OsString>,
-    width: usize,
-    height: usize,
     trails: Trails,
 }
 
 impl Outputs {
-    fn png(&self, stage: &Staging, index: u64) -> Result<PathBuf> {
+    fn png(&self, stage: Option<&Staging>, index: u64) -> Result<Option<PathBuf>> {
+        let Some(stage) = stage else {
+            return Ok(None);
+        };
         let name = self
             .names
             .get(index as usize)
             .ok_or_else(|| CliError::Internal(format!("result for unknown frame {index}")))?;
-        Ok(stage.path().join(name))
+        Ok(Some(stage.path().join(name)))
     }
 
+    /// Queues the frame's images for the writing thread.
     fn write(&mut self, f: &FrameOutput<'_>, background: &Array3<u8>) -> Result<()> {
-        let (w, h) = (self.width, self.height);
-        let bytes = |it: &mut dyn Iterator<Item = bool>| -> Vec<u8> {
-            it.map(|v| if v { 255 } else { 0 }).collect()
-        };
-        let masks = bytes(&mut f.regions.iter().map(|&l| l != 0));
-        let motion = bytes(&mut f.motion.iter().copied());
-        let (pm, pf) = (
-            self.png(&self.masks, f.index)?,
-            self.png(&self.motion, f.index)?,
-        );
-        let overlay = if self.overlays.is_some() || self.video.is_some() {
-            extend_trails(&mut self.trails, f.objects);
-            let path = match &self.overlays {
-                Some(stage) => Some(self.png(stage, f.index)?),
-                None => None,
-            };
-            Some((
-                path,
-                draw_overlay(background.view(), f.ids, f.objects, &self.trails),
-            ))
-        } else {
-            None
-        };
-        // The three encodings in parallel.
-        let (a, (b, c)) = rayon::join(
-            || io::write_gray8(&pm, w, h, &masks),
-            || {
-                rayon::join(
-                    || io::write_gray8(&pf, w, h, &motion),
-                    || match &overlay {
-                        Some((Some(p), px)) => io::write_rgb8(p, w, h, px),
-                        _ => Ok(()),
-                    },
-                )
-            },
-        );
-        a.and(b).and(c)?;
-        match (&mut self.video, overlay) {
-            (Some(v), Some((_, px))) => v.push(px),
-            _ => Ok(()),
+        let (w, h) = self.writer.size();
+        let mut job = overlap::WriteJob::default();
+        if let Some(path) = self.png(self.masks.as_ref(), f.index)? {
+            let mut px = self.writer.buffer(w * h);
+            px.extend(f.regions.iter().map(|&l| if l != 0 { 255 } else { 0 }));
+            job.masks = Some((path, px));
         }
+        if let Some(path) = self.png(self.motion.as_ref(), f.index)? {
+            let mut px = self.writer.buffer(w * h);
+            px.extend(f.motion.iter().map(|&m| if m { 255 } else { 0 }));
+            job.motion = Some((path, px));
+        }
+        if self.draw {
+            extend_trails(&mut self.trails, f.objects);
+            let path = self.png(self.overlays.as_ref(), f.index)?;
+            let px = draw_overlay(background.view(), f.ids, f.objects, &self.trails);
+            job.overlay = Some((path, px));
+        }
+        self.writer.send(job)
     }
 }
 
@@ -516,8 +585,8 @@ fn count_events(counts: &mut EventCounts, events: &[fluxcore::Event]) {
 /// With `--no-history`: `tracks.txt` and `events.json` written as trajectories become final,
 /// and the counts of the summary.
 struct Streamed {
-    tracks: io::StagedWriter,
-    events: io::StagedWriter,
+    tracks: Option<io::StagedWriter>,
+    events: Option<io::StagedWriter>,
     /// Events written so far (the first one has no comma before it).
     written_events: usize,
     /// Trajectories handed out (a long one handed out in pieces counts once).
@@ -529,11 +598,21 @@ struct Streamed {
 }
 
 impl Streamed {
-    fn create(out: &Path) -> Result<Self> {
-        let mut events = io::StagedWriter::create(&out.join("events.json"))?;
-        events.write_all(b"[")?;
+    fn create(out: &Path, wanted: Wanted) -> Result<Self> {
+        let events = if wanted.events {
+            let mut events = io::StagedWriter::create(&out.join("events.json"))?;
+            events.write_all(b"[")?;
+            Some(events)
+        } else {
+            None
+        };
+        let tracks = if wanted.tracks {
+            Some(io::StagedWriter::create(&out.join("tracks.txt"))?)
+        } else {
+            None
+        };
         Ok(Streamed {
-            tracks: io::StagedWriter::create(&out.join("tracks.txt"))?,
+            tracks,
             events,
             written_events: 0,
             objects: 0,
@@ -553,19 +632,23 @@ impl Streamed {
         if s.trajectories.is_empty() && s.events.is_empty() && s.pruned.is_empty() {
             return Ok(());
         }
-        self.tracks.write_all(mot_text(s).as_bytes())?;
-        let mut text = String::new();
-        for e in &s.events {
-            text.push_str(if self.written_events == 0 {
-                "\n"
-            } else {
-                ",\n"
-            });
-            text.push_str(&event_line(e, names));
-            self.written_events += 1;
+        if let Some(tracks) = &mut self.tracks {
+            tracks.write_all(mot_text(s).as_bytes())?;
+        }
+        if let Some(events) = &mut self.events {
+            let mut text = String::new();
+            for e in &s.events {
+                text.push_str(if self.written_events == 0 {
+                    "\n"
+                } else {
+                    ",\n"
+                });
+                text.push_str(&event_line(e, names));
+                self.written_events += 1;
+            }
+            events.write_all(text.as_bytes())?;
         }
         count_events(&mut self.by_kind, &s.events);
-        self.events.write_all(text.as_bytes())?;
         for t in &s.trajectories {
             let open = visible.iter().any(|o| o.id == t.id);
             let continued = if open {
@@ -582,14 +665,20 @@ impl Streamed {
     }
 
     /// Closes both files; commit the results to publish them.
-    fn finish(mut self) -> Result<(io::StagedFile, io::StagedFile)> {
+    fn finish(self) -> Result<(Option<io::StagedFile>, Option<io::StagedFile>)> {
         let close: &[u8] = if self.written_events == 0 {
             b"]\n"
         } else {
             b"\n]\n"
         };
-        self.events.write_all(close)?;
-        Ok((self.tracks.finish()?, self.events.finish()?))
+        let events = match self.events {
+            Some(mut e) => {
+                e.write_all(close)?;
+                Some(e.finish()?)
+            }
+            None => None,
+        };
+        Ok((self.tracks.map(|t| t.finish()).transpose()?, events))
     }
 }
 
@@ -633,70 +722,57 @@ fn rgb_inputs(args: &TrackArgs, ir: &Input, warped: bool) -> Result<Option<Input
     Ok(Some(rgb))
 }
 
-/// The frames of one input, in order: images decoded [`CHUNK`] at a time in parallel, or
-/// a video's frames from its reader.
-enum Stream<T: FrameBuf> {
-    Folder {
-        paths: Vec<PathBuf>,
-        header: Header,
-        next: usize,
-        ready: VecDeque<Result<T>>,
-        decode: fn(&Path, Header) -> Result<T>,
+/// The frames of one input, in order: images decoded ahead on a thread of their own, or a
+/// video's frames from its reader (ffmpeg).
+enum Stream<T: FrameBuf + overlap::DecodeInto> {
+    Folder(overlap::FolderReader<T>),
+    Video {
+        reader: Box<VideoReader<T>>,
+        waited: Duration,
     },
-    Video(Box<VideoReader<T>>),
 }
 
-fn decode_grey(p: &Path, h: Header) -> Result<Frame> {
-    io::decode(p, h)
-}
-
-fn decode_colour(p: &Path, h: Header) -> Result<Array3<u8>> {
-    io::decode_rgb(p, h.width, h.height)
-}
-
-impl<T: FrameBuf> Stream<T> {
-    fn open(input: &Input, decode: fn(&Path, Header) -> Result<T>) -> Result<Self> {
+impl<T: FrameBuf + overlap::DecodeInto> Stream<T> {
+    fn open(input: &Input) -> Result<Self> {
         Ok(match input {
-            Input::Folder { paths, header, .. } => Stream::Folder {
-                paths: paths.clone(),
-                header: *header,
-                next: 0,
-                ready: VecDeque::new(),
-                decode,
+            Input::Folder { paths, header, .. } => {
+                Stream::Folder(overlap::FolderReader::open(paths.clone(), *header)?)
+            }
+            Input::Video(info) => Stream::Video {
+                reader: Box::new(VideoReader::open(info)?),
+                waited: Duration::ZERO,
             },
-            Input::Video(info) => Stream::Video(Box::new(VideoReader::open(info)?)),
         })
     }
 
     fn next_frame(&mut self) -> Result<Option<T>> {
         match self {
-            Stream::Folder {
-                paths,
-                header,
-                next,
-                ready,
-                decode,
-            } => {
-                if ready.is_empty() && *next < paths.len() {
-                    let end = (*next + CHUNK).min(paths.len());
-                    let (h, decode) = (*header, *decode);
-                    ready.extend(
-                        paths[*next..end]
-                            .par_iter()
-                            .map(|p| decode(p, h))
-                            .collect::<Vec<_>>(),
-                    );
-                    *next = end;
-                }
-                ready.pop_front().transpose()
+            Stream::Folder(r) => r.next_frame(),
+            Stream::Video { reader, waited } => {
+                let t0 = Instant::now();
+                let f = reader.next_frame();
+                *waited += t0.elapsed();
+                f
             }
-            Stream::Video(v) => v.next_frame(),
         }
     }
 
     fn recycle(&self, frame: T) {
-        if let Stream::Video(v) = self {
-            v.recycle(frame);
+        match self {
+            Stream::Folder(r) => r.recycle(frame),
+            Stream::Video { reader, .. } => reader.recycle(frame),
+        }
+    }
+
+    /// Stops reading; the time spent decoding (`None` for a video: ffmpeg decodes it), and
+    /// waiting for frames.
+    fn finish(&mut self) -> (Option<Duration>, Duration) {
+        match self {
+            Stream::Folder(r) => {
+                let (busy, waited) = r.finish();
+                (Some(busy), waited)
+            }
+            Stream::Video { waited, .. } => (None, *waited),
         }
     }
 }
@@ -730,14 +806,13 @@ impl Sources {
 /// Decodes, tracks and writes every frame into the staging folders of `out` (and, with
 /// `--no-history`, what became final into `streamed`); also returns the frames read.
 fn track_frames(
-    args: &TrackArgs,
     pipeline: &mut Pipeline,
     out: &mut Outputs,
     mut streamed: Option<&mut Streamed>,
     mut sources: Sources,
     motion: &mut MotionRange,
-) -> Result<(TrackingSummary, usize)> {
-    let draw = args.overlays || args.overlay_video.is_some();
+) -> Result<(TrackingSummary, usize, (Option<Duration>, Duration))> {
+    let draw = out.draw;
     let progress = io::progress_bar(sources.frames as u64, "track");
     let homography = pipeline.config().homography;
     // Backgrounds of the overlays for the frames still in flight.
@@ -788,22 +863,39 @@ fn track_frames(
         Ok(summary)
     })();
     progress.finish_and_clear();
-    result.map(|s| (s, read))
+    result.map(|s| (s, read, sources.finish()))
+}
+
+impl Sources {
+    /// Stops reading; the time spent decoding the inputs (`None` if one is a video) and
+    /// waiting for them.
+    fn finish(&mut self) -> (Option<Duration>, Duration) {
+        let (busy, waited) = self.ir.finish();
+        match &mut self.rgb {
+            None => (busy, waited),
+            Some(rgb) => {
+                let (b, w) = rgb.finish();
+                (busy.zip(b).map(|(x, y)| x + y), waited + w)
+            }
+        }
+    }
 }
 
 /// Writes `tracks.txt` and `events.json` (or closes their streamed copies), then publishes
-/// everything: all is written and synced before anything appears in OUT.
+/// everything: all is written and synced before anything appears in OUT. `video` is the
+/// overlay video, its frames all sent.
 fn publish(
     args: &TrackArgs,
     out: Outputs,
+    video: Option<VideoWriter>,
     summary: &TrackingSummary,
     streamed: Option<Streamed>,
+    wanted: Wanted,
 ) -> Result<()> {
     let Outputs {
         masks,
         motion,
         overlays,
-        video,
         names,
         ..
     } = out;
@@ -812,24 +904,35 @@ fn publish(
     let (tracks, events_file) = match streamed {
         Some(st) => st.finish()?,
         None => (
-            io::StagedFile::write(&args.out.join("tracks.txt"), mot_text(summary).as_bytes())?,
-            io::StagedFile::write(
-                &args.out.join("events.json"),
-                events_json(summary, &names).as_bytes(),
-            )?,
+            wanted
+                .tracks
+                .then(|| {
+                    io::StagedFile::write(
+                        &args.out.join("tracks.txt"),
+                        mot_text(summary).as_bytes(),
+                    )
+                })
+                .transpose()?,
+            wanted
+                .events
+                .then(|| {
+                    io::StagedFile::write(
+                        &args.out.join("events.json"),
+                        events_json(summary, &names).as_bytes(),
+                    )
+                })
+                .transpose()?,
         ),
     };
     io::check_interrupted()?;
-    masks.commit()?;
-    motion.commit()?;
-    if let Some(o) = overlays {
-        o.commit()?;
+    for stage in [masks, motion, overlays].into_iter().flatten() {
+        // The writer synced each file.
+        stage.commit_synced()?;
     }
-    if let Some(v) = video {
-        v.commit()?;
+    for file in [video, tracks, events_file].into_iter().flatten() {
+        file.commit()?;
     }
-    tracks.commit()?;
-    events_file.commit()
+    Ok(())
 }
 
 /// Runs `fluxtrack track`.
@@ -879,39 +982,43 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     let names = ir.output_names("masks")?;
     let mut pipeline = Pipeline::new(config)?.with_keep_history(!args.no_history);
     pipeline.set_roi(roi.as_ref().map(|r| r.view()))?;
+    let wanted = Wanted::of(args);
+    io::create_out(&args.out)?;
+    let stage = |want: bool, name: &str| -> Result<Option<Staging>> {
+        want.then(|| Staging::create(&args.out, name)).transpose()
+    };
+    let video = match &args.overlay_video {
+        Some(path) => {
+            let (w, h) = (header.width as usize, header.height as usize);
+            Some(VideoWriter::create(path, w, h, &rate)?)
+        }
+        None => None,
+    };
+    let draw = wanted.overlays || video.is_some();
     let mut out = Outputs {
-        masks: Staging::create(&args.out, "masks")?,
-        motion: Staging::create(&args.out, "motion")?,
-        overlays: if args.overlays {
-            Some(Staging::create(&args.out, "overlays")?)
-        } else {
-            None
-        },
-        video: None,
+        writer: overlap::Writer::start(header.width as usize, header.height as usize, video)?,
+        masks: stage(wanted.masks, "masks")?,
+        motion: stage(wanted.motion, "motion")?,
+        overlays: stage(wanted.overlays, "overlays")?,
+        draw,
         names,
-        width: header.width as usize,
-        height: header.height as usize,
         trails: HashMap::new(),
     };
-    if let Some(path) = &args.overlay_video {
-        out.video = Some(VideoWriter::create(path, out.width, out.height, &rate)?);
-    }
     let mut streamed = if args.no_history {
-        Some(Streamed::create(&args.out)?)
+        Some(Streamed::create(&args.out, wanted)?)
     } else {
         None
     };
     let sources = Sources {
-        ir: Stream::open(&ir, decode_grey)?,
+        ir: Stream::open(&ir)?,
         rgb: match &rgb {
-            Some(r) => Some(Stream::open(r, decode_colour)?),
+            Some(r) => Some(Stream::open(r)?),
             None => None,
         },
         numbered: matches!(ir, Input::Video(_)),
         frames: ir.len(),
     };
-    let (summary, frames) = track_frames(
-        args,
+    let (summary, frames, (read, read_wait)) = track_frames(
         &mut pipeline,
         &mut out,
         streamed.as_mut(),
@@ -925,12 +1032,20 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         // `summary` was streamed too.
         (objects, pruned, events) = (st.objects, st.pruned, st.by_kind);
     }
-    publish(args, out, &summary, streamed)?;
+    let (video, written) = out.writer.finish()?;
+    let t0 = Instant::now();
+    publish(args, out, video, &summary, streamed, wanted)?;
     let t = pipeline.stage_times();
     Ok(TrackSummary {
         frames,
         wall: start.elapsed(),
         stages: [t.motion, t.segment, t.track],
+        io: TimeSpent {
+            read,
+            read_wait,
+            write: written,
+            publish: t0.elapsed(),
+        },
         objects,
         pruned,
         events,

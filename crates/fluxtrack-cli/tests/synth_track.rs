@@ -554,3 +554,65 @@ fn track_no_history_hands_out_tracks_before_the_end_and_fails_cleanly() {
     assert!(!o.status.success());
     assert!(!bad.exists() || names(&bad).is_empty(), "{:?}", names(&bad));
 }
+
+#[test]
+fn track_outputs_writes_only_what_is_asked_and_the_same_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 40);
+    let (ir, rgb) = (scene.join("ir"), scene.join("rgb"));
+    let all = tmp.path().join("all");
+    let o = track(&ir, Some(&rgb), &all, &[]);
+    assert_ok(&o);
+    // The summary says where the time beside the pipeline went.
+    for needle in ["time beside the pipeline: reading", "syncing", "publishing"] {
+        assert!(
+            stdout(&o).contains(needle),
+            "{needle:?} not in {}",
+            stdout(&o)
+        );
+    }
+    assert_eq!(
+        names(&all),
+        ["events.json", "masks", "motion", "tracks.txt"]
+    );
+    let only_tracks = tmp.path().join("tracks");
+    assert_ok(&track(
+        &ir,
+        Some(&rgb),
+        &only_tracks,
+        &["--outputs", "tracks"],
+    ));
+    assert_eq!(names(&only_tracks), ["tracks.txt"]);
+    assert_eq!(
+        fs::read(all.join("tracks.txt")).unwrap(),
+        fs::read(only_tracks.join("tracks.txt")).unwrap()
+    );
+    let images = tmp.path().join("images");
+    assert_ok(&track(
+        &ir,
+        Some(&rgb),
+        &images,
+        &["--outputs", "masks,overlays", "--no-history"],
+    ));
+    assert_eq!(names(&images), ["masks", "overlays"]);
+    for f in ["000001.png", "000020.png", "000040.png"] {
+        assert_eq!(
+            fs::read(all.join("masks").join(f)).unwrap(),
+            fs::read(images.join("masks").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // An unknown kind is refused by name, before anything is written.
+    let bad = tmp.path().join("bad");
+    let o = track(&ir, Some(&rgb), &bad, &["--outputs", "tracks,mask"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    for needle in ["'mask'", "--outputs", "possible values", "masks"] {
+        assert!(
+            stderr(&o).contains(needle),
+            "{needle:?} not in {}",
+            stderr(&o)
+        );
+    }
+    assert!(!bad.exists());
+}
