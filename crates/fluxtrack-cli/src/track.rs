@@ -692,11 +692,16 @@ fn first_frame(input: &Input) -> &Path {
 
 /// The RGB frames paired with the IR frames: the same count, and the same size as the IR
 /// frames unless they are `warped` by a homography.
-fn rgb_inputs(args: &TrackArgs, ir: &Input, warped: bool) -> Result<Option<Input>> {
-    let Some(dir) = &args.rgb else {
+fn rgb_inputs(
+    args: &TrackArgs,
+    rgb: Option<Result<Input>>,
+    ir: &Input,
+    warped: bool,
+) -> Result<Option<Input>> {
+    let (Some(dir), Some(rgb)) = (&args.rgb, rgb) else {
         return Ok(None);
     };
-    let rgb = Input::open(dir)?;
+    let rgb = rgb?;
     if rgb.len() != ir.len() {
         return Err(CliError::CountMismatch {
             ir: args.ir.clone(),
@@ -955,7 +960,12 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         ));
     }
     let mut motion = MotionRange::new(config.flux.threshold);
-    let ir = Input::open(&args.ir)?;
+    // Both at once: probing a video starts an ffprobe process, which takes a while.
+    let (ir, rgb) = rayon::join(
+        || Input::open(&args.ir),
+        || args.rgb.as_deref().map(Input::open),
+    );
+    let ir = ir?;
     let inputs: Vec<&Path> = std::iter::once(args.ir.as_path())
         .chain(args.rgb.as_deref())
         .collect();
@@ -964,7 +974,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     if let Some(v) = &args.overlay_video {
         io::check_output_apart(v, &inputs)?;
     }
-    let rgb = rgb_inputs(args, &ir, config.homography.is_some())?;
+    let rgb = rgb_inputs(args, rgb, &ir, config.homography.is_some())?;
     let rate = video::frame_rate(args.fps, &ir)?;
     let rate_from = match (args.fps, ir.rate()) {
         (Some(_), _) => "--fps",
