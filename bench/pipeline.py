@@ -1,7 +1,7 @@
 """Speed of the whole streaming Tracker against the MOG2 + IoU-tracker baseline, same frames.
 
 Runs, in one process, on generated IR + RGB scenes with 3-4 moving objects (crossing,
-shadows, traffic) at 320x240 and 640x480:
+shadows, traffic) at 320x240, 640x480 and 1920x1080 (--sizes):
 
 * fluxpy.Tracker() with its defaults, frame by frame through ``update`` and ``finish``
   (numpy in and out, results copied to Python objects, as a user sees it): total fps and the
@@ -15,6 +15,7 @@ shared and noisy). The issue's targets: at least 300 fps for the whole pipeline 
 2 cores, and faster than the baseline.
 
     python bench/pipeline.py [--frames 120] [--repeat 3] [--threads 0] [--json out.json]
+                             [--sizes 320x240,640x480,1920x1080] [--scenes crossing,...]
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--threads", type=int, default=0, help="fluxpy threads (0 = one per core)")
     ap.add_argument("--scenes", default="crossing,shadows,traffic")
+    ap.add_argument("--sizes", default="320x240,640x480,1920x1080", help="WxH,...")
     ap.add_argument("--json", help="also write the numbers to this file")
     args = ap.parse_args()
     fluxpy.set_num_threads(args.threads)
@@ -72,7 +74,8 @@ def main() -> None:
         f"{'track':>8s} {'baseline':>9s} {'vs base':>8s} {'vs 300':>7s} {'MOTA':>6s} {'base':>6s}"
     )
     print(header)
-    for size in [(240, 320), (480, 640)]:
+    sizes = [tuple(int(v) for v in s.split("x"))[::-1] for s in args.sizes.split(",")]
+    for size in sizes:
         for name in args.scenes.split(","):
             sc = synth.scene(name, n_frames=args.frames, size=size)
             best_t, best_stages, best_b = float("inf"), None, float("inf")

@@ -22,6 +22,7 @@ use fluxtrack::{demo, in_pool, io, motion, register, synth, track};
     fluxtrack register --points pairs.csv --out H.txt\n  \
     fluxtrack track --ir ir/ --rgb rgb/ --homography H.txt --roi roi.png --out results/\n  \
     fluxtrack track --ir ir.mp4 --rgb rgb.mp4 --out results/ --overlay-video tracks.mp4\n  \
+    fluxtrack track --ir ir/ --out results/ --outputs tracks,events --no-history\n  \
     fluxtrack motion --input frames/ --out results/\n  \
     fluxtrack motion --input frames/ --out results/ --config flux.toml --threshold 6\n  \
     fluxtrack demo --out fluxtrack_demo --frames 120 --size 320x240\n  \

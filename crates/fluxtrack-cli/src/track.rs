@@ -55,7 +55,7 @@ pub struct TrackArgs {
     #[arg(long, value_name = "FILE.mp4")]
     pub overlay_video: Option<PathBuf>,
     /// Output folder: masks/ (FGR, 0/255), motion/ (FGM, 0/255), tracks.txt
-    /// (MOTChallenge), events.json, and overlays/ with --overlays
+    /// (MOTChallenge), events.json, and overlays/ with --overlays (or those --outputs names)
     #[arg(long, short, value_name = "OUT")]
     pub out: PathBuf,
     /// TOML file with [flux], [segment.edges], [segment.contour], [segment.split],

@@ -4,6 +4,7 @@
 use std::collections::HashMap;
 
 use ndarray::ArrayView2;
+use rayon::prelude::*;
 
 use crate::frame::{ColorView, FrameView, Rect};
 
@@ -159,9 +160,84 @@ pub struct Region {
     pub support: SupportMap,
 }
 
+/// Rows per parallel task of the region extraction.
+const BAND_ROWS: usize = 32;
+/// Labels tested at once for zero (most of a label image is background).
+const ZERO_RUN: usize = 16;
+
+/// One label's box and sums (pixels, x, y, IR, R, G, B) within a band of rows.
+#[derive(Debug, Clone)]
+struct Partial {
+    label: u32,
+    bbox: Rect,
+    sums: [f64; 7],
+}
+
+/// Gathers the labels of `chunk` (whole rows of `w` labels, the first one row `y0`).
+fn gather_band(
+    parts: &mut Vec<Partial>,
+    chunk: &[u32],
+    w: usize,
+    y0: usize,
+    ir: FrameView<'_>,
+    rgb: Option<ColorView<'_>>,
+) {
+    let mut last = usize::MAX;
+    for (r, row) in chunk.chunks_exact(w).enumerate() {
+        let y = y0 + r;
+        for (c, run) in row.chunks(ZERO_RUN).enumerate() {
+            if run.iter().fold(0, |a, &l| a | l) == 0 {
+                continue;
+            }
+            for (dx, &l) in run.iter().enumerate() {
+                if l == 0 {
+                    continue;
+                }
+                let x = c * ZERO_RUN + dx;
+                if parts.get(last).is_none_or(|p| p.label != l) {
+                    last = match parts.iter().position(|p| p.label == l) {
+                        Some(i) => i,
+                        None => {
+                            parts.push(Partial {
+                                label: l,
+                                bbox: Rect {
+                                    y0: y,
+                                    x0: x,
+                                    y1: y + 1,
+                                    x1: x + 1,
+                                },
+                                sums: [0.0; 7],
+                            });
+                            parts.len() - 1
+                        }
+                    };
+                }
+                let p = &mut parts[last];
+                let b = &mut p.bbox;
+                b.y0 = b.y0.min(y);
+                b.x0 = b.x0.min(x);
+                b.y1 = b.y1.max(y + 1);
+                b.x1 = b.x1.max(x + 1);
+                let s = &mut p.sums;
+                s[0] += 1.0;
+                s[1] += x as f64;
+                s[2] += y as f64;
+                s[3] += f64::from(ir.value(y, x));
+                if let Some(c) = rgb {
+                    let v = c.value(y, x);
+                    s[4] += f64::from(v[0]);
+                    s[5] += f64::from(v[1]);
+                    s[6] += f64::from(v[2]);
+                }
+            }
+        }
+    }
+}
+
 /// Extracts [`Region`]s from label images, reusing its buffers from frame to frame.
 #[derive(Debug, Clone, Default)]
 pub struct RegionExtractor {
+    bands: Vec<Vec<Partial>>,
     index: HashMap<u32, usize>,
     sums: Vec<[f64; 7]>,
     boxes: Vec<Rect>,
@@ -180,63 +256,56 @@ impl RegionExtractor {
         rgb: Option<ColorView<'_>>,
         out: &mut Vec<Region>,
     ) {
-        let w = labels.dim().1;
+        let (h, w) = labels.dim();
         self.index.clear();
         self.sums.clear();
         self.boxes.clear();
         self.ids.clear();
+        let Some(flat) = labels.as_slice() else {
+            // Not produced by the pipeline (its label images are standard layout).
+            let owned = labels.as_standard_layout().into_owned();
+            return self.extract(owned.view(), ir, rgb, out);
+        };
+        if w == 0 || h == 0 {
+            out.clear();
+            return;
+        }
+        // Each band of rows gathers its labels' boxes and sums; the bands are then joined
+        // in order. The sums are of integers for integer frames: exact in any order.
+        self.bands.resize_with(h.div_ceil(BAND_ROWS), Vec::new);
+        self.bands
+            .par_iter_mut()
+            .zip(flat.par_chunks(BAND_ROWS * w))
+            .enumerate()
+            .for_each(|(b, (parts, chunk))| {
+                parts.clear();
+                gather_band(parts, chunk, w, b * BAND_ROWS, ir, rgb);
+            });
         let mut n = 0;
-        let (boxes, ids) = (&mut self.boxes, &mut self.ids);
-        let (mut last_label, mut last_slot) = (0u32, 0usize);
-        for ((y, x), &l) in labels.indexed_iter() {
-            if l == 0 {
-                continue;
-            }
-            let slot = if l == last_label {
-                last_slot
+        for part in self.bands.iter().flatten() {
+            let slot = *self.index.entry(part.label).or_insert_with(|| {
+                n += 1;
+                n - 1
+            });
+            if slot == self.boxes.len() {
+                self.boxes.push(part.bbox);
+                self.ids.push(part.label);
+                self.sums.push(part.sums);
             } else {
-                let slot = *self.index.entry(l).or_insert_with(|| {
-                    n += 1;
-                    n - 1
-                });
-                if slot == boxes.len() {
-                    boxes.push(Rect {
-                        y0: y,
-                        x0: x,
-                        y1: y + 1,
-                        x1: x + 1,
-                    });
-                    ids.push(l);
-                    self.sums.push([0.0; 7]);
+                self.boxes[slot] = bbox_union(&self.boxes[slot], &part.bbox);
+                let s = &mut self.sums[slot];
+                for (a, b) in s.iter_mut().zip(part.sums) {
+                    *a += b;
                 }
-                last_label = l;
-                last_slot = slot;
-                slot
-            };
-            let b = &mut boxes[slot];
-            b.y0 = b.y0.min(y);
-            b.x0 = b.x0.min(x);
-            b.y1 = b.y1.max(y + 1);
-            b.x1 = b.x1.max(x + 1);
-            let s = &mut self.sums[slot];
-            s[0] += 1.0;
-            s[1] += x as f64;
-            s[2] += y as f64;
-            s[3] += f64::from(ir.value(y, x));
-            if let Some(c) = rgb {
-                let v = c.value(y, x);
-                s[4] += f64::from(v[0]);
-                s[5] += f64::from(v[1]);
-                s[6] += f64::from(v[2]);
             }
         }
+        let (boxes, ids) = (&self.boxes, &self.ids);
         // Regions in increasing label order.
         let order = &mut self.order;
         order.clear();
         order.extend(0..n);
         order.sort_unstable_by_key(|&k| ids[k]);
         out.resize_with(n, Region::default);
-        let labels_flat = labels.as_slice();
         for (region, &k) in out.iter_mut().zip(order.iter()) {
             let s = self.sums[k];
             let count = s[0];
@@ -247,12 +316,7 @@ impl RegionExtractor {
             region.mean_ir = (s[3] / count) as f32;
             region.mean_rgb = rgb.map(|_| [s[4], s[5], s[6]].map(|v| (v / count) as f32));
             let label = ids[k];
-            match labels_flat {
-                Some(flat) => region.support.fill_from(boxes[k], w, |i| flat[i] == label),
-                None => region
-                    .support
-                    .fill_from(boxes[k], w, |i| labels[(i / w, i % w)] == label),
-            }
+            region.support.fill_from(boxes[k], w, |i| flat[i] == label);
         }
     }
 }
@@ -261,6 +325,63 @@ impl RegionExtractor {
 mod tests {
     use super::*;
     use ndarray::{Array2, Array3};
+
+    /// Regions that cross the bands of rows, come back in a later band, share bands and
+    /// rows, and sit in a transposed (not standard layout) label image: the features are
+    /// those counted pixel by pixel.
+    #[test]
+    fn regions_across_bands_match_a_pixel_count() {
+        let (h, w) = (3 * BAND_ROWS + 5, 2 * ZERO_RUN + 7);
+        let label_at = |y: usize, x: usize| -> u32 {
+            if (y * 7 + x * 3) % 11 == 0 {
+                9 // scattered over every band
+            } else if (BAND_ROWS - 3..BAND_ROWS + 4).contains(&y) && x < w / 2 {
+                4 // across the first band boundary
+            } else if y % (BAND_ROWS + 1) < 2 && x > w / 2 {
+                7 // thin stripes in several bands
+            } else {
+                0
+            }
+        };
+        let labels = Array2::from_shape_fn((h, w), |(y, x)| label_at(y, x));
+        let ir = Array2::from_shape_fn((h, w), |(y, x)| ((y * 31 + x * 17) % 251) as u16);
+        let transposed = labels.t().to_owned();
+        let views = [labels.view(), transposed.t()];
+        for view in views {
+            let mut out = Vec::new();
+            RegionExtractor::default().extract(view, FrameView::U16(ir.view()), None, &mut out);
+            assert_eq!(
+                out.iter().map(|r| r.label).collect::<Vec<_>>(),
+                [4, 7, 9],
+                "{:?}",
+                view.strides()
+            );
+            for r in &out {
+                let pixels: Vec<(usize, usize)> = (0..h)
+                    .flat_map(|y| (0..w).map(move |x| (y, x)))
+                    .filter(|&(y, x)| label_at(y, x) == r.label)
+                    .collect();
+                let n = pixels.len() as f64;
+                assert_eq!(r.area, pixels.len());
+                let cx = pixels.iter().map(|p| p.1 as f64).sum::<f64>() / n;
+                let cy = pixels.iter().map(|p| p.0 as f64).sum::<f64>() / n;
+                assert_eq!(r.centroid, (cx, cy));
+                let mean = pixels.iter().map(|&p| f64::from(ir[p])).sum::<f64>() / n;
+                assert!((f64::from(r.mean_ir) - mean).abs() < 1e-3);
+                let bbox = Rect {
+                    y0: pixels.iter().map(|p| p.0).min().unwrap_or(0),
+                    x0: pixels.iter().map(|p| p.1).min().unwrap_or(0),
+                    y1: pixels.iter().map(|p| p.0 + 1).max().unwrap_or(0),
+                    x1: pixels.iter().map(|p| p.1 + 1).max().unwrap_or(0),
+                };
+                assert_eq!(r.bbox, bbox);
+                assert_eq!(r.support.area, pixels.len());
+                assert!(pixels
+                    .iter()
+                    .all(|&(y, x)| r.support.contains(y as i64, x as i64)));
+            }
+        }
+    }
 
     #[test]
     fn features_of_two_regions() {

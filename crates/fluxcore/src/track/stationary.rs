@@ -31,6 +31,7 @@
 use std::collections::VecDeque;
 
 use ndarray::ArrayView2;
+use rayon::prelude::*;
 
 use super::kalman::Kalman;
 use super::region::{bbox_union, SupportMap};
@@ -89,21 +90,22 @@ impl Background {
         }
         self.frames = self.frames.saturating_add(1);
         let a = rate.max(1.0 / self.frames as f32);
-        let (mut dev, mut n) = (0.0f64, 0usize);
-        let pixels = self.mean.iter_mut().zip(&mut self.known).zip(ir.iter());
-        for (((m, known), v), &id) in pixels.zip(ids) {
-            if id != 0 {
-                continue;
-            }
-            if !*known {
-                (*m, *known) = (v.to_f32(), true);
-                continue;
-            }
-            let d = v.to_f32() - *m;
-            dev += f64::from(d.abs());
-            n += 1;
-            *m += a * d;
-        }
+        let ir = ir.as_standard_layout();
+        let Some(values) = ir.as_slice() else {
+            return; // unreachable: a standard-layout array is a slice
+        };
+        // Fixed chunks, their sums added in order: the same result on any number of threads.
+        let partial: Vec<(f64, usize)> = self
+            .mean
+            .par_chunks_mut(UPDATE_CHUNK)
+            .zip(self.known.par_chunks_mut(UPDATE_CHUNK))
+            .zip(values.par_chunks(UPDATE_CHUNK))
+            .zip(ids.par_chunks(UPDATE_CHUNK))
+            .map(|(((mean, known), values), ids)| fold_frame(mean, known, values, ids, a))
+            .collect();
+        let (dev, n) = partial
+            .iter()
+            .fold((0.0f64, 0usize), |(d, n), &(pd, pn)| (d + pd, n + pn));
         if n > 0 {
             self.sigma = (dev / n as f64 * (std::f64::consts::PI / 2.0).sqrt()) as f32;
         }
@@ -113,6 +115,36 @@ impl Background {
     fn threshold(&self) -> f32 {
         (CONTRAST_SIGMAS * self.sigma).max(f32::EPSILON)
     }
+}
+
+/// Pixels per parallel task of the background update.
+const UPDATE_CHUNK: usize = 1 << 15;
+
+/// Folds one chunk of a frame into the model outside objects; the sum of the absolute
+/// differences there and their number.
+fn fold_frame<T: Pixel>(
+    mean: &mut [f32],
+    known: &mut [bool],
+    values: &[T],
+    ids: &[u32],
+    rate: f32,
+) -> (f64, usize) {
+    let (mut dev, mut n) = (0.0f64, 0usize);
+    let pixels = mean.iter_mut().zip(known.iter_mut()).zip(values);
+    for (((m, known), &v), &id) in pixels.zip(ids) {
+        if id != 0 {
+            continue;
+        }
+        if !*known {
+            (*m, *known) = (v.to_f32(), true);
+            continue;
+        }
+        let d = v.to_f32() - *m;
+        dev += f64::from(d.abs());
+        n += 1;
+        *m += rate * d;
+    }
+    (dev, n)
 }
 
 /// What the stationary stage remembers of one track.
