@@ -333,7 +333,7 @@ mod tests {
     fn regions_across_bands_match_a_pixel_count() {
         let (h, w) = (3 * BAND_ROWS + 5, 2 * ZERO_RUN + 7);
         let label_at = |y: usize, x: usize| -> u32 {
-            if (y * 7 + x * 3) % 11 == 0 {
+            if (y * 7 + x * 3).is_multiple_of(11) {
                 9 // scattered over every band
             } else if (BAND_ROWS - 3..BAND_ROWS + 4).contains(&y) && x < w / 2 {
                 4 // across the first band boundary
