@@ -30,7 +30,7 @@ pub use error::{Error, Result};
 pub use flux::{FluxConfig, FluxFrame, FluxFrameRef, FluxTensor, Threshold};
 pub use frame::{ColorView, FrameView, OwnedColor, OwnedFrame, Pixel, PixelType, Pixels, Rect};
 pub use levelset::ContourConfig;
-pub use motion::{ColorMotion, MotionConfig, MotionSource};
+pub use motion::{ColorMotion, IrFrame, MotionConfig, MotionSource};
 pub use pipeline::{
     FrameOutput, MotionStats, OwnedFrameOutput, Pipeline, PipelineConfig, Preset, StageTimes,
 };

@@ -82,6 +82,14 @@ pub struct MotionConfig {
     pub max_ratio_spread: f32,
     /// Rate of the running-mean colour background (per frame).
     pub background_rate: f32,
+    /// A visible change that looks like light still joins `FGM` where the IR differs from
+    /// its own running-mean background: where the mean of `IR - background` over the 5x5
+    /// pixels around it is beyond this many of its noise sigmas (the IR noise over 5).
+    /// Dark clothes on a light ground darken it as a shadow does; a shadow leaves the IR
+    /// as it was. 0 (the default) turns the test off; 3 finds the legs of people in dark
+    /// trousers on a noisy IR sensor, but it also completes vehicles the tracker then
+    /// splits differently (docs/design.md).
+    pub ir_agreement_sigmas: f32,
 }
 
 impl Default for MotionConfig {
@@ -93,6 +101,7 @@ impl Default for MotionConfig {
             light_max_ratio: 3.0,
             max_ratio_spread: 1.35,
             background_rate: 0.02,
+            ir_agreement_sigmas: 0.0,
         }
     }
 }
@@ -122,6 +131,7 @@ impl MotionConfig {
             ("light_max_ratio", self.light_max_ratio, 1.0, 100.0),
             ("max_ratio_spread", self.max_ratio_spread, 1.0, 10.0),
             ("background_rate", self.background_rate, 0.0, 1.0),
+            ("ir_agreement_sigmas", self.ir_agreement_sigmas, 0.0, 100.0),
         ];
         for (name, v, lo, hi) in ratios {
             if !v.is_finite() || v < lo || v > hi {
@@ -163,6 +173,9 @@ pub struct ColorMotion {
     /// Whether a pixel of the background has been seen outside `FGM` (before, it holds the
     /// first frame, which may show an object there).
     known: Vec<bool>,
+    /// Running-mean IR background, `H x W` row-major, updated with the colour one (for
+    /// [`MotionConfig::ir_agreement_sigmas`]); empty when no IR frame was given.
+    ir_background: Vec<f32>,
     fused: Array2<bool>,
     /// Row-major copies of the IR mask and of `rgb_mask` for [`fuse`](ColorMotion::fuse)
     /// when they are not in standard layout (kept between frames, so no allocation then).
@@ -209,6 +222,7 @@ impl ColorMotion {
             tail: VecDeque::new(),
             background: Vec::new(),
             known: Vec::new(),
+            ir_background: Vec::new(),
             fused: Array2::from_elem((0, 0), false),
             ir_rows: Vec::new(),
             seen_rows: Vec::new(),
@@ -291,6 +305,7 @@ impl ColorMotion {
         self.tail.clear();
         self.background.clear();
         self.known.clear();
+        self.ir_background.clear();
         self.frames = 0;
     }
 
@@ -379,20 +394,24 @@ impl ColorMotion {
     pub fn fuse_next(
         &mut self,
         ir_mask: ArrayView2<'_, bool>,
+        ir_t: Option<IrFrame<'_>>,
         rgb_t: ColorView<'_>,
     ) -> ArrayView2<'_, bool> {
-        self.fuse_next_in_place(ir_mask, rgb_t);
+        self.fuse_next_in_place(ir_mask, ir_t, rgb_t);
         self.fused.view()
     }
 
     /// `FGM` of the frame whose colour frame is `rgb_t` and whose IR mask is `ir_mask`,
-    /// from the latest visible result; updates the background.
+    /// from the latest visible result; updates the backgrounds. With `ir_t`, the IR frame
+    /// of the same instant, what looks like light joins `FGM` where the IR changed too
+    /// ([`MotionConfig::ir_agreement_sigmas`]).
     pub fn fuse(
         &mut self,
         ir_mask: ArrayView2<'_, bool>,
+        ir_t: Option<IrFrame<'_>>,
         rgb_t: ColorView<'_>,
     ) -> ArrayView2<'_, bool> {
-        self.fuse_in_place(ir_mask, rgb_t);
+        self.fuse_in_place(ir_mask, ir_t, rgb_t);
         self.fused.view()
     }
 
@@ -405,17 +424,23 @@ impl ColorMotion {
     pub(crate) fn fuse_next_in_place(
         &mut self,
         ir_mask: ArrayView2<'_, bool>,
+        ir_t: Option<IrFrame<'_>>,
         rgb_t: ColorView<'_>,
     ) {
         if let Some(r) = self.tail.pop_front() {
             self.stats = (r.threshold, r.noise_sigma);
             self.rgb_mask = r.mask;
         }
-        self.fuse_in_place(ir_mask, rgb_t);
+        self.fuse_in_place(ir_mask, ir_t, rgb_t);
     }
 
     /// [`fuse`](ColorMotion::fuse), leaving the mask in place.
-    pub(crate) fn fuse_in_place(&mut self, ir_mask: ArrayView2<'_, bool>, rgb_t: ColorView<'_>) {
+    pub(crate) fn fuse_in_place(
+        &mut self,
+        ir_mask: ArrayView2<'_, bool>,
+        ir_t: Option<IrFrame<'_>>,
+        rgb_t: ColorView<'_>,
+    ) {
         let (h, w) = ir_mask.dim();
         if self.fused.dim() != (h, w) {
             self.fused = Array2::from_elem((h, w), false);
@@ -425,11 +450,31 @@ impl ColorMotion {
             self.background.resize(h * w, [0.0; 3]);
             dispatch!(&rgb_t, a => copy_background(a, &mut self.background));
         }
+        let agree = self.cfg.ir_agreement_sigmas > 0.0;
+        let ir_t = ir_t.filter(|f| agree && f.frame.dim() == (h, w));
+        if let Some(f) = &ir_t {
+            if self.ir_background.len() != h * w {
+                self.ir_background.clear();
+                let frame = f.frame;
+                self.ir_background
+                    .extend((0..h).flat_map(|y| (0..w).map(move |x| frame.value(y, x))));
+            }
+        }
+
         let light = LightTest::new(&self.cfg, self.channel_noise());
         let source = self.cfg.source;
         let s = self.cfg.rgb_scale;
         let seen_width = self.rgb_mask.dim().1;
         let ir = row_major(ir_mask, &mut self.ir_rows);
+        let agreement = ir_t.as_ref().map(|f| IrAgreement {
+            frame: f.frame,
+            background: &self.ir_background,
+            known: (self.known.len() == h * w).then_some(&self.known[..]),
+            ir_mask: ir,
+            sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
+            width: w,
+            height: h,
+        });
         let seen_all = row_major(self.rgb_mask.view(), &mut self.seen_rows);
         let background = &self.background;
         let (coverage, roi) = (self.coverage.as_deref(), self.roi.as_deref());
@@ -470,8 +515,9 @@ impl ColorMotion {
                             }
                             for (k, (o, &i)) in out.iter_mut().zip(ir).enumerate() {
                                 let x = bx * s + k;
-                                let visible =
-                                    allowed(y * w + x) && !light.is_light(a.at(y, x), bg[x]);
+                                let visible = allowed(y * w + x)
+                                    && (!light.is_light(a.at(y, x), bg[x])
+                                        || agreement.as_ref().is_some_and(|g| g.differs(y, x)));
                                 *o = match source {
                                     MotionSource::Ir => i,
                                     MotionSource::Rgb => visible,
@@ -507,10 +553,107 @@ impl ColorMotion {
         }
         let phase = self.frames % BACKGROUND_ROWS;
         self.frames += 1;
+        if let (Some(f), Some(moving), Some(known)) = (
+            &ir_t,
+            fused.as_slice(),
+            (self.known.len() == h * w).then_some(&self.known[..]),
+        ) {
+            // Before the colour pass, which marks the pixels seen free as known.
+            let model = (&mut self.ir_background[..], known);
+            dispatch!(&f.frame, a => update_ir_background(a, moving, rate, phase, model));
+        }
         let test = self.object_test();
         let model = (&mut self.background[..], &mut self.known[..]);
         dispatch!(&rgb_t, a => update_background(a, fused.view(), (rate, test), phase, model));
     }
+}
+
+/// An IR frame and the noise sigma the detector estimated for it, for the IR agreement of
+/// the fusion ([`MotionConfig::ir_agreement_sigmas`]).
+#[derive(Debug, Clone, Copy)]
+pub struct IrFrame<'a> {
+    /// The IR frame of the instant being fused.
+    pub frame: FrameView<'a>,
+    /// Its noise sigma (input units), e.g. the detector's estimate.
+    pub noise_sigma: f32,
+}
+
+/// Half the window of the IR agreement: 5x5 pixels.
+const AGREEMENT_RADIUS: usize = 2;
+/// Fewest known background pixels in the window for a verdict.
+const AGREEMENT_MIN_PIXELS: usize = 9;
+
+/// Whether the IR around a pixel differs from the IR background (the noise of a mean of
+/// `n` pixels being `sigma / sqrt(n)`).
+struct IrAgreement<'f, 'b> {
+    frame: FrameView<'f>,
+    background: &'b [f32],
+    /// `None` before the first frame was fused: every pixel then counts.
+    known: Option<&'b [bool]>,
+    /// The IR motion mask, row-major: its pixels are left out of the windows (next to a
+    /// warm object that IR sees move, a shadow would borrow the object's contrast).
+    ir_mask: &'b [bool],
+    /// [`MotionConfig::ir_agreement_sigmas`] times the frame's noise sigma.
+    sigmas: f32,
+    width: usize,
+    height: usize,
+}
+
+impl IrAgreement<'_, '_> {
+    fn differs(&self, y: usize, x: usize) -> bool {
+        let r = AGREEMENT_RADIUS;
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(self.height));
+        let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(self.width));
+        let (mut sum, mut n) = (0.0f32, 0usize);
+        for yy in y0..y1 {
+            for xx in x0..x1 {
+                let i = yy * self.width + xx;
+                let known = self.known.is_none_or(|k| k.get(i) == Some(&true))
+                    && self.ir_mask.get(i) == Some(&false);
+                if let (true, Some(&b)) = (known, self.background.get(i)) {
+                    sum += self.frame.value(yy, xx) - b;
+                    n += 1;
+                }
+            }
+        }
+        n >= AGREEMENT_MIN_PIXELS && (sum / n as f32).abs() > self.sigmas / (n as f32).sqrt()
+    }
+}
+
+/// The IR background's update, as [`update_background`]'s: the rows of this `phase`,
+/// pixels outside `moving`; those not yet `known` take the frame.
+fn update_ir_background<P: Pixel>(
+    a: &ArrayView2<'_, P>,
+    moving: &[bool],
+    rate: f32,
+    phase: usize,
+    (bg, known): (&mut [f32], &[bool]),
+) {
+    let w = a.dim().1;
+    let rate = (rate * BACKGROUND_ROWS as f32).min(1.0);
+    let frame = a.as_slice();
+    bg.par_chunks_mut(w)
+        .zip(known.par_chunks(w))
+        .zip(moving.par_chunks(w))
+        .enumerate()
+        .skip(phase)
+        .step_by(BACKGROUND_ROWS)
+        .for_each(|(y, ((row, known), moving))| {
+            for (x, ((b, &k), &m)) in row.iter_mut().zip(known).zip(moving).enumerate() {
+                let now = match frame {
+                    Some(f) => f[y * w + x].to_f32(),
+                    None => a[(y, x)].to_f32(),
+                };
+                let r = if m {
+                    0.0
+                } else if !k {
+                    1.0
+                } else {
+                    rate
+                };
+                *b += r * (now - *b);
+            }
+        });
 }
 
 /// The values of `m` in row-major order: its own slice in standard layout, else a copy in

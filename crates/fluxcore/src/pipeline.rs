@@ -18,7 +18,7 @@ use crate::edges::check_inputs;
 use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
 use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
-use crate::motion::{ColorHold, ColorMotion, MotionConfig, MotionSource};
+use crate::motion::{ColorHold, ColorMotion, IrFrame, MotionConfig, MotionSource};
 use crate::register::{self, Homography};
 use crate::segment::{SegmentConfig, SegmentStats, Segmenter};
 use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
@@ -710,7 +710,11 @@ impl Pipeline {
         let t1 = Instant::now();
         let (mask, hold) = match (&mut self.color, rgb_t) {
             (Some(c), Some(rgb_t)) if visible => {
-                c.fuse_in_place(r.mask, rgb_t);
+                let ir = IrFrame {
+                    frame: ir_t,
+                    noise_sigma: r.noise_sigma,
+                };
+                c.fuse_in_place(r.mask, Some(ir), rgb_t);
                 c.fused_and_hold()
             }
             _ => (r.mask, None),
@@ -760,7 +764,11 @@ impl Pipeline {
             let fused = Instant::now();
             let (mask, hold) = match (color.as_mut(), rgb_t) {
                 (Some(c), Some(rgb_t)) => {
-                    c.fuse_next_in_place(r.mask, rgb_t);
+                    let ir = IrFrame {
+                        frame: ir_t,
+                        noise_sigma: r.noise_sigma,
+                    };
+                    c.fuse_next_in_place(r.mask, Some(ir), rgb_t);
                     motion_time += fused.elapsed();
                     c.fused_and_hold()
                 }

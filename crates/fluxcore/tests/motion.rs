@@ -146,6 +146,47 @@ fn visible_motion_leaves_cast_and_cloud_shadows_out() {
 }
 
 #[test]
+fn ir_agreement_finds_dark_clothes_and_leaves_shadows_out() {
+    let agree = MotionConfig {
+        ir_agreement_sigmas: 3.0,
+        ..MotionConfig::default()
+    };
+    // Dark trousers on light paving pass the light test; a noisy IR sensor hides them from
+    // the IR flux, but they are warmer than the ground.
+    let (s, plain) = motion_masks(SceneName::Noisy, MotionSource::Fused);
+    let (_, agreed) = motion_masks_with(SceneName::Noisy, agree);
+    let (r_plain, r_agreed) = (
+        marked(&s, &plain, CDNET_OBJECT),
+        marked(&s, &agreed, CDNET_OBJECT),
+    );
+    let (sh_plain, sh_agreed) = (
+        marked(&s, &plain, CDNET_SHADOW),
+        marked(&s, &agreed, CDNET_SHADOW),
+    );
+    assert!(
+        r_agreed > r_plain + 0.05,
+        "object pixel recall: {r_plain:.3} without, {r_agreed:.3} with the IR agreement"
+    );
+    assert!(
+        sh_agreed < sh_plain + 0.05,
+        "shadow pixels marked: {sh_plain:.3} without, {sh_agreed:.3} with the IR agreement"
+    );
+    // Cast and cloud shadows leave the IR as it was: they stay out.
+    let (s, plain) = motion_masks(SceneName::Shadows, MotionSource::Fused);
+    let (_, agreed) = motion_masks_with(SceneName::Shadows, agree);
+    let (sh_plain, sh_agreed) = (
+        marked(&s, &plain, CDNET_SHADOW),
+        marked(&s, &agreed, CDNET_SHADOW),
+    );
+    assert!(
+        sh_agreed < sh_plain + 0.02,
+        "shadow pixels marked: {sh_plain:.3} without, {sh_agreed:.3} with the IR agreement"
+    );
+    let bg = |m: &[Array2<bool>]| marked(&s, m, fluxsynth::CDNET_BACKGROUND);
+    assert!(bg(&agreed) < bg(&plain) + 0.005);
+}
+
+#[test]
 fn rgb_motion_without_colour_frames_is_an_error() {
     let mut cfg = PipelineConfig::default();
     cfg.motion.source = MotionSource::Rgb;
