@@ -444,6 +444,32 @@ fn the_front_and_rear_of_one_warm_vehicle_are_one_object() {
     assert!(per_frame.iter().all(|row| row.len() == 2));
 }
 
+/// A warm 30 x 22 vehicle moving right by one pixel a frame, seen whole for 10 frames;
+/// then its motion falls into two touching pieces, the cab (a third of it) and the body.
+fn van_in_pieces(t: usize) -> (i64, Pieces) {
+    let x = 5 + t as i64;
+    if t < 10 {
+        (x, vec![(1, x, 18, 30, 22)])
+    } else {
+        (x, vec![(1, x, 18, 14, 10), (2, x + 10, 28, 20, 12)])
+    }
+}
+
+#[test]
+fn touching_pieces_of_one_track_stay_one_object() {
+    let (per_frame, summary) = run_pieces(
+        30,
+        TrackConfig::default(),
+        |t| warm(&[(van_in_pieces(t).0, 18, 30, 22)]),
+        |t| van_in_pieces(t).1,
+    );
+    for (t, row) in per_frame.iter().enumerate() {
+        let x = van_in_pieces(t).0 as usize;
+        assert_eq!(row, &vec![(1, x, x + 30)], "frame {t}");
+    }
+    assert_eq!(summary.trajectories.len(), 1);
+}
+
 #[test]
 fn two_objects_with_background_between_stay_two() {
     // The same two pieces, but only they are warm: the road shows between them.

@@ -695,9 +695,18 @@ impl ObjectTracker {
                 let close = facing.is_none_or(|(_, gap, _)| gap < self.cfg.join_min_gap);
                 if close {
                     // Interlocked or touching pieces: no bridge to test. They are joined only
-                    // when they continue two tracks that moved together, close all along.
-                    if let (Some(k), true) = (absorb, boxes_near(&ra.bbox, &rb.bbox)) {
+                    // when they continue two tracks that moved together, close all along,
+                    // or when both continue the same established track.
+                    let near = boxes_near(&ra.bbox, &rb.bbox);
+                    let one_track = match (prev_ids[a], prev_ids[b]) {
+                        (Some(pa), Some(pb)) => pa == pb && self.established(pa).is_some(),
+                        _ => false,
+                    };
+                    if let (Some(k), true) = (absorb, near) {
                         self.tracks[k].absorbed = true;
+                        union_roots(&mut parent, a, b);
+                        joined = true;
+                    } else if one_track && near {
                         union_roots(&mut parent, a, b);
                         joined = true;
                     }

@@ -52,7 +52,9 @@ pub struct TrackConfig {
     /// front and rear, a person whose torso has no IR contrast into head and legs. Two
     /// regions facing each other across a gap are joined when the bridge between them is
     /// not background (see `join_bridge_fraction`, `join_contrast_sigmas`) and they do not
-    /// continue two distinct tracks seen for `fragment_age` frames (a split, or two objects).
+    /// continue two distinct tracks seen for `fragment_age` frames (a split, or two objects);
+    /// touching pieces (closer than `join_min_gap`) are joined when both continue the same
+    /// track seen for `fragment_age` frames (a vehicle's cab and body).
     pub join_fragments: bool,
     /// Narrowest gap, pixels, between two regions that `join_fragments` joins: closer parts
     /// are left as the segmentation cut them (a shape split's separator is 1–2 pixels).
