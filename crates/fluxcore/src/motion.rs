@@ -87,8 +87,8 @@ pub struct MotionConfig {
     /// pixels around it is beyond this many of its noise sigmas (the IR noise over 5).
     /// Dark clothes on a light ground darken it as a shadow does; a shadow leaves the IR
     /// as it was. 0 (the default) turns the test off; 3 finds the legs of people in dark
-    /// trousers on a noisy IR sensor, but it also completes vehicles the tracker then
-    /// splits differently (docs/design.md).
+    /// trousers on a noisy IR sensor, but also spreads from warm objects that stand next
+    /// to moving ones (docs/design.md).
     pub ir_agreement_sigmas: f32,
 }
 
