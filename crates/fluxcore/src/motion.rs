@@ -515,9 +515,11 @@ impl ColorMotion {
                             }
                             for (k, (o, &i)) in out.iter_mut().zip(ir).enumerate() {
                                 let x = bx * s + k;
+                                let now = a.at(y, x);
                                 let visible = allowed(y * w + x)
-                                    && (!light.is_light(a.at(y, x), bg[x])
-                                        || agreement.as_ref().is_some_and(|g| g.differs(y, x)));
+                                    && (!light.is_light(now, bg[x])
+                                        || (darker(now, bg[x])
+                                            && agreement.as_ref().is_some_and(|g| g.differs(y, x))));
                                 *o = match source {
                                     MotionSource::Ir => i,
                                     MotionSource::Rgb => visible,
@@ -576,6 +578,11 @@ pub struct IrFrame<'a> {
     pub frame: FrameView<'a>,
     /// Its noise sigma (input units), e.g. the detector's estimate.
     pub noise_sigma: f32,
+}
+
+/// Whether every channel of `now` is darker than the background's (a shadow's change).
+fn darker(now: [f32; 3], bg: [f32; 3]) -> bool {
+    now.iter().zip(bg).all(|(&n, b)| n + 1.0 < 0.9 * (b + 1.0))
 }
 
 /// Half the window of the IR agreement: 5x5 pixels.
