@@ -85,10 +85,9 @@ pub struct MotionConfig {
     /// A visible change that looks like light still joins `FGM` where the IR differs from
     /// its own running-mean background: where the mean of `IR - background` over the 5x5
     /// pixels around it is beyond this many of its noise sigmas (the IR noise over 5).
-    /// Dark clothes on a light ground darken it as a shadow does; a shadow leaves the IR
-    /// as it was. 0 (the default) turns the test off; 3 finds the legs of people in dark
-    /// trousers on a noisy IR sensor, but also spreads from warm objects that stand next
-    /// to moving ones (docs/design.md).
+    /// Only darkening changes are judged (every channel below 0.9 of the background):
+    /// dark clothes on a light ground darken it as a shadow does, and a shadow leaves the
+    /// IR as it was. 0 turns the test off.
     pub ir_agreement_sigmas: f32,
 }
 
@@ -101,7 +100,7 @@ impl Default for MotionConfig {
             light_max_ratio: 3.0,
             max_ratio_spread: 1.35,
             background_rate: 0.02,
-            ir_agreement_sigmas: 0.0,
+            ir_agreement_sigmas: 3.0,
         }
     }
 }

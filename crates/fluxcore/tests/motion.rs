@@ -147,13 +147,15 @@ fn visible_motion_leaves_cast_and_cloud_shadows_out() {
 
 #[test]
 fn ir_agreement_finds_dark_clothes_and_leaves_shadows_out() {
-    let agree = MotionConfig {
-        ir_agreement_sigmas: 3.0,
+    let off = MotionConfig {
+        ir_agreement_sigmas: 0.0,
         ..MotionConfig::default()
     };
+    let agree = MotionConfig::default();
+    assert!(agree.ir_agreement_sigmas > 0.0);
     // Dark trousers on light paving pass the light test; a noisy IR sensor hides them from
     // the IR flux, but they are warmer than the ground.
-    let (s, plain) = motion_masks(SceneName::Noisy, MotionSource::Fused);
+    let (s, plain) = motion_masks_with(SceneName::Noisy, off);
     let (_, agreed) = motion_masks_with(SceneName::Noisy, agree);
     let (r_plain, r_agreed) = (
         marked(&s, &plain, CDNET_OBJECT),
@@ -172,7 +174,7 @@ fn ir_agreement_finds_dark_clothes_and_leaves_shadows_out() {
         "shadow pixels marked: {sh_plain:.3} without, {sh_agreed:.3} with the IR agreement"
     );
     // Cast and cloud shadows leave the IR as it was: they stay out.
-    let (s, plain) = motion_masks(SceneName::Shadows, MotionSource::Fused);
+    let (s, plain) = motion_masks_with(SceneName::Shadows, off);
     let (_, agreed) = motion_masks_with(SceneName::Shadows, agree);
     let (sh_plain, sh_agreed) = (
         marked(&s, &plain, CDNET_SHADOW),
