@@ -616,3 +616,40 @@ fn track_outputs_writes_only_what_is_asked_and_the_same_files() {
     }
     assert!(!bad.exists());
 }
+
+#[test]
+fn track_stops_on_a_frame_that_fails_to_decode_mid_run_publishing_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 30);
+    // Valid headers with the pixel data cut off: they pass the checks before the run and
+    // fail only when the reading threads decode them, one in each input.
+    for path in [scene.join("ir/000020.png"), scene.join("rgb/000025.png")] {
+        let bytes = fs::read(&path).unwrap();
+        fs::write(&path, &bytes[..bytes.len() - 40]).unwrap();
+    }
+    let out = tmp.path().join("out");
+    let o = track(
+        &scene.join("ir"),
+        Some(&scene.join("rgb")),
+        &out,
+        &["--overlays"],
+    );
+    assert_fails(&o, &out, &["000020.png"]);
+    assert!(!out.exists(), "{:?}", fs::read_dir(&out).map(|d| d.count()));
+    // The colour frame alone.
+    let ir = tmp.path().join("ir");
+    fs::create_dir(&ir).unwrap();
+    for i in 1..=30 {
+        let name = format!("{i:06}.png");
+        let src = if i == 20 {
+            scene.join("ir/000019.png")
+        } else {
+            scene.join("ir").join(&name)
+        };
+        fs::copy(src, ir.join(&name)).unwrap();
+    }
+    let o = track(&ir, Some(&scene.join("rgb")), &out, &[]);
+    assert_fails(&o, &out, &["000025.png"]);
+    assert!(!out.exists());
+}
