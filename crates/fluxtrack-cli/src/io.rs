@@ -149,7 +149,8 @@ pub struct Header {
     pub depth: Depth,
 }
 
-fn open(path: &Path) -> Result<ImageReader<std::io::BufReader<File>>> {
+/// The image reader of `path`, its format guessed from its first bytes.
+pub(crate) fn open(path: &Path) -> Result<ImageReader<std::io::BufReader<File>>> {
     ImageReader::open(path)
         .and_then(|r| r.with_guessed_format())
         .map_err(|e| CliError::io("cannot read", path, e))

@@ -36,9 +36,7 @@ pub trait DecodeInto: Send + Sized + 'static {
 
 /// Opens `path`'s decoder and checks its size against the header's.
 fn decoder(path: &Path, header: Header) -> Result<impl ImageDecoder> {
-    let decoder = image::ImageReader::open(path)
-        .and_then(|r| r.with_guessed_format())
-        .map_err(|e| CliError::io("cannot read", path, e))?
+    let decoder = io::open(path)?
         .into_decoder()
         .map_err(|source| CliError::Decode {
             path: path.to_path_buf(),

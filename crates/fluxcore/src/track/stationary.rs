@@ -66,6 +66,8 @@ pub(super) struct Background {
     /// Mean absolute difference of the frame and the model outside objects, times
     /// `sqrt(pi / 2)`: the noise's standard deviation (and the model's error).
     sigma: f32,
+    /// Each chunk's sum of absolute differences and count, kept from frame to frame.
+    partial: Vec<(f64, usize)>,
 }
 
 impl Background {
@@ -95,15 +97,15 @@ impl Background {
             return; // unreachable: a standard-layout array is a slice
         };
         // Fixed chunks, their sums added in order: the same result on any number of threads.
-        let partial: Vec<(f64, usize)> = self
-            .mean
+        self.mean
             .par_chunks_mut(UPDATE_CHUNK)
             .zip(self.known.par_chunks_mut(UPDATE_CHUNK))
             .zip(values.par_chunks(UPDATE_CHUNK))
             .zip(ids.par_chunks(UPDATE_CHUNK))
             .map(|(((mean, known), values), ids)| fold_frame(mean, known, values, ids, a))
-            .collect();
-        let (dev, n) = partial
+            .collect_into_vec(&mut self.partial);
+        let (dev, n) = self
+            .partial
             .iter()
             .fold((0.0f64, 0usize), |(d, n), &(pd, pn)| (d + pd, n + pn));
         if n > 0 {
