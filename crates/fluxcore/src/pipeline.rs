@@ -20,7 +20,7 @@ use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
 use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
 use crate::motion::{ColorHold, ColorMotion, IrFrame, MotionConfig, MotionSource};
 use crate::register::{self, Homography};
-use crate::segment::{SegmentConfig, SegmentStats, Segmenter};
+use crate::segment::{SegmentConfig, SegmentStats, Segmenter, WarmStart, WARM_MIN_AGE};
 use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
 
 /// A named starting point for a [`PipelineConfig`].
@@ -317,6 +317,8 @@ struct Back<'a> {
     tracker: &'a mut ObjectTracker,
     regions: &'a mut Array2<u32>,
     times: &'a mut StageTimes,
+    /// The tracked objects' predictions for the next frame's contours.
+    warm: &'a mut WarmStart,
 }
 
 impl<'a> Back<'a> {
@@ -357,6 +359,7 @@ impl<'a> Back<'a> {
             tracker: self.tracker,
             regions: self.regions,
             times: self.times,
+            warm: self.warm,
         }
     }
 
@@ -373,15 +376,29 @@ impl<'a> Back<'a> {
         }
         let t0 = Instant::now();
         // The inputs were checked once, at `Pipeline::update`.
-        let stats = self
-            .segmenter
-            .segment_into_unchecked(ir, rgb, mask, self.regions, hold)?;
+        let stats = self.segmenter.segment_into_unchecked(
+            ir,
+            rgb,
+            mask,
+            self.regions,
+            hold,
+            Some(self.warm),
+        )?;
         let t1 = Instant::now();
         let edges = self.segmenter.fused_edges(ir, rgb);
         self.tracker
             .update_unchecked(index, self.regions.view(), edges)?;
-        self.times.segment += t1 - t0;
-        self.times.track += t1.elapsed();
+        let t2 = Instant::now();
+        let stage = &self.segmenter.config().stage;
+        let (h, w) = ir.dim();
+        self.warm.clear(h, w);
+        if stage.warm_start && stage.active_contours {
+            for (mask, shift, sure) in self.tracker.predictions(WARM_MIN_AGE) {
+                self.warm.add(mask, shift, sure, stage)?;
+            }
+        }
+        self.times.segment += (t1 - t0) + t2.elapsed();
+        self.times.track += t2 - t1;
         Ok(stats)
     }
 }
@@ -444,6 +461,8 @@ pub struct Pipeline {
     frames_in: u64,
     regions: Array2<u32>,
     times: StageTimes,
+    /// The next frame's warm start of the contours.
+    warm: WarmStart,
     /// The region of interest ([`Pipeline::set_roi`]).
     roi: Option<Array2<bool>>,
     /// The (colour, IR) frame sizes the coverage of the warped colour frames was computed
@@ -473,6 +492,7 @@ impl Pipeline {
             frames_in: 0,
             regions: Array2::zeros((0, 0)),
             times: StageTimes::default(),
+            warm: WarmStart::default(),
             roi: None,
             coverage_for: None,
             cfg,
@@ -610,6 +630,7 @@ impl Pipeline {
             c.reset();
         }
         self.tracker.reset();
+        self.warm.clear(0, 0);
         self.with_rgb = None;
         self.frames_in = 0;
         self.times = StageTimes::default();
@@ -706,6 +727,7 @@ impl Pipeline {
             tracker: &mut self.tracker,
             regions: &mut self.regions,
             times: &mut self.times,
+            warm: &mut self.warm,
         };
         let t1 = Instant::now();
         let (mask, hold) = match (&mut self.color, rgb_t) {
@@ -740,6 +762,7 @@ impl Pipeline {
             tracker: &mut self.tracker,
             regions: &mut self.regions,
             times: &mut self.times,
+            warm: &mut self.warm,
         };
         let t0 = Instant::now();
         let color = &mut self.color;

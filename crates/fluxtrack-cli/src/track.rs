@@ -134,6 +134,8 @@ pub struct TrackSummary {
     /// The motion threshold: how it was set, and the range of T and of the noise estimate
     /// over the frames.
     pub motion: MotionRange,
+    /// The contours' work over the frames.
+    pub contours: ContourTally,
     /// The output folder.
     pub out: PathBuf,
     /// The frame rate the settings were scaled to, and where it came from.
@@ -225,6 +227,43 @@ impl std::fmt::Display for MotionRange {
     }
 }
 
+/// The active contours' work over a run: how many blobs, how many iterations, how many
+/// started from the tracked objects' predictions.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ContourTally {
+    /// Motion blobs segmented.
+    pub blobs: usize,
+    /// Contour iterations, summed over the blobs.
+    pub iterations: usize,
+    /// Blobs whose contour started from the predictions (warm start).
+    pub warm_starts: usize,
+    /// Warm-started blobs evolved again from their boundary.
+    pub warm_fallbacks: usize,
+}
+
+impl ContourTally {
+    fn add(&mut self, s: fluxcore::SegmentStats) {
+        self.blobs += s.blobs;
+        self.iterations += s.iterations;
+        self.warm_starts += s.warm_starts;
+        self.warm_fallbacks += s.warm_fallbacks;
+    }
+}
+
+impl std::fmt::Display for ContourTally {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let per = |a: usize| a as f64 / self.blobs.max(1) as f64;
+        write!(
+            f,
+            "contours: {} blobs, {:.1} iterations per blob; {:.0}% started from the tracked objects' predictions, {} of them evolved again from the blob",
+            self.blobs,
+            per(self.iterations),
+            100.0 * per(self.warm_starts + self.warm_fallbacks),
+            self.warm_fallbacks
+        )
+    }
+}
+
 impl std::fmt::Display for TrackSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let fps = |d: Duration| io::fps(self.frames, d);
@@ -243,6 +282,7 @@ impl std::fmt::Display for TrackSummary {
         )?;
         writeln!(f, "time beside the pipeline: {}", self.io)?;
         writeln!(f, "{}", self.motion)?;
+        writeln!(f, "{}", self.contours)?;
         writeln!(f, "frame rate {} fps ({})", self.rate.0, self.rate.1)?;
         let [a, d, m, s, stop, start] = self.events;
         write!(
@@ -816,6 +856,7 @@ fn track_frames(
     mut streamed: Option<&mut Streamed>,
     mut sources: Sources,
     motion: &mut MotionRange,
+    contours: &mut ContourTally,
 ) -> Result<(TrackingSummary, usize, (Option<Duration>, Duration))> {
     let draw = out.draw;
     let progress = io::progress_bar(sources.frames as u64, "track");
@@ -840,6 +881,7 @@ fn track_frames(
             let rgb_view = rgb.as_ref().map(|a| ColorView::U8(a.view()));
             if let Some(f) = pipeline.update(ir.view(), rgb_view)? {
                 motion.add(f.motion_stats);
+                contours.add(f.segment_stats);
                 out.write(&f, &next_background(&mut backgrounds, draw))?;
                 if let Some(st) = streamed.as_deref_mut() {
                     st.add(f.ended, f.objects, &out.names)?;
@@ -855,6 +897,7 @@ fn track_frames(
         let (tail, summary): (Vec<OwnedFrameOutput>, TrackingSummary) = pipeline.finish()?;
         for f in &tail {
             motion.add(f.motion_stats);
+            contours.add(f.segment_stats);
             let bg = next_background(&mut backgrounds, draw);
             out.write(&f.view(), &bg)?;
             if let Some(st) = streamed.as_deref_mut() {
@@ -960,6 +1003,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         ));
     }
     let mut motion = MotionRange::new(config.flux.threshold);
+    let mut contours = ContourTally::default();
     // Both at once: probing a video starts an ffprobe process, which takes a while.
     let (ir, rgb) = rayon::join(
         || Input::open(&args.ir),
@@ -1034,6 +1078,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         streamed.as_mut(),
         sources,
         &mut motion,
+        &mut contours,
     )?;
     let mut events = EventCounts::default();
     count_events(&mut events, &summary.events);
@@ -1060,6 +1105,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         pruned,
         events,
         motion,
+        contours,
         out: args.out.clone(),
         rate: (rate.fps, rate_from),
     })

@@ -238,6 +238,34 @@ impl ObjectTracker {
         &self.objects
     }
 
+    /// What the tracks expect of the next frame, for the contours' warm start: each live
+    /// track with its pixels and the shift `(dy, dx)` that moves them to where its Kalman
+    /// filter expects it, and whether that prediction is sure (seen moving in the last frame,
+    /// for at least `min_age` frames). An unsure one gives its last mask seen alone instead.
+    pub(crate) fn predictions(
+        &self,
+        min_age: usize,
+    ) -> impl Iterator<Item = (&SupportMap, (i64, i64), bool)> + '_ {
+        self.tracks
+            .iter()
+            .filter(|t| !t.absorbed)
+            .filter_map(move |t| {
+                let sure = t.missed == 0
+                    && t.still.state == TrackState::Moving
+                    && t.observations.len() >= min_age;
+                let mask = if t.missed == 0 && t.support.area > 0 {
+                    &t.support
+                } else {
+                    &t.template
+                };
+                let (cx, cy) = mask.centroid()?;
+                let (x, y) = t.kalman.position();
+                let (vx, vy) = t.kalman.velocity();
+                let shift = ((y + vy - cy).round() as i64, (x + vx - cx).round() as i64);
+                Some((mask, shift, sure))
+            })
+    }
+
     /// The last frame's object ids per pixel (0 background; a group's pixels carry the ids
     /// of the members the watershed gave them to).
     pub fn id_labels(&self) -> ArrayView2<'_, u32> {

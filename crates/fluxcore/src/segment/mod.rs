@@ -20,6 +20,11 @@ use crate::morphology::{fill_holes_slice, label_slice, MorphScratch};
 use crate::motion::ColorHold;
 use crate::shape::{split_slice, SplitConfig, SplitScratch};
 
+mod warm;
+
+pub(crate) use warm::{WarmStart, WARM_MIN_AGE};
+use warm::{WARM_KEEP, ZONE_CLEAR, ZONE_CORE, ZONE_MARGIN, ZONE_NONE, ZONE_UNSURE};
+
 /// Parameters of the whole segmentation stage.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -41,6 +46,10 @@ impl SegmentConfig {
             edges: EdgeConfig {
                 ir_noise_contrast: 0.0,
                 ..EdgeConfig::default()
+            },
+            stage: StageConfig {
+                warm_start: false,
+                ..StageConfig::default()
             },
             ..SegmentConfig::default()
         }
@@ -66,6 +75,21 @@ pub struct StageConfig {
     /// noise (the `noisy` scene), but the running-mean background is not yet reliable
     /// enough elsewhere (ghosts of objects in the first frames; `docs/design.md`).
     pub background_hold: bool,
+    /// Inside the [`Pipeline`](crate::Pipeline), a blob holding objects tracked for a few
+    /// frames starts its contour `warm_margin` outside their previous pixels moved by their
+    /// Kalman prediction instead of at its own boundary, so that a few iterations refine it
+    /// (see `warm.rs`); anything new in the blob still starts from its boundary. Off by
+    /// default: it takes 2–3 times fewer iterations, but where an object's edges are weak
+    /// (a uniform car body, a noisy or cold IR sensor) a part lost in one frame is not found
+    /// again in the next (`docs/design.md`).
+    pub warm_start: bool,
+    /// Margin of the warm start around a predicted object, as a fraction of the square root
+    /// of its area (at least 2 pixels): how much an object's outline may change in one frame
+    /// beyond its predicted motion.
+    pub warm_margin: f32,
+    /// How far around a predicted object, in margins, the blob counts as background by the
+    /// prediction; beyond it, a blob's pixels start from the blob's boundary.
+    pub warm_reach: f32,
 }
 
 impl Default for StageConfig {
@@ -75,6 +99,9 @@ impl Default for StageConfig {
             active_contours: true,
             min_area: 20,
             background_hold: false,
+            warm_start: false,
+            warm_margin: 0.12,
+            warm_reach: 3.0,
         }
     }
 }
@@ -88,6 +115,19 @@ impl SegmentConfig {
         self.edges.validate()?;
         self.contour.validate()?;
         self.split.validate()?;
+        let stage = &self.stage;
+        if !(stage.warm_margin.is_finite() && stage.warm_margin > 0.0 && stage.warm_margin <= 2.0) {
+            return Err(Error::Config(format!(
+                "warm_margin must be in (0, 2] (a fraction of an object's size), got {}",
+                stage.warm_margin
+            )));
+        }
+        if !(stage.warm_reach.is_finite() && (1.0..=20.0).contains(&stage.warm_reach)) {
+            return Err(Error::Config(format!(
+                "warm_reach must be in [1, 20] margins, got {}",
+                stage.warm_reach
+            )));
+        }
         if self.stage.min_area > 1_000_000 {
             return Err(Error::Config(format!(
                 "min_area must be at most 1000000 pixels, got {}",
@@ -111,6 +151,11 @@ pub struct SegmentStats {
     pub converged: usize,
     /// Regions split by shape.
     pub splits: usize,
+    /// Blobs whose contour started from the tracked objects' predictions (warm start).
+    pub warm_starts: usize,
+    /// Warm-started blobs evolved again from their boundary, their result having lost too
+    /// much of the prediction.
+    pub warm_fallbacks: usize,
 }
 
 /// The work of one blob; its buffers are kept for the next frames.
@@ -123,6 +168,8 @@ struct BlobJob {
     /// `g` with the held pixels stopped, when the background holds the contour.
     speed: Vec<f32>,
     evolved: Vec<bool>,
+    /// The warm start's initial inside, and the zones of the warm-start map on the box.
+    start: Vec<bool>,
     sub: Vec<u32>,
     region: Vec<bool>,
     parts: Vec<u32>,
@@ -131,6 +178,8 @@ struct BlobJob {
     iterations: usize,
     converged: bool,
     splits: usize,
+    warm: bool,
+    fallback: bool,
     edge: EdgeScratch,
     solver: ContourSolver,
     split: SplitScratch,
@@ -147,9 +196,51 @@ struct FrameCtx<'a, 'i, 'c> {
     edges: &'a EdgeIndicators,
     cfg: &'a SegmentConfig,
     hold: Option<ColorHold<'a>>,
+    /// The warm-start zones of the frame (`warm.rs`), when objects were predicted.
+    warm: Option<&'a [u8]>,
 }
 
 impl BlobJob {
+    /// Fills `start` with the blob's pixels outside the clear zone of the warm-start map and
+    /// returns the blob's predicted pixels (its core zone), or `None` (and leaves `start`
+    /// alone) when there is no map or too little of a prediction falls in the blob.
+    fn warm_start(&mut self, ctx: &FrameCtx<'_, '_, '_>) -> Option<usize> {
+        let zones = ctx.warm?;
+        let r = self.rect;
+        let rw = r.width();
+        self.start.clear();
+        let (mut core, mut unsure) = (0, false);
+        for (y, mask) in (r.y0..r.y1).zip(self.mask.chunks_exact(rw.max(1))) {
+            let row = &zones[y * ctx.width + r.x0..y * ctx.width + r.x1];
+            for (&z, &m) in row.iter().zip(mask) {
+                core += usize::from(m && z == ZONE_CORE);
+                unsure |= m && z == ZONE_UNSURE;
+                self.start.push(m && z != ZONE_CLEAR);
+            }
+        }
+        (!unsure && core >= ctx.cfg.stage.min_area.max(1)).then_some(core)
+    }
+
+    /// Pixels of the (motion-constrained) result in the margin or core zones, and beyond
+    /// every prediction's reach.
+    fn kept_near_prediction(&self, zones: &[u8], width: usize) -> (usize, usize) {
+        let r = self.rect;
+        let rw = r.width();
+        let (mut kept, mut beyond) = (0, 0);
+        for (y, (evolved, mask)) in (r.y0..r.y1).zip(
+            self.evolved
+                .chunks_exact(rw.max(1))
+                .zip(self.mask.chunks_exact(rw.max(1))),
+        ) {
+            let row = &zones[y * width + r.x0..y * width + r.x1];
+            for ((&z, &e), &m) in row.iter().zip(evolved).zip(mask) {
+                kept += usize::from(e && m && z >= ZONE_MARGIN);
+                beyond += usize::from(e && m && z == ZONE_NONE);
+            }
+        }
+        (kept, beyond)
+    }
+
     fn run(&mut self, ctx: &FrameCtx<'_, '_, '_>) {
         let r = self.rect;
         let (rw, rh) = (r.width(), r.height());
@@ -167,7 +258,10 @@ impl BlobJob {
         self.iterations = 0;
         self.converged = true;
         self.splits = 0;
+        self.warm = false;
+        self.fallback = false;
         if ctx.cfg.stage.active_contours {
+            let core = self.warm_start(ctx);
             self.g.resize(n, 0.0);
             ctx.edges
                 .fused_rect(ctx.ir, ctx.rgb, r, &mut self.edge, &mut self.g);
@@ -181,14 +275,42 @@ impl BlobJob {
                 }
                 _ => &self.g,
             };
-            let stats = self.solver.evolve(
-                speed,
-                rw,
-                rh,
-                &self.mask,
-                &ctx.cfg.contour,
-                &mut self.evolved,
-            );
+            let contour = &ctx.cfg.contour;
+            // A warm start has only its margin to cross: a budget of the same evolution time
+            // would let it eat on through weak edges, where the blob start is still crossing
+            // the smear.
+            let warm_cfg = ContourConfig {
+                max_iterations: core.map_or(contour.max_iterations, |a| {
+                    warm::iteration_budget(a, &ctx.cfg.stage, contour)
+                }),
+                ..*contour
+            };
+            let mut stats = match core {
+                Some(_) => {
+                    self.solver
+                        .evolve(speed, rw, rh, &self.start, &warm_cfg, &mut self.evolved)
+                }
+                None => self
+                    .solver
+                    .evolve(speed, rw, rh, &self.mask, contour, &mut self.evolved),
+            };
+            if let (Some(core), Some(zones)) = (core, ctx.warm) {
+                // The result must keep the predicted objects (a shape that changed beyond the
+                // margin, or a prediction gone wrong, is cut by the start) and hold nothing
+                // new; otherwise the blob is evolved again from its boundary.
+                let (kept, beyond) = self.kept_near_prediction(zones, ctx.width);
+                if kept as f32 >= WARM_KEEP * core as f32 && beyond < ctx.cfg.stage.min_area.max(1)
+                {
+                    self.warm = true;
+                } else {
+                    self.fallback = true;
+                    let again =
+                        self.solver
+                            .evolve(speed, rw, rh, &self.mask, contour, &mut self.evolved);
+                    stats.iterations += again.iterations;
+                    stats.converged = again.converged;
+                }
+            }
             self.iterations = stats.iterations;
             self.converged = stats.converged;
             // Motion constraint: the contour never claims pixels outside its blob.
@@ -410,7 +532,7 @@ impl Segmenter {
         labels: &mut Array2<u32>,
     ) -> Result<SegmentStats> {
         check_inputs(ir, rgb)?;
-        self.segment_into_unchecked(ir, rgb, motion, labels, None)
+        self.segment_into_unchecked(ir, rgb, motion, labels, None, None)
     }
 
     /// [`Segmenter::segment_into`] for inputs already checked with [`check_inputs`].
@@ -421,6 +543,7 @@ impl Segmenter {
         motion: ArrayView2<'_, bool>,
         labels: &mut Array2<u32>,
         hold: Option<ColorHold<'_>>,
+        warm: Option<&WarmStart>,
     ) -> Result<SegmentStats> {
         self.n_blobs = 0;
         let (h, w) = ir.dim();
@@ -491,6 +614,10 @@ impl Segmenter {
             edges: &self.edges,
             cfg: &self.cfg,
             hold,
+            warm: warm
+                .filter(|_| self.cfg.stage.warm_start)
+                .and_then(|m| m.zones())
+                .filter(|z| z.len() == h * w),
         };
         self.jobs[..n_blobs]
             .par_iter_mut()
@@ -524,6 +651,8 @@ impl Segmenter {
             stats.iterations += job.iterations;
             stats.converged += usize::from(job.converged);
             stats.splits += job.splits;
+            stats.warm_starts += usize::from(job.warm);
+            stats.warm_fallbacks += usize::from(job.fallback);
         }
         stats.regions = next as usize;
         Ok(stats)
