@@ -390,9 +390,9 @@ impl<'a> Back<'a> {
             .update_unchecked(index, self.regions.view(), edges)?;
         let t2 = Instant::now();
         let stage = &self.segmenter.config().stage;
-        let (h, w) = ir.dim();
-        self.warm.clear(h, w);
         if stage.warm_start && stage.active_contours {
+            let (h, w) = ir.dim();
+            self.warm.clear(h, w);
             for (mask, shift, sure) in self.tracker.predictions(WARM_MIN_AGE) {
                 self.warm.add(mask, shift, sure, stage)?;
             }
