@@ -594,7 +594,6 @@ pub fn estimate_homography(rgb_points: &[[f64; 2]], ir_points: &[[f64; 2]]) -> R
     })
 }
 
-/// `h` applied to a homogeneous point (for the tests' reference mapping).
 /// Checks that a region of interest of size `roi` fits frames of size `frame` (both
 /// `(height, width)`).
 ///
@@ -612,6 +611,7 @@ pub(crate) fn check_roi_size(frame: (usize, usize), roi: (usize, usize)) -> Resu
     })
 }
 
+/// `h` applied to a homogeneous point (for the tests' reference mapping).
 #[cfg(test)]
 fn apply(h: &Homography, p: [f64; 2]) -> [f64; 2] {
     let v = to_na(&h.m) * nalgebra::Vector3::new(p[0], p[1], 1.0);

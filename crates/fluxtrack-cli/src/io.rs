@@ -240,6 +240,11 @@ pub fn decode(path: &Path, expected: Header) -> Result<Frame> {
         path: path.to_path_buf(),
         source,
     })?;
+    frame_from(path, img, expected)
+}
+
+/// [`decode`] for an image already decoded from `path`.
+pub(crate) fn frame_from(path: &Path, img: DynamicImage, expected: Header) -> Result<Frame> {
     let depth = depth_of(path, img.color())?;
     let (width, height) = (img.width(), img.height());
     if (width, height, depth) != (expected.width, expected.height, expected.depth) {
@@ -690,6 +695,16 @@ pub fn decode_rgb(path: &Path, width: u32, height: u32) -> Result<ndarray::Array
         path: path.to_path_buf(),
         source,
     })?;
+    rgb_from(path, img, width, height)
+}
+
+/// [`decode_rgb`] for an image already decoded from `path`.
+pub(crate) fn rgb_from(
+    path: &Path,
+    img: DynamicImage,
+    width: u32,
+    height: u32,
+) -> Result<ndarray::Array3<u8>> {
     if (img.width(), img.height()) != (width, height) {
         return Err(CliError::Internal(format!(
             "{} decoded as {}x{}, unlike its header",

@@ -13,7 +13,7 @@ use std::sync::mpsc::{channel, sync_channel, Receiver, Sender, SyncSender};
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
-use image::{ColorType, ExtendedColorType, ImageDecoder};
+use image::{ColorType, DynamicImage, ExtendedColorType, ImageDecoder};
 use ndarray::Array3;
 
 use crate::error::{CliError, Result};
@@ -59,37 +59,41 @@ fn read_into(path: &Path, decoder: impl ImageDecoder, buf: &mut [u8]) -> Result<
     })
 }
 
+/// The whole image of an opened decoder (for a file that cannot be read into a buffer).
+fn image_of(path: &Path, decoder: impl ImageDecoder) -> Result<DynamicImage> {
+    DynamicImage::from_decoder(decoder).map_err(|source| CliError::Decode {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 impl DecodeInto for Frame {
     fn decode_into(path: &Path, header: Header, reuse: Option<Self>) -> Result<Self> {
         let shape = (header.height as usize, header.width as usize);
+        let d = decoder(path, header)?;
         if let Some(Frame::U8(mut a)) = reuse {
-            if a.dim() == shape && header.depth == io::Depth::Eight {
-                let d = decoder(path, header)?;
-                if d.color_type() == ColorType::L8 {
-                    if let Some(buf) = a.as_slice_mut() {
-                        read_into(path, d, buf)?;
-                        return Ok(Frame::U8(a));
-                    }
-                }
+            let straight = header.depth == io::Depth::Eight && d.color_type() == ColorType::L8;
+            if let (true, true, Some(buf)) = (straight, a.dim() == shape, a.as_slice_mut()) {
+                read_into(path, d, buf)?;
+                return Ok(Frame::U8(a));
             }
         }
-        io::decode(path, header)
+        io::frame_from(path, image_of(path, d)?, header)
     }
 }
 
 impl DecodeInto for Array3<u8> {
     fn decode_into(path: &Path, header: Header, reuse: Option<Self>) -> Result<Self> {
         let shape = (header.height as usize, header.width as usize, 3);
+        let d = decoder(path, header)?;
         if let Some(mut a) = reuse {
-            let d = decoder(path, header)?;
-            if a.dim() == shape && d.color_type() == ColorType::Rgb8 {
-                if let Some(buf) = a.as_slice_mut() {
-                    read_into(path, d, buf)?;
-                    return Ok(a);
-                }
+            let straight = d.color_type() == ColorType::Rgb8;
+            if let (true, true, Some(buf)) = (straight, a.dim() == shape, a.as_slice_mut()) {
+                read_into(path, d, buf)?;
+                return Ok(a);
             }
         }
-        io::decode_rgb(path, header.width, header.height)
+        io::rgb_from(path, image_of(path, d)?, header.width, header.height)
     }
 }
 
@@ -297,12 +301,10 @@ fn write_job(
             let file = io::write_png_file(&p, w, h, &px, ExtendedColorType::Rgb8)?;
             syncer.sync(p, file)?;
         }
-        match video {
-            Some(v) => v.push(px)?,
-            None => {
-                let _ = done.send(px);
-            }
+        if let Some(v) = video {
+            v.push(&px)?;
         }
+        let _ = done.send(px);
     }
     Ok(())
 }

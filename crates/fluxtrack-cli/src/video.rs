@@ -15,7 +15,7 @@ use std::ffi::OsString;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStderr, ChildStdin, Command, ExitStatus, Stdio};
-use std::sync::mpsc::{channel, sync_channel, Receiver, Sender, SyncSender};
+use std::sync::mpsc::{channel, sync_channel, Receiver, Sender};
 use std::thread::{self, JoinHandle};
 
 use ndarray::{Array2, Array3};
@@ -574,13 +574,13 @@ pub fn frame_rate(fps: Option<f64>, input: &Input) -> Result<FrameRate> {
 }
 
 /// An H.264 video written by an ffmpeg child process from RGB frames, under the temporary
-/// name of a [`StagedFile`] until [`finish`](VideoWriter::finish).
+/// name of a [`StagedFile`] until [`finish`](VideoWriter::finish). Frames are written to
+/// ffmpeg's input by the caller's thread (the command's writing thread, off the pipeline's).
 pub struct VideoWriter {
     path: PathBuf,
     staged: Option<StagedFile>,
     child: Child,
-    frames: Option<SyncSender<Vec<u8>>>,
-    writer: Option<JoinHandle<std::io::Result<()>>>,
+    stdin: Option<ChildStdin>,
     stderr: Option<JoinHandle<String>>,
     frame_bytes: usize,
 }
@@ -628,24 +628,18 @@ impl VideoWriter {
         let Some(stdin) = child.stdin.take() else {
             return Err(CliError::Internal("ffmpeg's stdin is not piped".into()));
         };
-        let (tx, rx) = sync_channel::<Vec<u8>>(QUEUE);
-        let writer = thread::Builder::new()
-            .name("fluxtrack-video-writer".into())
-            .spawn(move || write_frames(stdin, rx))
-            .map_err(|e| CliError::Internal(format!("cannot start the video writer: {e}")))?;
         Ok(VideoWriter {
             path: path.to_path_buf(),
             staged: Some(staged),
             child,
-            frames: Some(tx),
-            writer: Some(writer),
+            stdin: Some(stdin),
             stderr,
             frame_bytes: width * height * 3,
         })
     }
 
-    /// Queues one RGB frame (row-major, 3 bytes a pixel).
-    pub fn push(&mut self, rgb: Vec<u8>) -> Result<()> {
+    /// Writes one RGB frame (row-major, 3 bytes a pixel) to the encoder.
+    pub fn push(&mut self, rgb: &[u8]) -> Result<()> {
         if rgb.len() != self.frame_bytes {
             return Err(CliError::Internal(format!(
                 "an overlay frame of {} bytes for a video of {}",
@@ -653,23 +647,24 @@ impl VideoWriter {
                 self.frame_bytes
             )));
         }
-        let sent = self.frames.as_ref().is_some_and(|tx| tx.send(rgb).is_ok());
-        if sent {
-            Ok(())
-        } else {
-            // The writer stopped: ffmpeg died; its status and messages say why.
-            Err(self
-                .close()
+        let Some(stdin) = self.stdin.as_mut() else {
+            return Err(CliError::Internal("the video writer was closed".into()));
+        };
+        match stdin.write_all(rgb) {
+            Ok(()) => Ok(()),
+            // ffmpeg stopped reading: its status and messages say why.
+            Err(e) => Err(self
+                .close(Some(e))
                 .err()
-                .unwrap_or_else(|| CliError::Internal("the video writer stopped early".into())))
+                .unwrap_or_else(|| CliError::Internal("the video writer stopped early".into()))),
         }
     }
 
-    /// Closes ffmpeg's input and waits for it; an error unless everything was written and
-    /// ffmpeg exited cleanly.
-    fn close(&mut self) -> Result<ExitStatus> {
-        self.frames = None;
-        let written = self.writer.take().map(|h| h.join()).unwrap_or(Ok(Ok(())));
+    /// Closes ffmpeg's input and waits for it; an error unless everything was written
+    /// (`write_error`: a frame that could not be) and ffmpeg exited cleanly.
+    fn close(&mut self, write_error: Option<std::io::Error>) -> Result<ExitStatus> {
+        let flushed = self.stdin.take().map_or(Ok(()), |mut s| s.flush());
+        let written = write_error.map_or(flushed, Err);
         let status = self
             .child
             .wait()
@@ -691,16 +686,15 @@ impl VideoWriter {
         };
         match written {
             _ if !status.success() => Err(failed(String::new())),
-            Ok(Ok(())) => Ok(status),
-            Ok(Err(e)) => Err(failed(format!("cannot send it the frames: {e}"))),
-            Err(_) => Err(CliError::Internal("the video writer panicked".into())),
+            Ok(()) => Ok(status),
+            Err(e) => Err(failed(format!("cannot send it the frames: {e}"))),
         }
     }
 
     /// Ends the video: waits for the encoder and syncs the file; commit the result to
     /// rename it into place.
     pub fn finish(mut self) -> Result<StagedFile> {
-        self.close()?;
+        self.close(None)?;
         let staged = self
             .staged
             .take()
@@ -710,23 +704,13 @@ impl VideoWriter {
     }
 }
 
-fn write_frames(mut stdin: ChildStdin, frames: Receiver<Vec<u8>>) -> std::io::Result<()> {
-    for f in frames {
-        stdin.write_all(&f)?;
-    }
-    stdin.flush()
-}
-
 impl Drop for VideoWriter {
     fn drop(&mut self) {
         if self.staged.is_some() {
             // Not finished (an error elsewhere): stop ffmpeg; the staged file is removed.
-            self.frames = None;
+            self.stdin = None;
             let _ = self.child.kill();
             let _ = self.child.wait();
-            if let Some(h) = self.writer.take() {
-                let _ = h.join();
-            }
             if let Some(h) = self.stderr.take() {
                 let _ = h.join();
             }

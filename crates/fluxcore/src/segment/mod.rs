@@ -202,8 +202,9 @@ struct FrameCtx<'a, 'i, 'c> {
 
 impl BlobJob {
     /// Fills `start` with the blob's pixels outside the clear zone of the warm-start map and
-    /// returns the blob's predicted pixels (its core zone), or `None` (and leaves `start`
-    /// alone) when there is no map or too little of a prediction falls in the blob.
+    /// returns the blob's predicted pixels (its core zone); `None` (`start` is then not to
+    /// be used) when there is no map, the blob touches an unsure zone, or too little of a
+    /// prediction falls in it.
     fn warm_start(&mut self, ctx: &FrameCtx<'_, '_, '_>) -> Option<usize> {
         let zones = ctx.warm?;
         let r = self.rect;
