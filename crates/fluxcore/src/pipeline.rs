@@ -20,7 +20,9 @@ use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
 use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
 use crate::motion::{ColorHold, ColorMotion, IrFrame, MotionConfig, MotionSource};
 use crate::register::{self, Homography};
-use crate::segment::{SegmentConfig, SegmentStats, Segmenter, WarmStart, WARM_MIN_AGE};
+use crate::segment::{
+    SegmentConfig, SegmentStats, Segmenter, StreamInputs, WarmStart, WARM_MIN_AGE,
+};
 use crate::track::{ObjectTracker, TrackConfig, TrackedObject, TrackingSummary};
 
 /// A named starting point for a [`PipelineConfig`].
@@ -319,6 +321,8 @@ struct Back<'a> {
     times: &'a mut StageTimes,
     /// The tracked objects' predictions for the next frame's contours.
     warm: &'a mut WarmStart,
+    /// The ids of the tracks standing still (a buffer for the IR hold).
+    standing: &'a mut Vec<u32>,
 }
 
 impl<'a> Back<'a> {
@@ -360,6 +364,7 @@ impl<'a> Back<'a> {
             regions: self.regions,
             times: self.times,
             warm: self.warm,
+            standing: self.standing,
         }
     }
 
@@ -376,14 +381,15 @@ impl<'a> Back<'a> {
         }
         let t0 = Instant::now();
         // The inputs were checked once, at `Pipeline::update`.
-        let stats = self.segmenter.segment_into_unchecked(
-            ir,
-            rgb,
-            mask,
-            self.regions,
+        let ir_hold = self.tracker.ir_background(self.standing);
+        let stream = StreamInputs {
             hold,
-            Some(self.warm),
-        )?;
+            warm: Some(self.warm),
+            ir_hold,
+        };
+        let stats = self
+            .segmenter
+            .segment_into_unchecked(ir, rgb, mask, self.regions, stream)?;
         let t1 = Instant::now();
         let edges = self.segmenter.fused_edges(ir, rgb);
         self.tracker
@@ -463,6 +469,8 @@ pub struct Pipeline {
     times: StageTimes,
     /// The next frame's warm start of the contours.
     warm: WarmStart,
+    /// The ids of the tracks standing still, for the IR hold (kept from frame to frame).
+    standing: Vec<u32>,
     /// The region of interest ([`Pipeline::set_roi`]).
     roi: Option<Array2<bool>>,
     /// The (colour, IR) frame sizes the coverage of the warped colour frames was computed
@@ -493,6 +501,7 @@ impl Pipeline {
             regions: Array2::zeros((0, 0)),
             times: StageTimes::default(),
             warm: WarmStart::default(),
+            standing: Vec::new(),
             roi: None,
             coverage_for: None,
             cfg,
@@ -728,6 +737,7 @@ impl Pipeline {
             regions: &mut self.regions,
             times: &mut self.times,
             warm: &mut self.warm,
+            standing: &mut self.standing,
         };
         let t1 = Instant::now();
         let (mask, hold) = match (&mut self.color, rgb_t) {
@@ -763,6 +773,7 @@ impl Pipeline {
             regions: &mut self.regions,
             times: &mut self.times,
             warm: &mut self.warm,
+            standing: &mut self.standing,
         };
         let t0 = Instant::now();
         let color = &mut self.color;

@@ -20,8 +20,11 @@ use crate::morphology::{fill_holes_slice, label_slice, MorphScratch};
 use crate::motion::ColorHold;
 use crate::shape::{split_slice, SplitConfig, SplitScratch};
 
+mod hold;
 mod warm;
 
+use hold::HoldScratch;
+pub(crate) use hold::IrBackground;
 pub(crate) use warm::{WarmStart, WARM_MIN_AGE};
 use warm::{WARM_KEEP, ZONE_CLEAR, ZONE_CORE, ZONE_MARGIN, ZONE_NONE, ZONE_UNSURE};
 
@@ -48,6 +51,7 @@ impl SegmentConfig {
                 ..EdgeConfig::default()
             },
             stage: StageConfig {
+                ir_hold_sigmas: 0.0,
                 warm_start: false,
                 ..StageConfig::default()
             },
@@ -75,6 +79,13 @@ pub struct StageConfig {
     /// noise (the `noisy` scene), but the running-mean background is not yet reliable
     /// enough elsewhere (ghosts of objects in the first frames; `docs/design.md`).
     pub background_hold: bool,
+    /// Inside the [`Pipeline`](crate::Pipeline) with `track.stationary` on, contours do
+    /// not cross pixels whose IR differs from the tracker's IR background as the blob's
+    /// object does: where the 3x3 window mean of `IR - background` is beyond this many of
+    /// its noise sigmas, has the sign of the blob's contrast and at least half of it
+    /// (`hold.rs`). It keeps the heads and legs of people on a noisy IR sensor, whose edges
+    /// drown in the noise. 0 turns it off.
+    pub ir_hold_sigmas: f32,
     /// Inside the [`Pipeline`](crate::Pipeline), a blob holding objects tracked for a few
     /// frames starts its contour `warm_margin` outside their previous pixels moved by their
     /// Kalman prediction instead of at its own boundary, so that a few iterations refine it
@@ -99,6 +110,7 @@ impl Default for StageConfig {
             active_contours: true,
             min_area: 20,
             background_hold: false,
+            ir_hold_sigmas: 3.0,
             warm_start: false,
             warm_margin: 0.12,
             warm_reach: 3.0,
@@ -116,6 +128,12 @@ impl SegmentConfig {
         self.contour.validate()?;
         self.split.validate()?;
         let stage = &self.stage;
+        if !(stage.ir_hold_sigmas.is_finite() && (0.0..=100.0).contains(&stage.ir_hold_sigmas)) {
+            return Err(Error::Config(format!(
+                "ir_hold_sigmas must be in [0, 100] (0 turns the IR hold off), got {}",
+                stage.ir_hold_sigmas
+            )));
+        }
         if !(stage.warm_margin.is_finite() && stage.warm_margin > 0.0 && stage.warm_margin <= 2.0) {
             return Err(Error::Config(format!(
                 "warm_margin must be in (0, 2] (a fraction of an object's size), got {}",
@@ -181,10 +199,23 @@ struct BlobJob {
     warm: bool,
     fallback: bool,
     edge: EdgeScratch,
+    hold: HoldScratch,
     solver: ContourSolver,
     split: SplitScratch,
     morph: MorphScratch,
     areas: Vec<usize>,
+}
+
+/// What the [`Pipeline`](crate::Pipeline) knows of the stream beside the frame itself,
+/// for the options that need it (all `None` for a [`Segmenter`] on its own).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct StreamInputs<'a> {
+    /// The colour background (`background_hold`).
+    pub(crate) hold: Option<ColorHold<'a>>,
+    /// The tracked objects' predictions (`warm_start`).
+    pub(crate) warm: Option<&'a WarmStart>,
+    /// The tracker's IR background (`ir_hold_sigmas`).
+    pub(crate) ir_hold: Option<IrBackground<'a>>,
 }
 
 /// Inputs shared by every blob of a frame.
@@ -198,6 +229,8 @@ struct FrameCtx<'a, 'i, 'c> {
     hold: Option<ColorHold<'a>>,
     /// The warm-start zones of the frame (`warm.rs`), when objects were predicted.
     warm: Option<&'a [u8]>,
+    /// The tracker's IR background, for the IR hold (`hold.rs`).
+    ir_hold: Option<IrBackground<'a>>,
 }
 
 impl BlobJob {
@@ -267,14 +300,31 @@ impl BlobJob {
             ctx.edges
                 .fused_rect(ctx.ir, ctx.rgb, r, &mut self.edge, &mut self.g);
             // `g` itself stays the edge map: the tracker reads it.
-            let speed = match (ctx.hold, ctx.rgb) {
-                (Some(hold), Some(rgb)) if ctx.cfg.stage.background_hold => {
-                    self.speed.clear();
-                    self.speed.extend_from_slice(&self.g);
+            let colour = match (ctx.hold, ctx.rgb) {
+                (Some(hold), Some(rgb)) if ctx.cfg.stage.background_hold => Some((hold, rgb)),
+                _ => None,
+            };
+            let ir_hold = ctx.ir_hold.filter(|_| ctx.cfg.stage.ir_hold_sigmas > 0.0);
+            let speed = if colour.is_some() || ir_hold.is_some() {
+                self.speed.clear();
+                self.speed.extend_from_slice(&self.g);
+                if let Some((hold, rgb)) = colour {
                     hold.stop(rgb, r, ctx.width, &mut self.speed);
-                    &self.speed
                 }
-                _ => &self.g,
+                if let Some(bg) = ir_hold {
+                    let sigmas = ctx.cfg.stage.ir_hold_sigmas;
+                    bg.stop(
+                        ctx.ir,
+                        r,
+                        &self.mask,
+                        sigmas,
+                        &mut self.hold,
+                        &mut self.speed,
+                    );
+                }
+                &self.speed
+            } else {
+                &self.g
             };
             let contour = &ctx.cfg.contour;
             // A warm start has only its margin to cross: a budget of the same evolution time
@@ -533,7 +583,7 @@ impl Segmenter {
         labels: &mut Array2<u32>,
     ) -> Result<SegmentStats> {
         check_inputs(ir, rgb)?;
-        self.segment_into_unchecked(ir, rgb, motion, labels, None, None)
+        self.segment_into_unchecked(ir, rgb, motion, labels, StreamInputs::default())
     }
 
     /// [`Segmenter::segment_into`] for inputs already checked with [`check_inputs`].
@@ -543,8 +593,7 @@ impl Segmenter {
         rgb: Option<ColorView<'_>>,
         motion: ArrayView2<'_, bool>,
         labels: &mut Array2<u32>,
-        hold: Option<ColorHold<'_>>,
-        warm: Option<&WarmStart>,
+        stream: StreamInputs<'_>,
     ) -> Result<SegmentStats> {
         self.n_blobs = 0;
         let (h, w) = ir.dim();
@@ -614,11 +663,13 @@ impl Segmenter {
             width: w,
             edges: &self.edges,
             cfg: &self.cfg,
-            hold,
-            warm: warm
+            hold: stream.hold,
+            warm: stream
+                .warm
                 .filter(|_| self.cfg.stage.warm_start)
                 .and_then(|m| m.zones())
                 .filter(|z| z.len() == h * w),
+            ir_hold: stream.ir_hold,
         };
         self.jobs[..n_blobs]
             .par_iter_mut()

@@ -39,7 +39,7 @@ use super::types::{Event, EventKind, Observation, Track, TrackState, TrackedObje
 use super::ObjectTracker;
 use crate::dispatch;
 use crate::frame::{FrameView, Pixel};
-use crate::segment::FusedEdges;
+use crate::segment::{FusedEdges, IrBackground};
 
 /// A pixel belongs to a stopped object when its IR differs from the background by more
 /// than this many noise sigmas.
@@ -277,6 +277,36 @@ fn held_mask(
 }
 
 impl ObjectTracker {
+    /// The IR background model as the segmentation's IR hold reads it, with the ids of the
+    /// tracks standing still (written into `standing`); `None` before the model has seen
+    /// two frames (or with [`TrackConfig::stationary`](super::TrackConfig::stationary)
+    /// off, which leaves it unused).
+    pub(crate) fn ir_background<'a>(
+        &'a self,
+        standing: &'a mut Vec<u32>,
+    ) -> Option<IrBackground<'a>> {
+        let bg = &self.background;
+        if bg.frames < 2 || bg.sigma <= 0.0 {
+            return None;
+        }
+        standing.clear();
+        standing.extend(
+            self.tracks
+                .iter()
+                .filter(|t| t.still.state == TrackState::Stationary)
+                .map(|t| t.id as u32),
+        );
+        Some(IrBackground {
+            mean: &bg.mean,
+            known: &bg.known,
+            sigma: bg.sigma,
+            ids: self.id_labels.as_slice()?,
+            standing,
+            width: bg.width,
+            height: bg.height,
+        })
+    }
+
     /// The stationary stage of one frame (see the module docs), after the observations of
     /// the moving tracks and before the events; then the background update. Does nothing
     /// unless [`TrackConfig::stationary`](super::TrackConfig::stationary) is set.
