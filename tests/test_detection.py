@@ -166,13 +166,50 @@ def regions_matching_people(frames: list[fluxpy.FrameResult], sc: synth.SynthSce
     return found / total
 
 
+def tracked_frames(sc: synth.SynthScene, n: int, **kw) -> list:
+    tracker = fluxpy.Tracker(**kw)
+    frames = [r for t in range(n) if (r := tracker.update(sc.ir[t], sc.rgb[t]))]
+    return frames + tracker.finish().frames
+
+
+def test_the_ir_hold_keeps_people_whose_ir_edges_drown_in_noise() -> None:
+    # The noisy scene's heads and legs differ from the IR background, though their edges
+    # are lost in the noise: held there, the contours stop on them (on by default).
+    sc = scene("noisy", n_frames=60)
+    found = {
+        k: regions_matching_people(
+            tracked_frames(sc, 60, segment={"stage": {"ir_hold_sigmas": k}}), sc
+        )
+        for k in (0.0, 3.0)
+    }
+    assert found[3.0] > found[0.0] + 0.2, found
+    assert fluxpy.Tracker().config["segment"]["stage"]["ir_hold_sigmas"] == 3.0
+
+
+def test_the_ir_hold_leaves_clear_outlines_as_tight() -> None:
+    # Where the IR edges are clear the hold stops at the half-contrast outline, not a pixel
+    # beyond: the regions are as precise as without it.
+    sc = scene("crossing", n_frames=60)
+    precision = {}
+    for k in (0.0, 3.0):
+        tp = fp = 0
+        for r in tracked_frames(sc, 60, segment={"stage": {"ir_hold_sigmas": k}}):
+            fg, truth = r.regions > 0, sc.cdnet[r.index]
+            tp += int(np.sum(fg & (truth == 255)))
+            fp += int(np.sum(fg & (truth == 0)))
+        precision[k] = tp / max(tp + fp, 1)
+    assert precision[3.0] > precision[0.0] - 0.01, precision
+
+
 def test_the_background_hold_keeps_people_whose_ir_edges_drown_in_noise() -> None:
     # On the noisy scene the contours eat the heads, whose outline shows only weakly in
     # colour; held by the colour background they stop on them.
     sc = scene("noisy", n_frames=60)
     found = {}
     for hold in (False, True):
-        tracker = fluxpy.Tracker(segment={"stage": {"background_hold": hold}})
+        # The IR hold off in both: this is the colour background's own effect.
+        stage = {"background_hold": hold, "ir_hold_sigmas": 0.0}
+        tracker = fluxpy.Tracker(segment={"stage": stage})
         frames = [r for t in range(60) if (r := tracker.update(sc.ir[t], sc.rgb[t]))]
         frames += tracker.finish().frames
         found[hold] = regions_matching_people(frames, sc)
