@@ -174,7 +174,7 @@ def tracked_frames(sc: synth.SynthScene, n: int, **kw) -> list:
 
 def test_the_ir_hold_keeps_people_whose_ir_edges_drown_in_noise() -> None:
     # The noisy scene's heads and legs differ from the IR background, though their edges
-    # are lost in the noise: held there, the contours stop on them (on by default).
+    # are lost in the noise: held there, the contours stop on them (opt-in).
     sc = scene("noisy", n_frames=60)
     found = {
         k: regions_matching_people(
@@ -183,7 +183,7 @@ def test_the_ir_hold_keeps_people_whose_ir_edges_drown_in_noise() -> None:
         for k in (0.0, 3.0)
     }
     assert found[3.0] > found[0.0] + 0.2, found
-    assert fluxpy.Tracker().config["segment"]["stage"]["ir_hold_sigmas"] == 3.0
+    assert fluxpy.Tracker().config["segment"]["stage"]["ir_hold_sigmas"] == 0.0
 
 
 def test_the_ir_hold_leaves_clear_outlines_as_tight() -> None:

@@ -51,7 +51,6 @@ impl SegmentConfig {
                 ..EdgeConfig::default()
             },
             stage: StageConfig {
-                ir_hold_sigmas: 0.0,
                 warm_start: false,
                 ..StageConfig::default()
             },
@@ -84,7 +83,9 @@ pub struct StageConfig {
     /// object does: where the 3x3 window mean of `IR - background` is beyond this many of
     /// its noise sigmas, has the sign of the blob's contrast and at least half of it
     /// (`hold.rs`). It keeps the heads and legs of people on a noisy IR sensor, whose edges
-    /// drown in the noise. 0 turns it off.
+    /// drown in the noise (3 is the value measured in `docs/design.md`). 0, the default,
+    /// turns it off: elsewhere the held islands it leaves become short-lived tracks, which
+    /// cost the ids a frame reports and the numbering of the kept ones.
     pub ir_hold_sigmas: f32,
     /// Inside the [`Pipeline`](crate::Pipeline), a blob holding objects tracked for a few
     /// frames starts its contour `warm_margin` outside their previous pixels moved by their
@@ -110,7 +111,7 @@ impl Default for StageConfig {
             active_contours: true,
             min_area: 20,
             background_hold: false,
-            ir_hold_sigmas: 3.0,
+            ir_hold_sigmas: 0.0,
             warm_start: false,
             warm_margin: 0.12,
             warm_reach: 3.0,
