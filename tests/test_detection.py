@@ -3,6 +3,7 @@ and visible frames, the paper preset, 16-bit copies of 8-bit sequences."""
 
 from __future__ import annotations
 
+from collections import Counter
 from functools import cache
 
 import numpy as np
@@ -174,7 +175,7 @@ def tracked_frames(sc: synth.SynthScene, n: int, **kw) -> list:
 
 def test_the_ir_hold_keeps_people_whose_ir_edges_drown_in_noise() -> None:
     # The noisy scene's heads and legs differ from the IR background, though their edges
-    # are lost in the noise: held there, the contours stop on them (opt-in).
+    # are lost in the noise: held there, the contours stop on them.
     sc = scene("noisy", n_frames=60)
     found = {
         k: regions_matching_people(
@@ -183,7 +184,21 @@ def test_the_ir_hold_keeps_people_whose_ir_edges_drown_in_noise() -> None:
         for k in (0.0, 3.0)
     }
     assert found[3.0] > found[0.0] + 0.2, found
-    assert fluxpy.Tracker().config["segment"]["stage"]["ir_hold_sigmas"] == 0.0
+    assert fluxpy.Tracker().config["segment"]["stage"]["ir_hold_sigmas"] == 3.0
+    assert fluxpy.Tracker(preset="paper").config["segment"]["stage"]["ir_hold_sigmas"] == 0.0
+
+
+def test_the_ir_hold_makes_no_objects_of_its_own() -> None:
+    # Behind a walker the background model has learnt the dark halo around them; the ground,
+    # back at its level, then differs from it with the walker's sign, and the trailing motion
+    # blob would hold an island there. Regions the hold alone made are dropped, so every
+    # track a frame reports is a walker (side_by_side's pair is one object until it splits
+    # at frame 93).
+    for name in ("side_by_side", "crossing"):
+        sc = scene(name)
+        frames = tracked_frames(sc, 120, segment={"stage": {"ir_hold_sigmas": 3.0}})
+        seen = Counter(o.id for r in frames for o in r.objects)
+        assert min(seen.values()) >= 20, (name, seen)
 
 
 def test_the_ir_hold_leaves_clear_outlines_as_tight() -> None:

@@ -185,6 +185,27 @@ def test_side_by_side_pair_is_two_ids_from_the_first_frame_after_finish() -> Non
     assert final["mota"] > online["mota"]
 
 
+def test_a_walker_hidden_behind_another_is_reported_whole() -> None:
+    # When the crossing walkers overlap, the one behind shows only its head for a frame;
+    # its box is its template's at its predicted position, not the head's.
+    sc = scene("crossing")
+    gt = sc.to_mot()
+
+    def worst_group_iou(**config: object) -> float:
+        frames, _ = fluxpy.track_video(sc.ir, sc.rgb, **config)
+        ious = [
+            float(mot.box_iou([o.bbox], gt[gt[:, 0] == r.index + 1][:, 2:6]).max())
+            for r in frames
+            for o in r.objects
+            if o.in_group
+        ]
+        assert len(ious) > 10
+        return min(ious)
+
+    assert worst_group_iou() >= 0.4
+    assert worst_group_iou(track={"hidden_box_fraction": 0.0}) < 0.4
+
+
 def test_to_mot_writes_what_mot_rows_holds(tmp_path: Path) -> None:
     _, result = tracked("crossing")
     path = tmp_path / "tracks.txt"

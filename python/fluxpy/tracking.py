@@ -315,12 +315,15 @@ class Tracker:
           the D_MOD thresholds ``min_support_overlap``, ``box_margin``, ``gate``; the
           Kalman noise ``accel_sigma``, ``measurement_sigma``, ``group_measurement_sigma``,
           ``initial_velocity_sigma``; ``cluster_analysis`` (Alg. 4 on/off),
-          ``min_member_fraction``, ``max_fragment_fraction``, ``max_coast``; the join of
+          ``min_member_fraction``, ``hidden_box_fraction`` (0.5: a group member showing
+          less of itself is reported with its whole predicted box; 0 as the paper),
+          ``max_fragment_fraction``, ``max_coast``; the join of
           an object's pieces ``join_fragments``, ``join_min_gap``, ``join_max_gap``,
           ``join_bridge_fraction``, ``join_contrast_sigmas``, ``join_velocity_tolerance``,
           ``absorb_any_size``; objects that stop ``stationary``, ``stationary_max_speed``,
           ``stationary_keep``, ``background_rate`` (``join_fragments``,
-          ``absorb_any_size`` and ``stationary`` false reproduce the paper's tracker); the
+          ``absorb_any_size`` and ``stationary`` false and ``hidden_box_fraction`` 0
+          reproduce the paper's tracker); the
           segment filter ``min_duration``, ``min_displacement``, ``min_mean_area``.
 
     Examples

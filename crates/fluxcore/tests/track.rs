@@ -521,16 +521,22 @@ fn two_tracks_that_separate_across_a_warm_band_still_split() {
 fn the_paper_preset_turns_the_additions_off() {
     let p = TrackConfig::paper();
     assert!(!p.join_fragments && !p.absorb_any_size && !p.stationary);
+    assert_eq!(p.hidden_box_fraction, 0.0);
     assert_eq!(
         TrackConfig {
             join_fragments: true,
             absorb_any_size: true,
             stationary: true,
+            hidden_box_fraction: 0.5,
             ..p
         },
         TrackConfig::default()
     );
     for bad in [
+        TrackConfig {
+            hidden_box_fraction: 1.5,
+            ..TrackConfig::default()
+        },
         TrackConfig {
             join_bridge_fraction: 1.5,
             ..TrackConfig::default()

@@ -66,6 +66,8 @@ pub(crate) struct HoldScratch {
     means: Vec<f32>,
     /// The blob's kept means, for the quantile.
     values: Vec<f32>,
+    /// Per region of the evolved mask: its pixels on an object of the last frame.
+    on_objects: Vec<usize>,
 }
 
 impl IrBackground<'_> {
@@ -163,6 +165,39 @@ impl IrBackground<'_> {
             if m * sign > floor {
                 *v = 0.0;
             }
+        }
+    }
+}
+
+impl IrBackground<'_> {
+    /// Marks in `unconfirmed` (indexed by region label; 0 unused) the regions of the
+    /// evolved mask (`regions`, row-major over `rect`) that touch no object of the last
+    /// frame: with the hold on they are new, and are kept only where the contour without
+    /// the hold also finds something.
+    pub(crate) fn unconfirmed(
+        &self,
+        rect: Rect,
+        regions: &[u32],
+        n_regions: usize,
+        s: &mut HoldScratch,
+        unconfirmed: &mut Vec<bool>,
+    ) {
+        s.on_objects.clear();
+        s.on_objects.resize(n_regions + 1, 0);
+        let (rw, w) = (rect.width().max(1), self.width);
+        for (k, &l) in regions.iter().enumerate() {
+            if l == 0 {
+                continue;
+            }
+            let (y, x) = (rect.y0 + k / rw, rect.x0 + k % rw);
+            if self.ids.get(y * w + x).is_some_and(|&id| id != 0) {
+                s.on_objects[l as usize] += 1;
+            }
+        }
+        unconfirmed.clear();
+        unconfirmed.extend(s.on_objects.iter().map(|&n| n == 0));
+        if let Some(first) = unconfirmed.first_mut() {
+            *first = false;
         }
     }
 }
@@ -282,5 +317,46 @@ mod tests {
         assert_eq!(n[(1, 1)], 0, "standing pixels held");
         let (n, _) = held(&[], &ids);
         assert!(n[(1, 1)] > 100, "moving pixels are held");
+    }
+
+    #[test]
+    fn only_regions_touching_an_object_of_the_last_frame_are_confirmed() {
+        // Two regions in a 4 x 6 box at (2, 3): region 1 overlaps object 7 of the last
+        // frame by one pixel, region 2 touches nothing.
+        let (w, h) = (12, 8);
+        let mut ids = vec![0u32; w * h];
+        ids[3 * w + 4] = 7;
+        let (mean, known) = (vec![0.0; w * h], vec![true; w * h]);
+        let bg = IrBackground {
+            mean: &mean,
+            known: &known,
+            sigma: 1.0,
+            ids: &ids,
+            standing: &[],
+            width: w,
+            height: h,
+        };
+        let rect = Rect {
+            y0: 2,
+            x0: 3,
+            y1: 6,
+            x1: 9,
+        };
+        #[rustfmt::skip]
+        let regions = [
+            0, 0, 0, 0, 2, 2,
+            1, 1, 0, 0, 2, 2,
+            1, 1, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0,
+        ];
+        let mut unconfirmed = Vec::new();
+        bg.unconfirmed(
+            rect,
+            &regions,
+            2,
+            &mut HoldScratch::default(),
+            &mut unconfirmed,
+        );
+        assert_eq!(unconfirmed, [false, false, true]);
     }
 }

@@ -52,6 +52,7 @@ impl SegmentConfig {
             },
             stage: StageConfig {
                 warm_start: false,
+                ir_hold_sigmas: 0.0,
                 ..StageConfig::default()
             },
             ..SegmentConfig::default()
@@ -83,9 +84,11 @@ pub struct StageConfig {
     /// object does: where the 3x3 window mean of `IR - background` is beyond this many of
     /// its noise sigmas, has the sign of the blob's contrast and at least half of it
     /// (`hold.rs`). It keeps the heads and legs of people on a noisy IR sensor, whose edges
-    /// drown in the noise (3 is the value measured in `docs/design.md`). 0, the default,
-    /// turns it off: elsewhere the held islands it leaves become short-lived tracks, which
-    /// cost the ids a frame reports and the numbering of the kept ones.
+    /// drown in the noise. A region the hold alone made (one that touches no object of the
+    /// last frame and where the contour without the hold finds nothing) is dropped: what
+    /// the background model holds of an object's halo or of an object it learnt before
+    /// the object was found must not become objects. 3 (the default) is the value measured
+    /// in `docs/design.md`; 0 turns it off (the paper preset).
     pub ir_hold_sigmas: f32,
     /// Inside the [`Pipeline`](crate::Pipeline), a blob holding objects tracked for a few
     /// frames starts its contour `warm_margin` outside their previous pixels moved by their
@@ -111,7 +114,7 @@ impl Default for StageConfig {
             active_contours: true,
             min_area: 20,
             background_hold: false,
-            ir_hold_sigmas: 0.0,
+            ir_hold_sigmas: 3.0,
             warm_start: false,
             warm_margin: 0.12,
             warm_reach: 3.0,
@@ -201,6 +204,12 @@ struct BlobJob {
     fallback: bool,
     edge: EdgeScratch,
     hold: HoldScratch,
+    /// Per region of the evolved mask, whether the IR hold alone made it (see
+    /// `IrBackground::unconfirmed`), and its pixels the contour without the hold keeps.
+    unconfirmed: Vec<bool>,
+    found: Vec<usize>,
+    /// The contour without the hold, where a region needs it.
+    plain: Vec<bool>,
     solver: ContourSolver,
     split: SplitScratch,
     morph: MorphScratch,
@@ -276,6 +285,54 @@ impl BlobJob {
         (kept, beyond)
     }
 
+    /// Marks in `unconfirmed` the regions of the evolved mask (`sub`) that the IR hold
+    /// `held_by` alone made: those that touch no object of the last frame and where the
+    /// contour evolved again without the hold keeps fewer than `min_area` pixels. The
+    /// second evolution runs only for a blob that has such a region.
+    fn confirm_held_regions(
+        &mut self,
+        held_by: Option<IrBackground<'_>>,
+        ctx: &FrameCtx<'_, '_, '_>,
+        n_sub: usize,
+        min_area: usize,
+    ) {
+        let Some(bg) = held_by else {
+            self.unconfirmed.clear();
+            self.unconfirmed.resize(n_sub + 1, false);
+            return;
+        };
+        bg.unconfirmed(
+            self.rect,
+            &self.sub,
+            n_sub,
+            &mut self.hold,
+            &mut self.unconfirmed,
+        );
+        if !(1..=n_sub).any(|j| self.unconfirmed[j] && self.areas[j] >= min_area) {
+            return;
+        }
+        let (rw, rh) = (self.rect.width(), self.rect.height());
+        self.plain.clear();
+        self.plain.resize(rw * rh, false);
+        let plain = self.solver.evolve(
+            &self.g,
+            rw,
+            rh,
+            &self.mask,
+            &ctx.cfg.contour,
+            &mut self.plain,
+        );
+        self.iterations += plain.iterations;
+        self.found.clear();
+        self.found.resize(n_sub + 1, 0);
+        for ((&l, &p), &m) in self.sub.iter().zip(&self.plain).zip(&self.mask) {
+            self.found[l as usize] += usize::from(p && m);
+        }
+        for (u, &f) in self.unconfirmed.iter_mut().zip(&self.found) {
+            *u &= f < min_area;
+        }
+    }
+
     fn run(&mut self, ctx: &FrameCtx<'_, '_, '_>) {
         let r = self.rect;
         let (rw, rh) = (r.width(), r.height());
@@ -295,6 +352,7 @@ impl BlobJob {
         self.splits = 0;
         self.warm = false;
         self.fallback = false;
+        let mut held_by = None;
         if ctx.cfg.stage.active_contours {
             let core = self.warm_start(ctx);
             self.g.resize(n, 0.0);
@@ -313,6 +371,7 @@ impl BlobJob {
                     hold.stop(rgb, r, ctx.width, &mut self.speed);
                 }
                 if let Some(bg) = ir_hold {
+                    held_by = Some(bg);
                     let sigmas = ctx.cfg.stage.ir_hold_sigmas;
                     bg.stop(
                         ctx.ir,
@@ -379,12 +438,14 @@ impl BlobJob {
         for &l in &self.sub {
             self.areas[l as usize] += 1;
         }
+        let min_area = ctx.cfg.stage.min_area.max(1);
+        self.confirm_held_regions(held_by, ctx, n_sub as usize, min_area);
         self.local.clear();
         self.local.resize(n, 0);
         self.parts.resize(n, 0);
         self.n_out = 0;
         for j in 1..=n_sub {
-            if self.areas[j as usize] < ctx.cfg.stage.min_area.max(1) {
+            if self.areas[j as usize] < min_area || self.unconfirmed[j as usize] {
                 continue;
             }
             self.region.clear();

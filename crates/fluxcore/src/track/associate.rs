@@ -404,6 +404,7 @@ impl ObjectTracker {
             return; // unreachable: checked by `measure`
         };
         let c = self.cfg;
+        let height = ids.len() / width.max(1);
         for (k, t) in self.tracks.iter_mut().enumerate() {
             // Occluded members of a group are not missed: the group shows where they are.
             let in_group = seen.group_of[k] != usize::MAX;
@@ -419,6 +420,11 @@ impl ObjectTracker {
                 continue;
             };
             let first = t.observations.is_empty();
+            let hidden_box = (in_group
+                && !first
+                && (t.support.area as f32) < c.hidden_box_fraction * t.template.area as f32)
+                .then(|| predicted_box(&t.template.rect, t.shift(), height, width))
+                .flatten();
             if !first {
                 let sigma = if in_group {
                     c.group_measurement_sigma
@@ -435,7 +441,7 @@ impl ObjectTracker {
             t.missed = 0;
             let object = TrackedObject {
                 id: t.id,
-                bbox: t.support.rect,
+                bbox: hidden_box.unwrap_or(t.support.rect),
                 centroid,
                 area: t.support.area,
                 in_group,
@@ -950,4 +956,17 @@ fn background(
         bg.sigma[c] = s;
     }
     Some(bg)
+}
+
+/// `rect` moved by `(dy, dx)` and clipped to the `height x width` frame; `None` when
+/// nothing of it is left inside.
+fn predicted_box(rect: &Rect, (dy, dx): (i64, i64), height: usize, width: usize) -> Option<Rect> {
+    let clip = |v: usize, d: i64, hi: usize| (v as i64 + d).clamp(0, hi as i64) as usize;
+    let r = Rect {
+        y0: clip(rect.y0, dy, height),
+        x0: clip(rect.x0, dx, width),
+        y1: clip(rect.y1, dy, height),
+        x1: clip(rect.x1, dx, width),
+    };
+    (r.y1 > r.y0 && r.x1 > r.x0).then_some(r)
 }

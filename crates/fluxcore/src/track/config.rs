@@ -32,6 +32,11 @@ pub struct TrackConfig {
     /// A group member whose watershed share is less than this fraction of its own area is
     /// occluded: not reported, its filter coasts.
     pub min_member_fraction: f32,
+    /// A group member whose visible part is less than this fraction of its template's area
+    /// is reported with its template's box at its predicted position rather than the box
+    /// of its visible part (a walker behind another shows only a head or a side, but is
+    /// there whole); 0 reports the visible part always, as the paper.
+    pub hidden_box_fraction: f32,
     /// A region no track claims joins a track instead of starting one when it is smaller
     /// than this fraction of the track's area and mostly inside its prediction (an object
     /// that fell apart into pieces).
@@ -121,6 +126,7 @@ impl Default for TrackConfig {
             initial_velocity_sigma: 2.0,
             cluster_analysis: true,
             min_member_fraction: 0.15,
+            hidden_box_fraction: 0.5,
             max_fragment_fraction: 0.35,
             fragment_age: 5,
             absorb_any_size: true,
@@ -153,6 +159,7 @@ impl TrackConfig {
         let unit = [
             ("min_support_overlap", self.min_support_overlap),
             ("min_member_fraction", self.min_member_fraction),
+            ("hidden_box_fraction", self.hidden_box_fraction),
             ("max_fragment_fraction", self.max_fragment_fraction),
             ("join_bridge_fraction", self.join_bridge_fraction),
         ];
@@ -287,6 +294,7 @@ impl TrackConfig {
             join_fragments: false,
             absorb_any_size: false,
             stationary: false,
+            hidden_box_fraction: 0.0,
             ..TrackConfig::default()
         }
     }

@@ -15,7 +15,11 @@ use crate::frame::Rect;
 pub struct TrackedObject {
     /// Persistent id (1-based).
     pub id: u64,
-    /// Bounding box of its pixels.
+    /// Bounding box of its pixels; for a member of a group that shows less than
+    /// [`TrackConfig::hidden_box_fraction`] of itself, its template's box at its predicted
+    /// position.
+    ///
+    /// [`TrackConfig::hidden_box_fraction`]: super::TrackConfig::hidden_box_fraction
     pub bbox: Rect,
     /// Centroid `(x, y)` of its pixels.
     pub centroid: (f64, f64),
