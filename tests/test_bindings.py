@@ -62,7 +62,7 @@ def test_exceptions_raise_catch_and_pickle() -> None:
 
 def test_segment_keywords_come_from_the_rust_config() -> None:
     defaults = fluxpy.Segmenter.default_config()
-    assert len(defaults) == 29
+    assert len(defaults) == 30
     assert list(defaults)[:4] == ["sigma", "ir_contrast", "ir_noise_contrast", "rgb_contrast"]
     assert defaults["split"] is True and defaults["fusion"] == "min"
     assert defaults["background_hold"] is False

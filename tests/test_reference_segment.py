@@ -422,8 +422,9 @@ def test_disk_structuring_element() -> None:
 @pytest.mark.parametrize("gap", [5, 9, 12, 15])
 @pytest.mark.parametrize("width", [1, 3, 5])
 def test_shape_split_two_disks_joined_by_a_bridge(gap: int, width: int) -> None:
+    # Algorithm 2 alone: the upright-parts check (our addition) would keep two disks whole.
     m = _two_disks(gap, width)
-    lab = rs.shape_split(m)
+    lab = rs.shape_split(m, min_part_aspect=0.0)
     assert lab.dtype == np.int32 and lab.shape == m.shape
     assert lab.max() == 2
     assert np.all(lab[~m] == 0)
@@ -461,20 +462,34 @@ def test_shape_split_rejects_a_small_part() -> None:
     m = _disk_mask(50, 70, 25, 25, 15)
     m[24:27, 40:50] = True
     m[21:30, 50:59] = True
-    assert rs.shape_split(m, min_part_area=1, min_part_fraction=0.0).max() == 2
+    assert rs.shape_split(m, min_part_area=1, min_part_fraction=0.0, min_part_aspect=0.0).max() == 2
     np.testing.assert_array_equal(rs.shape_split(m), m.astype(np.int32))
 
 
 def test_shape_split_validation_thresholds() -> None:
     m = _two_disks(9, 3)
     area = m.sum()
-    assert rs.shape_split(m, min_part_fraction=0.51).max() == 1
-    assert rs.shape_split(m, min_part_area=area).max() == 1
-    lab = rs.shape_split(m)
+    paper = {"min_part_aspect": 0.0}
+    assert rs.shape_split(m, min_part_fraction=0.51, **paper).max() == 1
+    assert rs.shape_split(m, min_part_area=area, **paper).max() == 1
+    lab = rs.shape_split(m, **paper)
     sep = int(np.count_nonzero(m & (lab == 0)))
     assert lab.max() == 2 and sep > 0
-    assert rs.shape_split(m, max_separator_fraction=sep / area).max() == 2
-    assert rs.shape_split(m, max_separator_fraction=(sep - 0.5) / area).max() == 1
+    assert rs.shape_split(m, max_separator_fraction=sep / area, **paper).max() == 2
+    assert rs.shape_split(m, max_separator_fraction=(sep - 0.5) / area, **paper).max() == 1
+
+
+def test_shape_split_keeps_the_pieces_of_a_vehicle_whole() -> None:
+    # Two 24 x 28 blocks (a van's cab and body) joined by a narrow neck: Algorithm 2 cuts
+    # them apart, but neither piece is upright as a person is, so the region is kept; two
+    # upright 12 x 36 bodies joined the same way are still cut.
+    yy, xx = _grid(60, 80)
+    neck = (np.abs(yy - 30) <= 1) & (xx >= 30) & (xx < 36)
+    van = ((yy >= 16) & (yy < 44) & (((xx >= 6) & (xx < 30)) | ((xx >= 36) & (xx < 60)))) | neck
+    assert rs.shape_split(van, min_part_aspect=0.0).max() == 2
+    np.testing.assert_array_equal(rs.shape_split(van), van.astype(np.int32))
+    pair = ((yy >= 12) & (yy < 48) & (((xx >= 18) & (xx < 30)) | ((xx >= 36) & (xx < 48)))) | neck
+    assert rs.shape_split(pair).max() == 2
 
 
 def test_shape_split_empty_and_single_marker() -> None:

@@ -117,12 +117,15 @@ def _bridge(c2: int, width: int = 1) -> np.ndarray:
 
 @pytest.mark.parametrize("c2", [60, 61, 62, 63, 64, 67, 71])
 def test_shape_split_matches_reference_on_bridges(c2: int) -> None:
+    # Two disks: Algorithm 2 cuts them, the upright-parts check (our addition) keeps them.
     region = _bridge(c2, width=3)
-    got = fluxpy.shape_split(region)
-    want = ref.shape_split(region)
+    got = fluxpy.shape_split(region, min_part_aspect=0.0)
+    want = ref.shape_split(region, min_part_aspect=0.0)
     assert got.dtype == np.uint32
     np.testing.assert_array_equal(got, want)
     assert got.max() == 2
+    np.testing.assert_array_equal(fluxpy.shape_split(region), ref.shape_split(region))
+    assert fluxpy.shape_split(region).max() == 1
 
 
 def test_shape_split_matches_reference_on_segmented_regions() -> None:
@@ -132,8 +135,8 @@ def test_shape_split_matches_reference_on_segmented_regions() -> None:
     for lab in labels:
         for i in range(1, int(lab.max()) + 1):
             region = lab == i
-            for r1, r2 in ((2, 1), (3, 2), (2, 3)):
-                kw = dict(se1_radius=r1, se2_radius=r2, min_part_area=20)
+            for r1, r2, aspect in ((2, 1, 1.5), (3, 2, 0.0), (2, 3, 1.0)):
+                kw = dict(se1_radius=r1, se2_radius=r2, min_part_area=20, min_part_aspect=aspect)
                 np.testing.assert_array_equal(
                     fluxpy.shape_split(region, **kw), ref.shape_split(region, **kw)
                 )

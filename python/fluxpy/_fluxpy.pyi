@@ -258,6 +258,7 @@ def shape_split(
     min_part_fraction: float | None = None,
     max_separator_fraction: float | None = None,
     max_column_overlap: float | None = None,
+    min_part_aspect: float | None = None,
 ) -> npt.NDArray[np.uint32]:
     """Shape-based split (Algorithm 2) of one region: uint32 part labels, 0 on separators."""
 

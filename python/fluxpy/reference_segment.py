@@ -585,6 +585,7 @@ def shape_split(
     min_part_fraction: float = 0.15,
     max_separator_fraction: float = 0.25,
     max_column_overlap: float = 0.5,
+    min_part_aspect: float = 1.5,
 ) -> np.ndarray:
     """Split one region at narrow necks by erosion markers and competitive dilation.
 
@@ -618,6 +619,10 @@ def shape_split(
     max_column_overlap : float
         Upright shape model: the largest overlap of two parts' column ranges, as a fraction
         of the narrower part's width (1 disables the check).
+    min_part_aspect : float
+        Upright parts: every part's row range is at least this many times its column
+        range, as standing people are and the pieces of a cut vehicle are not (0 disables
+        the check).
 
     Returns
     -------
@@ -692,4 +697,9 @@ def shape_split(
             narrower = min(cols[a][1] - cols[a][0], cols[b][1] - cols[b][0])
             if overlap > max_column_overlap * narrower:
                 return kept
+    for i in range(1, n_parts + 1):
+        ys, xs = np.nonzero(parts == i)
+        height, width = int(ys.max() - ys.min()) + 1, int(xs.max() - xs.min()) + 1
+        if height < min_part_aspect * width:
+            return kept
     return parts.astype(np.int32)

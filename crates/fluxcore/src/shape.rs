@@ -40,6 +40,11 @@ pub struct SplitConfig {
     /// person (at the waist, where the contour carved the hips) stacks the parts vertically.
     /// 1 disables the check.
     pub max_column_overlap: f32,
+    /// ValidateSplit, upright parts (our addition): every part is at least this many times
+    /// as tall as it is wide. A standing person is 2-4 times as tall as wide, while the
+    /// pieces of a car or van cut at a window or between cab and body are about as tall
+    /// as wide. 0 disables the check (the paper).
+    pub min_part_aspect: f32,
 }
 
 impl Default for SplitConfig {
@@ -52,6 +57,7 @@ impl Default for SplitConfig {
             min_part_fraction: 0.15,
             max_separator_fraction: 0.25,
             max_column_overlap: 0.5,
+            min_part_aspect: 1.5,
         }
     }
 }
@@ -95,6 +101,12 @@ impl SplitConfig {
                 self.max_column_overlap
             )));
         }
+        if !(self.min_part_aspect.is_finite() && (0.0..=100.0).contains(&self.min_part_aspect)) {
+            return Err(Error::Config(format!(
+                "min_part_aspect must be in [0, 100] (0 turns the check off), got {}",
+                self.min_part_aspect
+            )));
+        }
         Ok(())
     }
 }
@@ -127,6 +139,7 @@ pub struct SplitScratch {
     morph: MorphScratch,
     areas: Vec<usize>,
     cols: Vec<(usize, usize)>,
+    rows: Vec<(usize, usize)>,
     /// The two structuring elements and the radii they were built for.
     se1: (usize, Vec<(isize, isize)>),
     se2: (usize, Vec<(isize, isize)>),
@@ -355,17 +368,26 @@ fn validate_split(
     for &l in labels.iter() {
         s.areas[l as usize] += 1;
     }
-    // Column range of each part.
+    // Column and row range of each part.
     s.cols.clear();
     s.cols.resize(n_parts as usize + 1, (usize::MAX, 0));
+    s.rows.clear();
+    s.rows.resize(n_parts as usize + 1, (usize::MAX, 0));
     for (i, &l) in labels.iter().enumerate() {
         if l > 0 {
+            let (y, x) = (i / width, i % width);
             let c = &mut s.cols[l as usize];
-            let x = i % width;
             c.0 = c.0.min(x);
             c.1 = c.1.max(x + 1);
+            let r = &mut s.rows[l as usize];
+            r.0 = r.0.min(y);
+            r.1 = r.1.max(y + 1);
         }
     }
+    let upright = s.cols[1..].iter().zip(&s.rows[1..]).all(|(c, r)| {
+        let (w, h) = (c.1.saturating_sub(c.0), r.1.saturating_sub(r.0));
+        h as f32 >= cfg.min_part_aspect * w as f32
+    });
     let side_by_side = (1..=n_parts as usize).all(|a| {
         (a + 1..=n_parts as usize).all(|b| {
             let (ca, cb) = (s.cols[a], s.cols[b]);
@@ -377,6 +399,7 @@ fn validate_split(
     let area_f = area as f32;
     n_parts >= 2
         && side_by_side
+        && upright
         && s.areas[1..]
             .iter()
             .all(|&a| a >= cfg.min_part_area && a as f32 >= cfg.min_part_fraction * area_f)
@@ -404,6 +427,15 @@ mod tests {
         split_with(region, w, h, &SplitConfig::default())
     }
 
+    /// Algorithm 2 alone, without the upright-parts check.
+    fn split_any_shape(region: &[bool], w: usize, h: usize) -> (u32, Vec<u32>) {
+        let cfg = SplitConfig {
+            min_part_aspect: 0.0,
+            ..SplitConfig::default()
+        };
+        split_with(region, w, h, &cfg)
+    }
+
     #[test]
     fn two_disks_on_a_bridge_split_whatever_the_gap() {
         let (w, h) = (100, 60);
@@ -414,8 +446,10 @@ mod tests {
                     || (x - c2).hypot(y - 30.0) <= 14.0
                     || ((y - 30.0).abs() <= 1.0 && x > 20.0 && x < c2)
             });
-            let (n, labels) = split(&region, w, h);
+            let (n, labels) = split_any_shape(&region, w, h);
             assert_eq!(n, 2, "gap to {c2}");
+            // Neither disk is upright as a standing person is: kept whole by default.
+            assert_eq!(split(&region, w, h).0, 1, "gap to {c2}");
             // The two disk centres are in different parts; separators only on the bridge.
             assert_ne!(labels[30 * w + 20], labels[30 * w + c2 as usize]);
             for (i, (&l, &r)) in labels.iter().zip(&region).enumerate() {
@@ -463,9 +497,34 @@ mod tests {
         let loose = SplitConfig {
             min_part_area: 10,
             min_part_fraction: 0.01,
+            min_part_aspect: 0.0,
             ..SplitConfig::default()
         };
         assert_eq!(split_with(&region, w, h, &loose).0, 2);
+    }
+
+    #[test]
+    fn upright_bodies_are_cut_and_a_vehicle_is_not() {
+        let (w, h) = (80, 60);
+        let neck = |x: f32, y: f32| (y - 30.0).abs() <= 1.0 && (30.0..36.0).contains(&x);
+        // Two 12 x 36 bodies side by side on a narrow neck: two people.
+        let pair = shape(w, h, |x, y| {
+            (12.0..48.0).contains(&y) && ((18.0..30.0).contains(&x) || (36.0..48.0).contains(&x))
+                || neck(x, y)
+        });
+        assert_eq!(split(&pair, w, h).0, 2);
+        // A van's cab and body, each 24 x 28, on the same neck: one vehicle.
+        let van = shape(w, h, |x, y| {
+            (16.0..44.0).contains(&y) && ((6.0..30.0).contains(&x) || (36.0..60.0).contains(&x))
+                || neck(x, y)
+        });
+        assert_eq!(split_any_shape(&van, w, h).0, 2);
+        assert_eq!(split(&van, w, h).0, 1);
+        let flat = SplitConfig {
+            min_part_aspect: f32::NAN,
+            ..SplitConfig::default()
+        };
+        assert!(matches!(flat.validate(), Err(Error::Config(_))));
     }
 
     #[test]

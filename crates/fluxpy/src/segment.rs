@@ -412,7 +412,8 @@ pub fn levelset_step<'py>(
 /// Options left out (or None) take the defaults of `Segmenter`.
 #[pyfunction]
 #[pyo3(signature = (region, se1_radius=None, se2_radius=None, min_part_area=None,
-    min_part_fraction=None, max_separator_fraction=None, max_column_overlap=None))]
+    min_part_fraction=None, max_separator_fraction=None, max_column_overlap=None,
+    min_part_aspect=None))]
 #[allow(clippy::too_many_arguments)] // the Python keyword arguments
 pub fn shape_split<'py>(
     py: Python<'py>,
@@ -423,6 +424,7 @@ pub fn shape_split<'py>(
     min_part_fraction: Option<&Bound<'py, PyAny>>,
     max_separator_fraction: Option<&Bound<'py, PyAny>>,
     max_column_overlap: Option<&Bound<'py, PyAny>>,
+    min_part_aspect: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray2<u32>>> {
     // Asked for explicitly, the split runs whatever the default.
     let mut on = toml::Table::new();
@@ -436,6 +438,7 @@ pub fn shape_split<'py>(
             ("min_part_fraction", min_part_fraction),
             ("max_separator_fraction", max_separator_fraction),
             ("max_column_overlap", max_column_overlap),
+            ("min_part_aspect", min_part_aspect),
         ],
     )?;
     cfg.validate().map_err(from_core)?;

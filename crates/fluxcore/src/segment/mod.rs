@@ -55,6 +55,10 @@ impl SegmentConfig {
                 ir_hold_sigmas: 0.0,
                 ..StageConfig::default()
             },
+            split: SplitConfig {
+                min_part_aspect: 0.0,
+                ..SplitConfig::default()
+            },
             ..SegmentConfig::default()
         }
     }
