@@ -23,6 +23,14 @@
 //! person standing beside it must still shed them. Where the model learnt an object
 //! that then left (a ghost), the IR differs from it with the sign opposite to the object's,
 //! so the ghost is not held either.
+//!
+//! The model can still differ from the ground with the object's sign: where it learnt the
+//! dark halo around a warm object, the ground, back at its level, is warmer than the model;
+//! where it learnt an object before the object was found, the object's pixels are. Held
+//! there, the blob trailing the object keeps an island that would become a track of its
+//! own. So a region of the evolved mask that touches no object of the last frame
+//! ([`IrBackground::unconfirmed`]) is kept only where the contour without the hold finds
+//! something too (the segmenter evolves it again for such a blob).
 
 use crate::frame::{FrameView, Rect};
 
