@@ -453,4 +453,22 @@ impl Rect {
             x1: (self.x1 + by).min(width),
         }
     }
+
+    /// The rectangle moved by `(dy, dx)` and clipped to a `height x width` image; `None`
+    /// when nothing of it is left inside.
+    pub fn shifted_clipped(
+        &self,
+        (dy, dx): (i64, i64),
+        height: usize,
+        width: usize,
+    ) -> Option<Self> {
+        let clip = |v: usize, d: i64, hi: usize| (v as i64 + d).clamp(0, hi as i64) as usize;
+        let r = Rect {
+            y0: clip(self.y0, dy, height),
+            x0: clip(self.x0, dx, width),
+            y1: clip(self.y1, dy, height),
+            x1: clip(self.x1, dx, width),
+        };
+        (r.y1 > r.y0 && r.x1 > r.x0).then_some(r)
+    }
 }

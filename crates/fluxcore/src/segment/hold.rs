@@ -74,8 +74,6 @@ pub(crate) struct HoldScratch {
     means: Vec<f32>,
     /// The blob's kept means, for the quantile.
     values: Vec<f32>,
-    /// Per region of the evolved mask: its pixels on an object of the last frame.
-    on_objects: Vec<usize>,
 }
 
 impl IrBackground<'_> {
@@ -175,9 +173,7 @@ impl IrBackground<'_> {
             }
         }
     }
-}
 
-impl IrBackground<'_> {
     /// Marks in `unconfirmed` (indexed by region label; 0 unused) the regions of the
     /// evolved mask (`regions`, row-major over `rect`) that touch no object of the last
     /// frame: with the hold on they are new, and are kept only where the contour without
@@ -187,25 +183,17 @@ impl IrBackground<'_> {
         rect: Rect,
         regions: &[u32],
         n_regions: usize,
-        s: &mut HoldScratch,
         unconfirmed: &mut Vec<bool>,
     ) {
-        s.on_objects.clear();
-        s.on_objects.resize(n_regions + 1, 0);
+        unconfirmed.clear();
+        unconfirmed.resize(n_regions + 1, true);
+        unconfirmed[0] = false;
         let (rw, w) = (rect.width().max(1), self.width);
         for (k, &l) in regions.iter().enumerate() {
-            if l == 0 {
-                continue;
-            }
             let (y, x) = (rect.y0 + k / rw, rect.x0 + k % rw);
-            if self.ids.get(y * w + x).is_some_and(|&id| id != 0) {
-                s.on_objects[l as usize] += 1;
+            if l != 0 && self.ids.get(y * w + x).is_some_and(|&id| id != 0) {
+                unconfirmed[l as usize] = false;
             }
-        }
-        unconfirmed.clear();
-        unconfirmed.extend(s.on_objects.iter().map(|&n| n == 0));
-        if let Some(first) = unconfirmed.first_mut() {
-            *first = false;
         }
     }
 }
@@ -358,13 +346,7 @@ mod tests {
             0, 0, 0, 0, 0, 0,
         ];
         let mut unconfirmed = Vec::new();
-        bg.unconfirmed(
-            rect,
-            &regions,
-            2,
-            &mut HoldScratch::default(),
-            &mut unconfirmed,
-        );
+        bg.unconfirmed(rect, &regions, 2, &mut unconfirmed);
         assert_eq!(unconfirmed, [false, false, true]);
     }
 }

@@ -290,28 +290,22 @@ impl BlobJob {
     }
 
     /// Marks in `unconfirmed` the regions of the evolved mask (`sub`) that the IR hold
-    /// `held_by` alone made: those that touch no object of the last frame and where the
+    /// `ir_hold` alone made: those that touch no object of the last frame and where the
     /// contour evolved again without the hold keeps fewer than `min_area` pixels. The
     /// second evolution runs only for a blob that has such a region.
     fn confirm_held_regions(
         &mut self,
-        held_by: Option<IrBackground<'_>>,
+        ir_hold: Option<IrBackground<'_>>,
         ctx: &FrameCtx<'_, '_, '_>,
         n_sub: usize,
         min_area: usize,
     ) {
-        let Some(bg) = held_by else {
+        let Some(bg) = ir_hold else {
             self.unconfirmed.clear();
             self.unconfirmed.resize(n_sub + 1, false);
             return;
         };
-        bg.unconfirmed(
-            self.rect,
-            &self.sub,
-            n_sub,
-            &mut self.hold,
-            &mut self.unconfirmed,
-        );
+        bg.unconfirmed(self.rect, &self.sub, n_sub, &mut self.unconfirmed);
         if !(1..=n_sub).any(|j| self.unconfirmed[j] && self.areas[j] >= min_area) {
             return;
         }
@@ -356,8 +350,11 @@ impl BlobJob {
         self.splits = 0;
         self.warm = false;
         self.fallback = false;
-        let mut held_by = None;
-        if ctx.cfg.stage.active_contours {
+        let stage = &ctx.cfg.stage;
+        let ir_hold = ctx
+            .ir_hold
+            .filter(|_| stage.active_contours && stage.ir_hold_sigmas > 0.0);
+        if stage.active_contours {
             let core = self.warm_start(ctx);
             self.g.resize(n, 0.0);
             ctx.edges
@@ -367,7 +364,6 @@ impl BlobJob {
                 (Some(hold), Some(rgb)) if ctx.cfg.stage.background_hold => Some((hold, rgb)),
                 _ => None,
             };
-            let ir_hold = ctx.ir_hold.filter(|_| ctx.cfg.stage.ir_hold_sigmas > 0.0);
             let speed = if colour.is_some() || ir_hold.is_some() {
                 self.speed.clear();
                 self.speed.extend_from_slice(&self.g);
@@ -375,7 +371,6 @@ impl BlobJob {
                     hold.stop(rgb, r, ctx.width, &mut self.speed);
                 }
                 if let Some(bg) = ir_hold {
-                    held_by = Some(bg);
                     let sigmas = ctx.cfg.stage.ir_hold_sigmas;
                     bg.stop(
                         ctx.ir,
@@ -443,7 +438,7 @@ impl BlobJob {
             self.areas[l as usize] += 1;
         }
         let min_area = ctx.cfg.stage.min_area.max(1);
-        self.confirm_held_regions(held_by, ctx, n_sub as usize, min_area);
+        self.confirm_held_regions(ir_hold, ctx, n_sub as usize, min_area);
         self.local.clear();
         self.local.resize(n, 0);
         self.parts.resize(n, 0);

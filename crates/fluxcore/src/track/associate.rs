@@ -423,7 +423,7 @@ impl ObjectTracker {
             let hidden_box = (in_group
                 && !first
                 && (t.support.area as f32) < c.hidden_box_fraction * t.template.area as f32)
-                .then(|| predicted_box(&t.template.rect, t.shift(), height, width))
+                .then(|| t.template.rect.shifted_clipped(t.shift(), height, width))
                 .flatten();
             if !first {
                 let sigma = if in_group {
@@ -956,17 +956,4 @@ fn background(
         bg.sigma[c] = s;
     }
     Some(bg)
-}
-
-/// `rect` moved by `(dy, dx)` and clipped to the `height x width` frame; `None` when
-/// nothing of it is left inside.
-fn predicted_box(rect: &Rect, (dy, dx): (i64, i64), height: usize, width: usize) -> Option<Rect> {
-    let clip = |v: usize, d: i64, hi: usize| (v as i64 + d).clamp(0, hi as i64) as usize;
-    let r = Rect {
-        y0: clip(rect.y0, dy, height),
-        x0: clip(rect.x0, dx, width),
-        y1: clip(rect.y1, dy, height),
-        x1: clip(rect.x1, dx, width),
-    };
-    (r.y1 > r.y0 && r.x1 > r.x0).then_some(r)
 }
