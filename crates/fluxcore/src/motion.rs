@@ -14,6 +14,10 @@
 //!
 //! The background is a running mean of the colour frames, updated (at rate
 //! `background_rate`) only outside the fused mask, so moving objects do not enter it.
+//! Where it is not known yet (where either detector sees motion in the first frame, until
+//! the pixel is seen still), the nearest known background of the row, within the visible
+//! detector's window span, stands in for it: an object in view from the start is found
+//! from the start, a shadow in view from the start is still told by its colour.
 
 use std::collections::VecDeque;
 
@@ -83,11 +87,12 @@ pub struct MotionConfig {
     /// Rate of the running-mean colour background (per frame).
     pub background_rate: f32,
     /// A visible change that looks like light still joins `FGM` where the IR differs from
-    /// its own running-mean background: where the mean of `IR - background` over the 5x5
-    /// pixels around it is beyond this many of its noise sigmas (the IR noise over 5).
-    /// Only darkening changes are judged (every channel below 0.9 of the background):
-    /// dark clothes on a light ground darken it as a shadow does, and a shadow leaves the
-    /// IR as it was. 0 turns the test off.
+    /// its own running-mean background: where the mean of `IR - background` over the
+    /// darkened pixels of the 7x7 window around it (at least 9) is beyond this many of its
+    /// noise sigmas (the IR noise over the square root of their number). Only darkening
+    /// changes are judged (every channel below 0.9 of the background): dark clothes on a
+    /// light ground darken it as a shadow does, and a shadow leaves the IR as it was. 0
+    /// turns the test off.
     pub ir_agreement_sigmas: f32,
 }
 
@@ -180,6 +185,12 @@ pub struct ColorMotion {
     /// when they are not in standard layout (kept between frames, so no allocation then).
     ir_rows: Vec<bool>,
     seen_rows: Vec<bool>,
+    /// The pixels of this frame whose visible change looks like a shadow's (darker, as
+    /// light makes it), `H x W` row-major: the IR agreement judges them together.
+    darkened: Vec<bool>,
+    /// The IR background at the darkened pixels (where it is not known yet, that of the
+    /// nearest known pixels of the row).
+    ir_reference: Vec<f32>,
     morph: MorphScratch,
     /// `T` and noise of the visible detector's latest result.
     stats: (f32, f32),
@@ -225,6 +236,8 @@ impl ColorMotion {
             fused: Array2::from_elem((0, 0), false),
             ir_rows: Vec::new(),
             seen_rows: Vec::new(),
+            darkened: Vec::new(),
+            ir_reference: Vec::new(),
             morph: MorphScratch::default(),
             stats: (0.0, 0.0),
             frames: 0,
@@ -465,15 +478,6 @@ impl ColorMotion {
         let s = self.cfg.rgb_scale;
         let seen_width = self.rgb_mask.dim().1;
         let ir = row_major(ir_mask, &mut self.ir_rows);
-        let agreement = ir_t.as_ref().map(|f| IrAgreement {
-            frame: f.frame,
-            background: &self.ir_background,
-            known: (self.known.len() == h * w).then_some(&self.known[..]),
-            ir_mask: ir,
-            sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
-            width: w,
-            height: h,
-        });
         let seen_all = row_major(self.rgb_mask.view(), &mut self.seen_rows);
         let background = &self.background;
         let (coverage, roi) = (self.coverage.as_deref(), self.roi.as_deref());
@@ -482,16 +486,43 @@ impl ColorMotion {
             coverage.is_none_or(|c| c.get(i) == Some(&true))
                 && roi.is_none_or(|r| r.get(i) == Some(&true))
         };
+        let judged = agree && ir_t.is_some();
+        // An object's visible blob spreads about half the detector's windows beyond it:
+        // known ground within their span is beside the object, farther ground may be another
+        // part of the scene (or lie beyond a wide light change such as a cloud's shadow).
+        let reach = (self.flux.n_as + self.flux.n_ds) * s;
+        if self.known.len() != h * w {
+            // The first frame's background is unknown wherever either sensor sees motion.
+            self.known.clear();
+            self.known.extend((0..h * w).map(|i| {
+                let (y, x) = (i / w, i % w);
+                let seen = seen_all.get((y / s) * seen_width + x / s) == Some(&true);
+                ir.get(i) != Some(&true) && !(seen && source != MotionSource::Ir)
+            }));
+        }
+        let known = &self.known;
+        if self.darkened.len() != h * w {
+            self.darkened.clear();
+            self.darkened.resize(h * w, false);
+            self.ir_reference.clear();
+            self.ir_reference.resize(h * w, 0.0);
+        }
         let mut added = 0usize;
+        let mut any_darkened = false;
         if let Some(fused) = self.fused.as_slice_mut() {
-            added = dispatch!(&rgb_t, a => {
+            let darkened = &mut self.darkened;
+            let ir_reference = &mut self.ir_reference;
+            let ir_background = &self.ir_background;
+            (added, any_darkened) = dispatch!(&rgb_t, a => {
                 let a = contiguous(a);
                 fused
                     .par_chunks_mut(w)
-                    .zip(background.par_chunks(w))
+                    .zip(darkened.par_chunks_mut(w).zip(ir_reference.par_chunks_mut(w)))
+                    .zip(background.par_chunks(w).zip(known.par_chunks(w)))
                     .enumerate()
-                    .map(|(y, (row, bg))| {
+                    .map(|(y, ((row, (dark, ir_ref)), (bg, known)))| {
                         let mut added = 0usize;
+                        dark.fill(false);
                         let ir = ir.get(y * w..(y + 1) * w).unwrap_or(&[]);
                         let seen = seen_all
                             .get((y / s) * seen_width..(y / s + 1) * seen_width)
@@ -499,12 +530,18 @@ impl ColorMotion {
                         if source != MotionSource::Rgb && row.len() == ir.len() {
                             row.copy_from_slice(ir);
                             if source == MotionSource::Ir || !seen.contains(&true) {
-                                return 0;
+                                return (0, false);
                             }
                         }
+                        let mut any_dark = false;
+                        let mut ground = RowGround::new(known);
+                        let ir_bg = ir_background.get(y * w..(y + 1) * w).unwrap_or(&[]);
                         // Only the blocks the visible detector flagged need the light test.
-                        let blocks = row.chunks_mut(s).zip(ir.chunks(s)).zip(seen);
-                        for (bx, ((out, ir), &seen)) in blocks.enumerate() {
+                        let blocks = row.chunks_mut(s).zip(dark.chunks_mut(s));
+                        let blocks = blocks.zip(ir_ref.chunks_mut(s)).zip(ir.chunks(s));
+                        for (bx, ((((out, dark), ir_ref), ir), &seen)) in
+                            blocks.zip(seen).enumerate()
+                        {
                             if !seen {
                                 if source == MotionSource::Rgb {
                                     out.fill(false);
@@ -512,13 +549,38 @@ impl ColorMotion {
                                 }
                                 continue;
                             }
-                            for (k, (o, &i)) in out.iter_mut().zip(ir).enumerate() {
+                            let cells = out.iter_mut().zip(dark.iter_mut()).zip(ir_ref.iter_mut());
+                            for (k, (((o, d), ir_r), &i)) in cells.zip(ir).enumerate() {
                                 let x = bx * s + k;
                                 let now = a.at(y, x);
-                                let visible = allowed(y * w + x)
-                                    && (!light.is_light(now, bg[x])
-                                        || (darker(now, bg[x])
-                                            && agreement.as_ref().is_some_and(|g| g.differs(y, x))));
+                                let ok = allowed(y * w + x);
+                                // Where the ground behind is not known yet (objects in
+                                // view at the start), the nearest known ground of the row
+                                // stands in for it; without any, nothing is judged an object.
+                                let (reference, ir_reference) = match known.get(x) {
+                                    Some(true) => (Some(bg[x]), ir_bg.get(x).copied()),
+                                    _ => {
+                                        let (l, r) = ground.near(x);
+                                        let near = (
+                                            l.filter(|&l| x - l <= reach),
+                                            r.filter(|&r| r - x <= reach),
+                                        );
+                                        let mean3 = |l: [f32; 3], r: [f32; 3]| {
+                                            [0, 1, 2].map(|c| 0.5 * (l[c] + r[c]))
+                                        };
+                                        let mean = |l: f32, r: f32| 0.5 * (l + r);
+                                        (mean_of(bg, near, mean3), mean_of(ir_bg, near, mean))
+                                    }
+                                };
+                                let light = reference.is_none_or(|r| light.is_light(now, r));
+                                *d = ok
+                                    && light
+                                    && judged
+                                    && ir_reference.is_some()
+                                    && reference.is_some_and(|r| darker(now, r));
+                                *ir_r = ir_reference.unwrap_or(0.0);
+                                any_dark |= *d;
+                                let visible = ok && !light;
                                 *o = match source {
                                     MotionSource::Ir => i,
                                     MotionSource::Rgb => visible,
@@ -527,10 +589,38 @@ impl ColorMotion {
                                 added += usize::from(*o != i);
                             }
                         }
-                        added
+                        (added, any_dark)
                     })
-                    .sum()
+                    .reduce(|| (0, false), |p, q| (p.0 + q.0, p.1 || q.1))
             });
+        }
+        let agreement = ir_t.as_ref().map(|f| IrAgreement {
+            frame: f.frame,
+            background: &self.ir_reference,
+            ir_mask: ir,
+            darkened: &self.darkened,
+            sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
+            width: w,
+            height: h,
+        });
+        if let (true, Some(g), Some(fused)) = (any_darkened, &agreement, self.fused.as_slice_mut())
+        {
+            let darkened = &self.darkened;
+            added += fused
+                .par_chunks_mut(w)
+                .zip(darkened.par_chunks(w))
+                .enumerate()
+                .map(|(y, (row, dark))| {
+                    let mut added = 0usize;
+                    for (x, (o, &d)) in row.iter_mut().zip(dark).enumerate() {
+                        if d && !*o && g.differs(y, x) {
+                            *o = true;
+                            added += 1;
+                        }
+                    }
+                    added
+                })
+                .sum::<usize>();
         }
         // Both masks were post-processed already; a union that differs from the IR mask
         // only needs its holes and specks removed.
@@ -548,10 +638,6 @@ impl ColorMotion {
         }
         let rate = self.cfg.background_rate;
         let fused = &self.fused;
-        if self.known.len() != h * w {
-            self.known.clear();
-            self.known.extend(fused.iter().map(|&m| !m));
-        }
         let phase = self.frames % BACKGROUND_ROWS;
         self.frames += 1;
         if let (Some(f), Some(moving), Some(known)) = (
@@ -579,26 +665,81 @@ pub struct IrFrame<'a> {
     pub noise_sigma: f32,
 }
 
+/// The known pixels nearest to a pixel in its row, left and right, for pixels visited left
+/// to right (each row read about twice).
+struct RowGround<'r> {
+    known: &'r [bool],
+    /// The last known pixel left of the pixels visited so far, and where the scan for it
+    /// stands.
+    left: Option<usize>,
+    scanned: usize,
+    /// The first known pixel at or right of the last pixel asked for (the row's length
+    /// when there is none); `None` before the first question.
+    right: Option<usize>,
+}
+
+impl<'r> RowGround<'r> {
+    fn new(known: &'r [bool]) -> Self {
+        RowGround {
+            known,
+            left: None,
+            scanned: 0,
+            right: None,
+        }
+    }
+
+    /// The nearest known pixels left and right of `x`, if any.
+    fn near(&mut self, x: usize) -> (Option<usize>, Option<usize>) {
+        let is_known = |i: usize| self.known.get(i) == Some(&true);
+        while self.scanned < x {
+            if is_known(self.scanned) {
+                self.left = Some(self.scanned);
+            }
+            self.scanned += 1;
+        }
+        let n = self.known.len();
+        if self.right.is_none_or(|r| r < x) {
+            self.right = Some((x..n).find(|&i| is_known(i)).unwrap_or(n));
+        }
+        (self.left, self.right.filter(|&r| r < n))
+    }
+}
+
+/// The mean of a row's values at two pixels, or the one that exists.
+fn mean_of<T: Copy>(
+    row: &[T],
+    (a, b): (Option<usize>, Option<usize>),
+    mean: impl Fn(T, T) -> T,
+) -> Option<T> {
+    match (a.and_then(|i| row.get(i)), b.and_then(|i| row.get(i))) {
+        (Some(&l), Some(&r)) => Some(mean(l, r)),
+        (one, other) => one.or(other).copied(),
+    }
+}
+
 /// Whether every channel of `now` is darker than the background's (a shadow's change).
 fn darker(now: [f32; 3], bg: [f32; 3]) -> bool {
     now.iter().zip(bg).all(|(&n, b)| n + 1.0 < 0.9 * (b + 1.0))
 }
 
-/// Half the window of the IR agreement: 5x5 pixels.
-const AGREEMENT_RADIUS: usize = 2;
-/// Fewest known background pixels in the window for a verdict.
+/// Half the window of the IR agreement: 7x7 pixels.
+const AGREEMENT_RADIUS: usize = 3;
+/// Fewest darkened pixels in the window for a verdict.
 const AGREEMENT_MIN_PIXELS: usize = 9;
 
-/// Whether the IR around a pixel differs from the IR background (the noise of a mean of
-/// `n` pixels being `sigma / sqrt(n)`).
+/// Whether the IR at the darkened pixels around a pixel differs from the IR background
+/// (the noise of a mean of `n` pixels being `sigma / sqrt(n)`). Only the darkened pixels
+/// are sampled: a leg two pixels wide is most of its darkened neighbours but a small part
+/// of its window, whose ground would dilute the leg's contrast.
 struct IrAgreement<'f, 'b> {
     frame: FrameView<'f>,
+    /// The IR background at the darkened pixels.
     background: &'b [f32],
-    /// `None` before the first frame was fused: every pixel then counts.
-    known: Option<&'b [bool]>,
     /// The IR motion mask, row-major: its pixels are left out of the windows (next to a
     /// warm object that IR sees move, a shadow would borrow the object's contrast).
     ir_mask: &'b [bool],
+    /// The pixels whose visible change looks like a shadow's, row-major.
+    darkened: &'b [bool],
     /// [`MotionConfig::ir_agreement_sigmas`] times the frame's noise sigma.
     sigmas: f32,
     width: usize,
@@ -614,9 +755,9 @@ impl IrAgreement<'_, '_> {
         for yy in y0..y1 {
             for xx in x0..x1 {
                 let i = yy * self.width + xx;
-                let known = self.known.is_none_or(|k| k.get(i) == Some(&true))
-                    && self.ir_mask.get(i) == Some(&false);
-                if let (true, Some(&b)) = (known, self.background.get(i)) {
+                let sampled =
+                    self.ir_mask.get(i) == Some(&false) && self.darkened.get(i) == Some(&true);
+                if let (true, Some(&b)) = (sampled, self.background.get(i)) {
                     sum += self.frame.value(yy, xx) - b;
                     n += 1;
                 }

@@ -197,3 +197,61 @@ fn rgb_motion_without_colour_frames_is_an_error() {
     let err = p.update(FrameView::U8(ir.view()), None).unwrap_err();
     assert!(err.to_string().contains("rgb"), "{err}");
 }
+
+/// Fraction of the (frame, object) boxes of frames `frames` whose object is found
+/// ([`objects_found`]'s measure).
+fn objects_found_in(
+    s: &fluxsynth::Scene,
+    masks: &[Array2<bool>],
+    frames: std::ops::Range<usize>,
+) -> f64 {
+    let boxes: Vec<_> = s
+        .boxes
+        .iter()
+        .filter(|b| frames.contains(&b.frame))
+        .collect();
+    let found = boxes
+        .iter()
+        .filter(|b| {
+            let labels = s.labels.index_axis(Axis(0), b.frame);
+            let (mut hit, mut all) = (0usize, 0usize);
+            for (l, &v) in labels.iter().zip(masks[b.frame].iter()) {
+                if *l == b.id {
+                    all += 1;
+                    hit += usize::from(v);
+                }
+            }
+            all > 0 && hit * 5 >= all
+        })
+        .count();
+    found as f64 / boxes.len() as f64
+}
+
+#[test]
+fn people_in_view_from_the_first_frame_are_found_from_the_first_frames() {
+    // The camouflaged walker has no IR contrast and stands in view at frame 0: before the
+    // visible background has seen the ground behind it, the ground beside it stands in.
+    let (s, fused) = motion_masks(SceneName::Camouflage, MotionSource::Fused);
+    let early = objects_found_in(&s, &fused, 0..8);
+    assert!(early > 0.95, "objects found in frames 0-7: {early:.3}");
+    // The shadows in view from the start still stay out.
+    let (s, ir_only) = motion_masks(SceneName::Shadows, MotionSource::Ir);
+    let (_, fused) = motion_masks(SceneName::Shadows, MotionSource::Fused);
+    let early_shadow = |m: &[Array2<bool>]| {
+        let (mut hit, mut all) = (0usize, 0usize);
+        for (t, m) in m.iter().enumerate().take(8) {
+            for (c, &v) in s.cdnet.index_axis(Axis(0), t).iter().zip(m.iter()) {
+                if *c == CDNET_SHADOW || *c == fluxsynth::CDNET_BACKGROUND {
+                    all += 1;
+                    hit += usize::from(v);
+                }
+            }
+        }
+        hit as f64 / all as f64
+    };
+    let (sh_ir, sh_fused) = (early_shadow(&ir_only), early_shadow(&fused));
+    assert!(
+        sh_fused < sh_ir + 0.005,
+        "shadow and background pixels marked in frames 0-7: IR {sh_ir:.4}, fused {sh_fused:.4}"
+    );
+}
