@@ -175,11 +175,15 @@ def tracked_frames(sc: synth.SynthScene, n: int, **kw) -> list:
 
 def test_the_ir_hold_keeps_people_whose_ir_edges_drown_in_noise() -> None:
     # The noisy scene's heads and legs differ from the IR background, though their edges
-    # are lost in the noise: held there, the contours stop on them.
+    # are lost in the noise: held there, the contours stop on them. The motion mask's IR
+    # agreement is off in both, so that it misses the dark legs, as a detector without it
+    # does: what the hold recovers is then the hold's alone.
     sc = scene("noisy", n_frames=60)
+    no_agreement = {"ir_agreement_sigmas": 0.0}
     found = {
         k: regions_matching_people(
-            tracked_frames(sc, 60, segment={"stage": {"ir_hold_sigmas": k}}), sc
+            tracked_frames(sc, 60, motion=no_agreement, segment={"stage": {"ir_hold_sigmas": k}}),
+            sc,
         )
         for k in (0.0, 3.0)
     }
@@ -222,9 +226,10 @@ def test_the_background_hold_keeps_people_whose_ir_edges_drown_in_noise() -> Non
     sc = scene("noisy", n_frames=60)
     found = {}
     for hold in (False, True):
-        # The IR hold off in both: this is the colour background's own effect.
+        # The IR hold and the motion mask's IR agreement off in both: this is the colour
+        # background's own effect where the motion mask misses the dark legs.
         stage = {"background_hold": hold, "ir_hold_sigmas": 0.0}
-        tracker = fluxpy.Tracker(segment={"stage": stage})
+        tracker = fluxpy.Tracker(motion={"ir_agreement_sigmas": 0.0}, segment={"stage": stage})
         frames = [r for t in range(60) if (r := tracker.update(sc.ir[t], sc.rgb[t]))]
         frames += tracker.finish().frames
         found[hold] = regions_matching_people(frames, sc)
