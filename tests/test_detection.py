@@ -118,6 +118,18 @@ def test_visible_motion_finds_the_people_ir_misses() -> None:
     assert s_fused["mota"] > s_paper["mota"] + 0.5, (s_fused, s_paper)
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_people_on_a_noisy_ir_sensor_are_tracked(seed: int) -> None:
+    # IR noise of sigma 8 hides the walkers from the IR flux: the colour frames find them,
+    # the IR agreement keeps their dark trousers, the ground beside them stands in where
+    # the background has not been seen (they are in view at frame 0), and the visible
+    # outline's one-pixel margin lets the contours stop on it (issue targets: 0.95).
+    sc = scene("noisy", seed=seed)
+    _, res = fluxpy.track_video(sc.ir, sc.rgb)
+    s = scores(res, sc)
+    assert s["mota"] >= 0.95 and s["idf1"] >= 0.95 and s["num_switches"] == 0, s
+
+
 def test_shadows_stay_out_of_the_fused_motion_mask() -> None:
     sc = scene("shadows")
     fused, res = fluxpy.track_video(sc.ir, sc.rgb)

@@ -9,8 +9,10 @@
 //! change there is one that light alone makes: compared with a slow per-pixel background,
 //! every channel is scaled by a similar factor (darker in a shadow, whose sky-lit blue
 //! darkens a little less than red, or under a cloud; brighter when the sun comes back). An
-//! object in grey on grey is taken for light too; IR is what finds it. The fused mask is
-//! then post-processed like the IR one.
+//! object in grey on grey is taken for light too; IR is what finds it. The visible part of
+//! the union, specks aside, is grown by a pixel (judged pixel by pixel it outlines objects
+//! exactly, and a contour needs an outside to start from), and the fused mask is then
+//! post-processed like the IR one.
 //!
 //! The background is a running mean of the colour frames, updated (at rate
 //! `background_rate`) only outside the fused mask, so moving objects do not enter it.
@@ -29,7 +31,7 @@ use crate::dispatch;
 use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrame, FluxTensor, Threshold};
 use crate::frame::{ColorView, FrameView, Pixel, PixelType, Rect};
-use crate::morphology::{postprocess_mask, MorphScratch};
+use crate::morphology::{dilate_square, postprocess_mask, remove_small_regions, MorphScratch};
 
 /// Which sensors the motion mask `FGM` comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -191,6 +193,8 @@ pub struct ColorMotion {
     /// The IR background at the darkened pixels (where it is not known yet, that of the
     /// nearest known pixels of the row).
     ir_reference: Vec<f32>,
+    /// The visible part of the fused mask, grown by [`VISIBLE_MARGIN`].
+    visible: Array2<bool>,
     morph: MorphScratch,
     /// `T` and noise of the visible detector's latest result.
     stats: (f32, f32),
@@ -202,6 +206,9 @@ pub struct ColorMotion {
     /// The region of interest, `H x W` row-major ([`set_roi`](ColorMotion::set_roi)).
     roi: Option<Vec<bool>>,
 }
+
+/// Pixels added around the visible part of the fused mask.
+const VISIBLE_MARGIN: usize = 1;
 
 /// The background is updated on one row in this many per frame (the rows take turns),
 /// at this many times the rate: it changes slowly, and this is the costliest pass.
@@ -238,6 +245,7 @@ impl ColorMotion {
             seen_rows: Vec::new(),
             darkened: Vec::new(),
             ir_reference: Vec::new(),
+            visible: Array2::from_elem((0, 0), false),
             morph: MorphScratch::default(),
             stats: (0.0, 0.0),
             frames: 0,
@@ -625,6 +633,24 @@ impl ColorMotion {
         // Both masks were post-processed already; a union that differs from the IR mask
         // only needs its holes and specks removed.
         if added > 0 {
+            // The visible pixels are judged one by one, so they outline an object exactly,
+            // where the IR flux's windows leave a margin: a pixel more around them gives the
+            // contour an outside to start from, and so an edge to stop on.
+            if self.visible.dim() != (h, w) {
+                self.visible = Array2::from_elem((h, w), false);
+            }
+            let only_visible = source == MotionSource::Rgb;
+            self.visible
+                .iter_mut()
+                .zip(self.fused.iter().zip(ir))
+                .for_each(|(v, (&f, &i))| *v = f && (only_visible || !i));
+            // Specks are not grown: a margin would carry them past `min_area`.
+            remove_small_regions(self.visible.view_mut(), self.flux.min_area, &mut self.morph);
+            dilate_square(self.visible.view_mut(), VISIBLE_MARGIN, &mut self.morph);
+            self.fused
+                .iter_mut()
+                .zip(self.visible.iter())
+                .for_each(|(f, &v)| *f |= v);
             postprocess_mask(
                 self.fused.view_mut(),
                 0,
