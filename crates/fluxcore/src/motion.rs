@@ -23,7 +23,7 @@
 
 use std::collections::VecDeque;
 
-use ndarray::{Array2, ArrayView2, ArrayView3};
+use ndarray::{s, Array2, ArrayView2, ArrayView3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -195,6 +195,9 @@ pub struct ColorMotion {
     ir_reference: Vec<f32>,
     /// The visible part of the fused mask, grown by [`VISIBLE_MARGIN`].
     visible: Array2<bool>,
+    /// The IR agreement's summed-area tables ([`agreement_tables`]).
+    agreement_sum: Vec<f64>,
+    agreement_count: Vec<u32>,
     morph: MorphScratch,
     /// `T` and noise of the visible detector's latest result.
     stats: (f32, f32),
@@ -246,6 +249,8 @@ impl ColorMotion {
             darkened: Vec::new(),
             ir_reference: Vec::new(),
             visible: Array2::from_elem((0, 0), false),
+            agreement_sum: Vec::new(),
+            agreement_count: Vec::new(),
             morph: MorphScratch::default(),
             stats: (0.0, 0.0),
             frames: 0,
@@ -602,17 +607,22 @@ impl ColorMotion {
                     .reduce(|| (0, false), |p, q| (p.0 + q.0, p.1 || q.1))
             });
         }
-        let agreement = ir_t.as_ref().map(|f| IrAgreement {
-            frame: f.frame,
-            background: &self.ir_reference,
-            ir_mask: ir,
-            darkened: &self.darkened,
-            sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
-            width: w,
-            height: h,
-        });
-        if let (true, Some(g), Some(fused)) = (any_darkened, &agreement, self.fused.as_slice_mut())
-        {
+        let agreement = match (&ir_t, any_darkened) {
+            (Some(f), true) => {
+                let tables = (&mut self.agreement_sum, &mut self.agreement_count);
+                let sampled = (&self.darkened[..], ir, &self.ir_reference[..]);
+                agreement_tables(f.frame, sampled, w, h, tables);
+                Some(IrAgreement {
+                    sum: &self.agreement_sum,
+                    count: &self.agreement_count,
+                    sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
+                    width: w,
+                    height: h,
+                })
+            }
+            _ => None,
+        };
+        if let (Some(g), Some(fused)) = (&agreement, self.fused.as_slice_mut()) {
             let darkened = &self.darkened;
             added += fused
                 .par_chunks_mut(w)
@@ -636,21 +646,47 @@ impl ColorMotion {
             // The visible pixels are judged one by one, so they outline an object exactly,
             // where the IR flux's windows leave a margin: a pixel more around them gives the
             // contour an outside to start from, and so an edge to stop on.
-            if self.visible.dim() != (h, w) {
-                self.visible = Array2::from_elem((h, w), false);
-            }
             let only_visible = source == MotionSource::Rgb;
-            self.visible
-                .iter_mut()
-                .zip(self.fused.iter().zip(ir))
-                .for_each(|(v, (&f, &i))| *v = f && (only_visible || !i));
-            // Specks are not grown: a margin would carry them past `min_area`.
-            remove_small_regions(self.visible.view_mut(), self.flux.min_area, &mut self.morph);
-            dilate_square(self.visible.view_mut(), VISIBLE_MARGIN, &mut self.morph);
-            self.fused
-                .iter_mut()
-                .zip(self.visible.iter())
-                .for_each(|(f, &v)| *f |= v);
+            let is_visible = |f: bool, i: bool| f && (only_visible || !i);
+            // The smallest window holding every visible pixel, with room for the margin.
+            let span = self.fused.as_slice().map(|f| {
+                f.par_chunks(w)
+                    .zip(ir.par_chunks(w))
+                    .enumerate()
+                    .filter_map(|(y, (f, i))| {
+                        let mut cols = f
+                            .iter()
+                            .zip(i)
+                            .enumerate()
+                            .filter(|(_, (&f, &i))| is_visible(f, i));
+                        let first = cols.next()?.0;
+                        let last = cols.next_back().map_or(first, |c| c.0);
+                        Some((y, y, first, last))
+                    })
+                    .reduce_with(|a, b| (a.0.min(b.0), a.1.max(b.1), a.2.min(b.2), a.3.max(b.3)))
+            });
+            if let Some(Some((y0, y1, x0, x1))) = span {
+                let m = VISIBLE_MARGIN;
+                let (y0, y1) = (y0.saturating_sub(m), (y1 + m + 1).min(h));
+                let (x0, x1) = (x0.saturating_sub(m), (x1 + m + 1).min(w));
+                if self.visible.dim() != (h, w) {
+                    self.visible = Array2::from_elem((h, w), false);
+                }
+                let mut window = self.visible.slice_mut(s![y0..y1, x0..x1]);
+                for (y, mut row) in (y0..y1).zip(window.rows_mut()) {
+                    let f = self.fused.row(y);
+                    let i = ir.get(y * w + x0..y * w + x1).unwrap_or(&[]);
+                    row.iter_mut()
+                        .zip(f.slice(s![x0..x1]).iter().zip(i))
+                        .for_each(|(v, (&f, &i))| *v = is_visible(f, i));
+                }
+                // Specks are not grown: a margin would carry them past `min_area`.
+                remove_small_regions(window.view_mut(), self.flux.min_area, &mut self.morph);
+                dilate_square(window.view_mut(), m, &mut self.morph);
+                self.fused
+                    .slice_mut(s![y0..y1, x0..x1])
+                    .zip_mut_with(&window, |f, &v| *f |= v);
+            }
             postprocess_mask(
                 self.fused.view_mut(),
                 0,
@@ -757,39 +793,75 @@ const AGREEMENT_MIN_PIXELS: usize = 9;
 /// (the noise of a mean of `n` pixels being `sigma / sqrt(n)`). Only the darkened pixels
 /// are sampled: a leg two pixels wide is most of its darkened neighbours but a small part
 /// of its window, whose ground would dilute the leg's contrast.
-struct IrAgreement<'f, 'b> {
-    frame: FrameView<'f>,
-    /// The IR background at the darkened pixels.
-    background: &'b [f32],
-    /// The IR motion mask, row-major: its pixels are left out of the windows (next to a
-    /// warm object that IR sees move, a shadow would borrow the object's contrast).
-    ir_mask: &'b [bool],
-    /// The pixels whose visible change looks like a shadow's, row-major.
-    darkened: &'b [bool],
+struct IrAgreement<'b> {
+    /// Summed-area tables, `(H + 1) x (W + 1)`, of `IR - background` and of the count over
+    /// the sampled pixels ([`agreement_tables`]).
+    sum: &'b [f64],
+    count: &'b [u32],
     /// [`MotionConfig::ir_agreement_sigmas`] times the frame's noise sigma.
     sigmas: f32,
     width: usize,
     height: usize,
 }
 
-impl IrAgreement<'_, '_> {
+impl IrAgreement<'_> {
     fn differs(&self, y: usize, x: usize) -> bool {
         let r = AGREEMENT_RADIUS;
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(self.height));
         let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(self.width));
-        let (mut sum, mut n) = (0.0f32, 0usize);
-        for yy in y0..y1 {
-            for xx in x0..x1 {
-                let i = yy * self.width + xx;
-                let sampled =
-                    self.ir_mask.get(i) == Some(&false) && self.darkened.get(i) == Some(&true);
-                if let (true, Some(&b)) = (sampled, self.background.get(i)) {
-                    sum += self.frame.value(yy, xx) - b;
+        let st = self.width + 1;
+        let at = |t: &[f64], y: usize, x: usize| t.get(y * st + x).copied().unwrap_or(0.0);
+        let n_at = |y: usize, x: usize| self.count.get(y * st + x).copied().unwrap_or(0);
+        let sum = at(self.sum, y1, x1) - at(self.sum, y0, x1) - at(self.sum, y1, x0)
+            + at(self.sum, y0, x0);
+        let n = (n_at(y1, x1) + n_at(y0, x0)).saturating_sub(n_at(y0, x1) + n_at(y1, x0)) as usize;
+        n >= AGREEMENT_MIN_PIXELS && (sum / n as f64).abs() as f32 > self.sigmas / (n as f32).sqrt()
+    }
+}
+
+/// Summed-area tables of `IR - reference` and of the count over the sampled pixels: the
+/// darkened ones outside the IR motion mask (next to a warm object that IR sees move, a
+/// shadow would borrow the object's contrast). Each is `(H + 1) x (W + 1)`, row 0 and column
+/// 0 zero.
+fn agreement_tables(
+    frame: FrameView<'_>,
+    (darkened, ir_mask, reference): (&[bool], &[bool], &[f32]),
+    w: usize,
+    h: usize,
+    (sum, count): (&mut Vec<f64>, &mut Vec<u32>),
+) {
+    let st = w + 1;
+    // Every entry but row 0 and column 0, which stay zero, is written below.
+    if sum.len() != st * (h + 1) {
+        sum.clear();
+        sum.resize(st * (h + 1), 0.0);
+        count.clear();
+        count.resize(st * (h + 1), 0);
+    }
+    sum.par_chunks_mut(st)
+        .zip(count.par_chunks_mut(st))
+        .skip(1)
+        .enumerate()
+        .for_each(|(y, (s_row, n_row))| {
+            let (mut s, mut n) = (0.0f64, 0u32);
+            for x in 0..w {
+                let i = y * w + x;
+                let sampled = darkened.get(i) == Some(&true) && ir_mask.get(i) == Some(&false);
+                if let (true, Some(&b)) = (sampled, reference.get(i)) {
+                    s += f64::from(frame.value(y, x) - b);
                     n += 1;
                 }
+                s_row[x + 1] = s;
+                n_row[x + 1] = n;
             }
-        }
-        n >= AGREEMENT_MIN_PIXELS && (sum / n as f32).abs() > self.sigmas / (n as f32).sqrt()
+        });
+    for y in 1..h {
+        let (done, rest) = sum.split_at_mut((y + 1) * st);
+        let prev = &done[y * st..];
+        rest[..st].iter_mut().zip(prev).for_each(|(c, &p)| *c += p);
+        let (done, rest) = count.split_at_mut((y + 1) * st);
+        let prev = &done[y * st..];
+        rest[..st].iter_mut().zip(prev).for_each(|(c, &p)| *c += p);
     }
 }
 
