@@ -504,6 +504,8 @@ impl ColorMotion {
         // known ground within their span is beside the object, farther ground may be another
         // part of the scene (or lie beyond a wide light change such as a cloud's shadow).
         let reach = (self.flux.n_as + self.flux.n_ds) * s;
+        let mean3 = |l: [f32; 3], r: [f32; 3]| [0, 1, 2].map(|c| 0.5 * (l[c] + r[c]));
+        let mean = |l: f32, r: f32| 0.5 * (l + r);
         if self.known.len() != h * w {
             // The first frame's background is unknown wherever either sensor sees motion.
             self.known.clear();
@@ -547,7 +549,7 @@ impl ColorMotion {
                             }
                         }
                         let mut any_dark = false;
-                        let mut ground = RowGround::new(known);
+                        let mut ground = RowGround::new(known, reach);
                         let ir_bg = ir_background.get(y * w..(y + 1) * w).unwrap_or(&[]);
                         // Only the blocks the visible detector flagged need the light test.
                         let blocks = row.chunks_mut(s).zip(dark.chunks_mut(s));
@@ -573,15 +575,7 @@ impl ColorMotion {
                                 let (reference, ir_reference) = match known.get(x) {
                                     Some(true) => (Some(bg[x]), ir_bg.get(x).copied()),
                                     _ => {
-                                        let (l, r) = ground.near(x);
-                                        let near = (
-                                            l.filter(|&l| x - l <= reach),
-                                            r.filter(|&r| r - x <= reach),
-                                        );
-                                        let mean3 = |l: [f32; 3], r: [f32; 3]| {
-                                            [0, 1, 2].map(|c| 0.5 * (l[c] + r[c]))
-                                        };
-                                        let mean = |l: f32, r: f32| 0.5 * (l + r);
+                                        let near = ground.near(x);
                                         (mean_of(bg, near, mean3), mean_of(ir_bg, near, mean))
                                     }
                                 };
@@ -727,10 +721,11 @@ pub struct IrFrame<'a> {
     pub noise_sigma: f32,
 }
 
-/// The known pixels nearest to a pixel in its row, left and right, for pixels visited left
-/// to right (each row read about twice).
+/// The known pixels nearest to a pixel in its row, left and right and at most `reach`
+/// pixels away, for pixels visited left to right (each row read about twice).
 struct RowGround<'r> {
     known: &'r [bool],
+    reach: usize,
     /// The last known pixel left of the pixels visited so far, and where the scan for it
     /// stands.
     left: Option<usize>,
@@ -741,16 +736,17 @@ struct RowGround<'r> {
 }
 
 impl<'r> RowGround<'r> {
-    fn new(known: &'r [bool]) -> Self {
+    fn new(known: &'r [bool], reach: usize) -> Self {
         RowGround {
             known,
+            reach,
             left: None,
             scanned: 0,
             right: None,
         }
     }
 
-    /// The nearest known pixels left and right of `x`, if any.
+    /// The nearest known pixels left and right of `x` within the reach, if any.
     fn near(&mut self, x: usize) -> (Option<usize>, Option<usize>) {
         let is_known = |i: usize| self.known.get(i) == Some(&true);
         while self.scanned < x {
@@ -763,7 +759,10 @@ impl<'r> RowGround<'r> {
         if self.right.is_none_or(|r| r < x) {
             self.right = Some((x..n).find(|&i| is_known(i)).unwrap_or(n));
         }
-        (self.left, self.right.filter(|&r| r < n))
+        (
+            self.left.filter(|&l| x - l <= self.reach),
+            self.right.filter(|&r| r < n && r - x <= self.reach),
+        )
     }
 }
 
@@ -855,13 +854,17 @@ fn agreement_tables(
                 n_row[x + 1] = n;
             }
         });
-    for y in 1..h {
-        let (done, rest) = sum.split_at_mut((y + 1) * st);
-        let prev = &done[y * st..];
-        rest[..st].iter_mut().zip(prev).for_each(|(c, &p)| *c += p);
-        let (done, rest) = count.split_at_mut((y + 1) * st);
-        let prev = &done[y * st..];
-        rest[..st].iter_mut().zip(prev).for_each(|(c, &p)| *c += p);
+    accumulate_columns(sum, st);
+    accumulate_columns(count, st);
+}
+
+/// Adds each row of a row-major table of rows `stride` long to the next: row sums become
+/// the summed-area table.
+fn accumulate_columns<T: Copy + std::ops::AddAssign>(table: &mut [T], stride: usize) {
+    for y in 1..table.len() / stride.max(1) {
+        let (done, rest) = table.split_at_mut(y * stride);
+        let prev = &done[(y - 1) * stride..];
+        rest.iter_mut().zip(prev).for_each(|(c, &p)| *c += p);
     }
 }
 

@@ -48,8 +48,8 @@ const SINGULAR: f64 = 1e-12;
 /// // The RGB camera sees the scene at twice the IR resolution, shifted by (4, -2) IR pixels.
 /// let h: Homography = "0.5 0 4\n0 0.5 -2\n0 0 1".parse()?;
 /// assert_eq!(h.map(100.0, 60.0), Some((54.0, 28.0)));
-/// let back = h.map_inverse(54.0, 28.0).unwrap();
-/// assert!((back.0 - 100.0).abs() < 1e-9 && (back.1 - 60.0).abs() < 1e-9);
+/// let back = h.map_inverse(54.0, 28.0);
+/// assert!(back.is_some_and(|(x, y)| (x - 100.0).abs() < 1e-9 && (y - 60.0).abs() < 1e-9));
 /// assert!("1 0 0\n0 1 0".parse::<Homography>().is_err());
 /// # Ok::<(), fluxcore::Error>(())
 /// ```
@@ -495,8 +495,8 @@ fn check_points(q: &[[f64; 2]], name: &str) -> Result<()> {
 /// let rgb = [[0.0, 0.0], [639.0, 0.0], [639.0, 479.0], [0.0, 479.0]];
 /// let ir = [[10.0, 5.0], [329.5, 5.0], [329.5, 244.5], [10.0, 244.5]];
 /// let e = estimate_homography(&rgb, &ir)?;
-/// let (x, y) = e.homography.map(320.0, 240.0).unwrap();
-/// assert!((x - 170.0).abs() < 1e-6 && (y - 125.0).abs() < 1e-6);
+/// let centre = e.homography.map(320.0, 240.0);
+/// assert!(centre.is_some_and(|(x, y)| (x - 170.0).abs() < 1e-6 && (y - 125.0).abs() < 1e-6));
 /// assert!(e.max_error < 1e-6);
 /// assert!(estimate_homography(&rgb[..3], &ir[..3]).is_err());
 /// # Ok::<(), fluxcore::Error>(())

@@ -47,29 +47,52 @@ fn motion_masks_with(
 
 /// Fraction of the pixels with CDnet code `code` that the masks mark as moving.
 fn marked(s: &fluxsynth::Scene, masks: &[Array2<bool>], code: u8) -> f64 {
+    marked_in(s, masks, &[code], 0..masks.len())
+}
+
+/// Fraction of the pixels of frames `frames` with one of the CDnet codes `codes` that the
+/// masks mark as moving.
+fn marked_in(
+    s: &fluxsynth::Scene,
+    masks: &[Array2<bool>],
+    codes: &[u8],
+    frames: std::ops::Range<usize>,
+) -> f64 {
     let (mut hit, mut all) = (0usize, 0usize);
-    for (t, m) in masks.iter().enumerate() {
+    for (t, m) in masks.iter().enumerate().take(frames.end).skip(frames.start) {
         for (c, &v) in s.cdnet.index_axis(Axis(0), t).iter().zip(m.iter()) {
-            if *c == code {
+            if codes.contains(c) {
                 all += 1;
                 hit += usize::from(v);
             }
         }
     }
-    assert!(all > 0, "the scene has pixels of code {code}");
+    assert!(all > 0, "the scene has pixels of codes {codes:?}");
     hit as f64 / all as f64
 }
 
 /// Fraction of (frame, object) boxes of which at least a fifth of the object's pixels move.
 fn objects_found(s: &fluxsynth::Scene, masks: &[Array2<bool>]) -> f64 {
-    let found = s
+    objects_found_in(s, masks, 0..masks.len())
+}
+
+/// [`objects_found`] over the boxes of frames `frames`.
+fn objects_found_in(
+    s: &fluxsynth::Scene,
+    masks: &[Array2<bool>],
+    frames: std::ops::Range<usize>,
+) -> f64 {
+    let boxes: Vec<_> = s
         .boxes
+        .iter()
+        .filter(|b| frames.contains(&b.frame))
+        .collect();
+    let found = boxes
         .iter()
         .filter(|b| {
             let labels = s.labels.index_axis(Axis(0), b.frame);
-            let m = &masks[b.frame];
             let (mut hit, mut all) = (0usize, 0usize);
-            for (l, &v) in labels.iter().zip(m.iter()) {
+            for (l, &v) in labels.iter().zip(masks[b.frame].iter()) {
                 if *l == b.id {
                     all += 1;
                     hit += usize::from(v);
@@ -78,7 +101,7 @@ fn objects_found(s: &fluxsynth::Scene, masks: &[Array2<bool>]) -> f64 {
             all > 0 && hit * 5 >= all
         })
         .count();
-    found as f64 / s.boxes.len() as f64
+    found as f64 / boxes.len() as f64
 }
 
 #[test]
@@ -198,35 +221,6 @@ fn rgb_motion_without_colour_frames_is_an_error() {
     assert!(err.to_string().contains("rgb"), "{err}");
 }
 
-/// Fraction of the (frame, object) boxes of frames `frames` whose object is found
-/// ([`objects_found`]'s measure).
-fn objects_found_in(
-    s: &fluxsynth::Scene,
-    masks: &[Array2<bool>],
-    frames: std::ops::Range<usize>,
-) -> f64 {
-    let boxes: Vec<_> = s
-        .boxes
-        .iter()
-        .filter(|b| frames.contains(&b.frame))
-        .collect();
-    let found = boxes
-        .iter()
-        .filter(|b| {
-            let labels = s.labels.index_axis(Axis(0), b.frame);
-            let (mut hit, mut all) = (0usize, 0usize);
-            for (l, &v) in labels.iter().zip(masks[b.frame].iter()) {
-                if *l == b.id {
-                    all += 1;
-                    hit += usize::from(v);
-                }
-            }
-            all > 0 && hit * 5 >= all
-        })
-        .count();
-    found as f64 / boxes.len() as f64
-}
-
 #[test]
 fn people_in_view_from_the_first_frame_are_found_from_the_first_frames() {
     // The camouflaged walker has no IR contrast and stands in view at frame 0: before the
@@ -237,18 +231,8 @@ fn people_in_view_from_the_first_frame_are_found_from_the_first_frames() {
     // The shadows in view from the start still stay out.
     let (s, ir_only) = motion_masks(SceneName::Shadows, MotionSource::Ir);
     let (_, fused) = motion_masks(SceneName::Shadows, MotionSource::Fused);
-    let early_shadow = |m: &[Array2<bool>]| {
-        let (mut hit, mut all) = (0usize, 0usize);
-        for (t, m) in m.iter().enumerate().take(8) {
-            for (c, &v) in s.cdnet.index_axis(Axis(0), t).iter().zip(m.iter()) {
-                if *c == CDNET_SHADOW || *c == fluxsynth::CDNET_BACKGROUND {
-                    all += 1;
-                    hit += usize::from(v);
-                }
-            }
-        }
-        hit as f64 / all as f64
-    };
+    let still = [CDNET_SHADOW, fluxsynth::CDNET_BACKGROUND];
+    let early_shadow = |m: &[Array2<bool>]| marked_in(&s, m, &still, 0..8);
     let (sh_ir, sh_fused) = (early_shadow(&ir_only), early_shadow(&fused));
     assert!(
         sh_fused < sh_ir + 0.005,
