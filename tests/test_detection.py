@@ -3,7 +3,6 @@ and visible frames, the paper preset, 16-bit copies of 8-bit sequences."""
 
 from __future__ import annotations
 
-from collections import Counter
 from functools import cache
 
 import numpy as np
@@ -208,13 +207,16 @@ def test_the_ir_hold_makes_no_objects_of_its_own() -> None:
     # Behind a walker the background model has learnt the dark halo around them; the ground,
     # back at its level, then differs from it with the walker's sign, and the trailing motion
     # blob would hold an island there. Regions the hold alone made are dropped, so every
-    # track a frame reports is a walker (side_by_side's pair is one object until it splits
-    # at frame 93).
+    # object a frame reports is a walker (side_by_side's pair is one object until it splits).
     for name in ("side_by_side", "crossing"):
         sc = scene(name)
+        gt = sc.to_mot()
         frames = tracked_frames(sc, 120, segment={"stage": {"ir_hold_sigmas": 3.0}})
-        seen = Counter(o.id for r in frames for o in r.objects)
-        assert min(seen.values()) >= 20, (name, seen)
+        for r in frames:
+            boxes = gt[gt[:, 0] == r.index + 1][:, 2:6]
+            for o in r.objects:
+                iou = float(mot.box_iou([o.bbox], boxes).max())
+                assert iou >= 0.3, (name, r.index, o.id, o.bbox, iou)
 
 
 def test_the_ir_hold_leaves_clear_outlines_as_tight() -> None:

@@ -52,6 +52,24 @@ def test_cdnet_highway_cars_are_found(shared_data: Path) -> None:
     assert total.precision > 20 * prevalence
 
 
+def test_cdnet_highway_object_masks_are_tight(shared_data: Path) -> None:
+    # The target: FGR F-measure >= 0.92 over the scored frames, with the Tracker's
+    # defaults on the colour video (its grey as IR) and the sequence's ROI as its region.
+    seq = cdnet.load_cdnet(shared_data / "cdnet_highway_1_900")
+    tracker = fluxpy.Tracker(roi=seq.roi)
+    results = []
+    for path in seq.input_paths:
+        with Image.open(path) as im:
+            rgb = np.asarray(im.convert("RGB"))
+            ir = np.asarray(im.convert("L"))
+        results.append(tracker.update(ir, rgb))
+    results = [r for r in results if r is not None] + list(tracker.finish().frames)
+    assert len(results) == len(seq.input_paths)
+    regions = [r.regions > 0 for r in sorted(results, key=lambda r: r.index)]
+    scores = cdnet.score_sequence(regions, seq)
+    assert scores.f_measure >= 0.92, scores
+
+
 def test_stubs_match_the_compiled_module() -> None:
     stub = Path(fluxpy.__file__).with_name("_fluxpy.pyi")
     tree = ast.parse(stub.read_text())

@@ -175,7 +175,8 @@ def test_crossing_is_resolved_by_the_cluster_analysis() -> None:
 
 def test_side_by_side_pair_is_two_ids_from_the_first_frame_after_finish() -> None:
     frames, result = tracked("side_by_side")
-    assert sorted(result.observations) == [1, 2]
+    # (Ids are not renumbered: a track dropped as too short leaves a gap.)
+    assert len(result.observations) == 2
     for obs in result.observations.values():
         assert obs[0, 0] == 0
     # Online the pair was one object until it split; finish() revised that.
@@ -183,6 +184,19 @@ def test_side_by_side_pair_is_two_ids_from_the_first_frame_after_finish() -> Non
     online = mot.score_mot(frames_to_mot(frames), scene("side_by_side").to_mot())
     final = mot.score_mot(result.mot_rows(), scene("side_by_side").to_mot())
     assert final["mota"] > online["mota"]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_side_by_side_pair_seen_apart_for_a_moment_is_two_ids_from_the_start(seed: int) -> None:
+    # At 640x480 the pair's masks part for a few frames, touch again, then part for good:
+    # the backward pass over the group goes on across the frames they were apart.
+    sc = synth.scene("side_by_side", n_frames=120, size=(480, 640), seed=seed)
+    _, result = fluxpy.track_video(sc.ir, sc.rgb)
+    assert len(result.observations) == 2
+    for obs in result.observations.values():
+        assert obs[0, 0] <= 1
+    s = mot.score_mot(result.mot_rows(), sc.to_mot())
+    assert s["num_switches"] == 0 and s["mota"] >= 0.95, s
 
 
 def test_a_walker_hidden_behind_another_is_reported_whole() -> None:
@@ -203,7 +217,10 @@ def test_a_walker_hidden_behind_another_is_reported_whole() -> None:
         return min(ious)
 
     assert worst_group_iou() >= 0.4
-    assert worst_group_iou(track={"hidden_box_fraction": 0.0}) < 0.4
+    # With the flux tensor's wider masks, the head alone is what the walker behind shows.
+    wide = {"background_match_sigmas": 0.0}
+    assert worst_group_iou(motion=wide) >= 0.4
+    assert worst_group_iou(motion=wide, track={"hidden_box_fraction": 0.0}) < 0.4
 
 
 def test_to_mot_writes_what_mot_rows_holds(tmp_path: Path) -> None:

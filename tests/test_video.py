@@ -68,13 +68,20 @@ def test_h264_videos_track_like_the_arrays(av, crossing, tmp_path):
     ffmpeg_encode(crossing.ir, ir, "gray", H264)
     ffmpeg_encode(crossing.rgb, rgb, "rgb24", H264)
     gt = crossing.to_mot()
-    _, from_arrays = fluxpy.track_video(crossing.ir, crossing.rgb)
-    frames, from_videos = fluxpy.track_video(ir, rgb)
+    # The flux tensors' own masks, whose windows average the compression's changes away.
+    flux_masks = {"background_match_sigmas": 0.0}
+    _, from_arrays = fluxpy.track_video(crossing.ir, crossing.rgb, motion=flux_masks)
+    frames, from_videos = fluxpy.track_video(ir, rgb, motion=flux_masks)
     assert [f.index for f in frames] == list(range(90))
     a = mot.score_mot(from_arrays.mot_rows(), gt)["mota"]
     b = mot.score_mot(from_videos.mot_rows(), gt)["mota"]
     assert a > 0.8
     assert abs(a - b) <= 0.01, (a, b)
+    # The defaults judge each pixel against the background, which H.264 changes beside
+    # moving objects: there they tighten less, and the tracks are no worse than without.
+    _, tightened = fluxpy.track_video(ir, rgb)
+    c = mot.score_mot(tightened.mot_rows(), gt)["mota"]
+    assert c >= b - 0.005, (b, c)
 
 
 @needs_ffmpeg

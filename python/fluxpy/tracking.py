@@ -307,7 +307,9 @@ class Tracker:
           IR alone without colour frames), ``"ir"`` (the paper) or ``"rgb"``; or a dict
           with ``source`` and the visible detector's options ``rgb_scale``,
           ``light_min_ratio``, ``light_max_ratio``, ``max_ratio_spread``,
-          ``background_rate``, ``ir_agreement_sigmas`` (3; 0 turns it off: see docs/design.md);
+          ``background_rate``, ``ir_agreement_sigmas`` (3; 0 turns it off: see docs/design.md),
+          ``background_match_sigmas`` (4: motion that matches the background in colour and
+          IR leaves the mask; 0 turns it off);
         - ``segment``: the keywords of :class:`fluxpy.Segmenter` (listed with their
           defaults by :meth:`fluxpy.Segmenter.default_config`), or the nested
           ``edges`` / ``contour`` / ``split`` / ``stage`` tables of :attr:`config`);

@@ -9,10 +9,12 @@
 //! change there is one that light alone makes: compared with a slow per-pixel background,
 //! every channel is scaled by a similar factor (darker in a shadow, whose sky-lit blue
 //! darkens a little less than red, or under a cloud; brighter when the sun comes back). An
-//! object in grey on grey is taken for light too; IR is what finds it. The visible part of
-//! the union, specks aside, is grown by a pixel (judged pixel by pixel it outlines objects
-//! exactly, and a contour needs an outside to start from), and the fused mask is then
-//! post-processed like the IR one.
+//! object in grey on grey is taken for light too; IR is what finds it. Where the ground is
+//! known, the union then keeps only the pixels whose colour or IR differs from it
+//! ([`MotionConfig::background_match_sigmas`]): the flux tensor's windows reach beyond a
+//! moving object, over ground that shows again. The mask so judged, specks aside, is grown
+//! by a pixel (judged pixel by pixel it outlines objects exactly, and a contour needs an
+//! outside to start from), and then post-processed like the IR one.
 //!
 //! The background is a running mean of the colour frames, updated (at rate
 //! `background_rate`) only outside the fused mask, so moving objects do not enter it.
@@ -96,6 +98,14 @@ pub struct MotionConfig {
     /// light ground darken it as a shadow does, and a shadow leaves the IR as it was. 0
     /// turns the test off.
     pub ir_agreement_sigmas: f32,
+    /// Where the background is known, a pixel of `FGM` stays in it only if its colour (the
+    /// largest change of a channel, against one channel's noise sigma) or its IR (against
+    /// the IR detector's noise sigma) differs from the background by more than this many
+    /// sigmas: the flux tensor's windows span several frames and pixels, so around a fast
+    /// object they also mark ground that shows again. The mask so tightened, specks aside,
+    /// is grown by a pixel, as the visible part alone is otherwise. 0 keeps `FGM` as the
+    /// flux tensors give it; IR-only motion is never tightened.
+    pub background_match_sigmas: f32,
 }
 
 impl Default for MotionConfig {
@@ -108,6 +118,7 @@ impl Default for MotionConfig {
             max_ratio_spread: 1.35,
             background_rate: 0.02,
             ir_agreement_sigmas: 3.0,
+            background_match_sigmas: 4.0,
         }
     }
 }
@@ -138,6 +149,12 @@ impl MotionConfig {
             ("max_ratio_spread", self.max_ratio_spread, 1.0, 10.0),
             ("background_rate", self.background_rate, 0.0, 1.0),
             ("ir_agreement_sigmas", self.ir_agreement_sigmas, 0.0, 100.0),
+            (
+                "background_match_sigmas",
+                self.background_match_sigmas,
+                0.0,
+                100.0,
+            ),
         ];
         for (name, v, lo, hi) in ratios {
             if !v.is_finite() || v < lo || v > hi {
@@ -476,7 +493,9 @@ impl ColorMotion {
             dispatch!(&rgb_t, a => copy_background(a, &mut self.background));
         }
         let agree = self.cfg.ir_agreement_sigmas > 0.0;
-        let ir_t = ir_t.filter(|f| agree && f.frame.dim() == (h, w));
+        let source = self.cfg.source;
+        let tighten = self.cfg.background_match_sigmas > 0.0 && source != MotionSource::Ir;
+        let ir_t = ir_t.filter(|f| (agree || tighten) && f.frame.dim() == (h, w));
         if let Some(f) = &ir_t {
             if self.ir_background.len() != h * w {
                 self.ir_background.clear();
@@ -487,7 +506,7 @@ impl ColorMotion {
         }
 
         let light = LightTest::new(&self.cfg, self.channel_noise());
-        let source = self.cfg.source;
+        let colour_limit = (self.cfg.background_match_sigmas * self.channel_noise()).max(0.5);
         let s = self.cfg.rgb_scale;
         let seen_width = self.rgb_mask.dim().1;
         let ir = row_major(ir_mask, &mut self.ir_rows);
@@ -634,13 +653,41 @@ impl ColorMotion {
                 })
                 .sum::<usize>();
         }
+        let removed = if tighten {
+            let ir_frame = ir_t.as_ref().filter(|_| self.ir_background.len() == h * w);
+            let sigmas = self.cfg.background_match_sigmas;
+            let ir_limit = ir_frame.map_or(0.0, |f| (sigmas * f.noise_sigma).max(0.5));
+            let models = Backgrounds {
+                colour: &self.background,
+                known: &self.known,
+                ir: &self.ir_background,
+                coverage: self.coverage.as_deref(),
+            };
+            match self.fused.as_slice_mut() {
+                Some(fused) if self.known.len() == h * w && self.background.len() == h * w => {
+                    tighten_mask(
+                        fused,
+                        w,
+                        models,
+                        (colour_limit, ir_limit),
+                        ir,
+                        ir_frame,
+                        rgb_t,
+                    )
+                }
+                _ => 0,
+            }
+        } else {
+            0
+        };
         // Both masks were post-processed already; a union that differs from the IR mask
         // only needs its holes and specks removed.
-        if added > 0 {
+        if added > 0 || removed > 0 {
             // The visible pixels are judged one by one, so they outline an object exactly,
             // where the IR flux's windows leave a margin: a pixel more around them gives the
             // contour an outside to start from, and so an edge to stop on.
-            let only_visible = source == MotionSource::Rgb;
+            // Tightened, the IR part has lost its windows' margin too.
+            let only_visible = source == MotionSource::Rgb || tighten;
             let is_visible = |f: bool, i: bool| f && (only_visible || !i);
             // The smallest window holding every visible pixel, with room for the margin.
             let span = self.fused.as_slice().map(|f| {
@@ -677,9 +724,36 @@ impl ColorMotion {
                 // Specks are not grown: a margin would carry them past `min_area`.
                 remove_small_regions(window.view_mut(), self.flux.min_area, &mut self.morph);
                 dilate_square(window.view_mut(), m, &mut self.morph);
-                self.fused
-                    .slice_mut(s![y0..y1, x0..x1])
-                    .zip_mut_with(&window, |f, &v| *f |= v);
+                // As visible motion does, a margin pixel joins unless its change is light's
+                // (judged against the row's known ground where its own is not known yet).
+                let (known, background) = (&self.known[..], &self.background[..]);
+                let mut fused = self.fused.slice_mut(s![y0..y1, x0..x1]);
+                dispatch!(&rgb_t, a => {
+                    let a = contiguous(a);
+                    for (y, (mut out, grown)) in
+                        (y0..).zip(fused.rows_mut().into_iter().zip(window.rows()))
+                    {
+                        let known = known.get(y * w..(y + 1) * w).unwrap_or(&[]);
+                        let bg = background.get(y * w..(y + 1) * w).unwrap_or(&[]);
+                        let mut ground = RowGround::new(known, reach);
+                        for (x, (f, &g)) in (x0..).zip(out.iter_mut().zip(grown.iter())) {
+                            if !g || *f {
+                                continue;
+                            }
+                            let reference = match known.get(x) {
+                                Some(true) => bg.get(x).copied(),
+                                _ => mean_of(bg, ground.near(x), mean3),
+                            };
+                            let now = a.at(y, x);
+                            let lit = reference.is_some_and(|r| {
+                                let change =
+                                    (0..3).fold(0.0f32, |m, c| m.max((now[c] - r[c]).abs()));
+                                change > colour_limit && light.is_light(now, r)
+                            });
+                            *f = !lit;
+                        }
+                    }
+                });
             }
             postprocess_mask(
                 self.fused.view_mut(),
@@ -709,6 +783,75 @@ impl ColorMotion {
         let model = (&mut self.background[..], &mut self.known[..]);
         dispatch!(&rgb_t, a => update_background(a, fused.view(), (rate, test), phase, model));
     }
+}
+
+/// What [`tighten_mask`] compares a frame with, `H x W` row-major each.
+#[derive(Clone, Copy)]
+struct Backgrounds<'a> {
+    colour: &'a [[f32; 3]],
+    /// Whether each pixel's ground has been seen.
+    known: &'a [bool],
+    /// Empty without IR frames.
+    ir: &'a [f32],
+    /// The pixels that see the colour frame (every one when `None`).
+    coverage: Option<&'a [bool]>,
+}
+
+/// Removes from the fused mask the pixels whose colour and IR both match their known
+/// backgrounds ([`MotionConfig::background_match_sigmas`]); where the ground is not known
+/// yet (judged against the row's known ground, as the light test is, vehicles in view from
+/// the start fell apart), and outside the colour frame's `coverage`, nothing is removed.
+/// Returns how many were removed.
+fn tighten_mask(
+    fused: &mut [bool],
+    w: usize,
+    models: Backgrounds<'_>,
+    (colour_limit, ir_limit): (f32, f32),
+    ir_mask: &[bool],
+    ir: Option<&IrFrame<'_>>,
+    rgb_t: ColorView<'_>,
+) -> usize {
+    let Backgrounds {
+        colour: background,
+        known,
+        ir: ir_background,
+        coverage,
+    } = models;
+    dispatch!(&rgb_t, a => {
+        let a = contiguous(a);
+        fused
+            .par_chunks_mut(w)
+            .enumerate()
+            .map(|(y, row)| {
+                let mut removed = 0usize;
+                for (x, m) in row.iter_mut().enumerate() {
+                    let i = y * w + x;
+                    let (true, Some(true), Some(bg)) = (*m, known.get(i), background.get(i))
+                    else {
+                        continue;
+                    };
+                    if coverage.is_some_and(|c| c.get(i) != Some(&true)) {
+                        continue;
+                    }
+                    let now = a.at(y, x);
+                    let change = (0..3).fold(0.0f32, |m, c| m.max((now[c] - bg[c]).abs()));
+                    if change > colour_limit {
+                        continue;
+                    }
+                    // Without the IR frame, what the IR detector marked stays.
+                    let ir_differs = match (ir, ir_background.get(i)) {
+                        (Some(f), Some(&b)) => (f.frame.value(y, x) - b).abs() > ir_limit,
+                        _ => ir_mask.get(i) == Some(&true),
+                    };
+                    if !ir_differs {
+                        *m = false;
+                        removed += 1;
+                    }
+                }
+                removed
+            })
+            .sum::<usize>()
+    })
 }
 
 /// An IR frame and the noise sigma the detector estimated for it, for the IR agreement of

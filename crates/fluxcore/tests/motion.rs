@@ -128,9 +128,55 @@ fn visible_motion_finds_people_without_ir_contrast() {
         found_rgb > 0.8,
         "objects found from the visible frames alone: {found_rgb:.3}"
     );
-    // Fusion adds to the IR mask, it never removes from it.
+    // Untightened, fusion adds to the IR mask, it never removes from it.
+    let union = MotionConfig {
+        background_match_sigmas: 0.0,
+        ..MotionConfig::default()
+    };
+    let (_, fused) = motion_masks_with(SceneName::Cold, union);
     for (a, b) in ir_only.iter().zip(&fused) {
         assert!(a.iter().zip(b.iter()).all(|(&i, &f)| !i || f));
+    }
+}
+
+/// Fraction of the pixels the masks mark (boundary pixels aside) that belong to objects.
+fn precision(s: &fluxsynth::Scene, masks: &[Array2<bool>]) -> f64 {
+    let (mut object, mut all) = (0usize, 0usize);
+    for (t, m) in masks.iter().enumerate() {
+        for (&c, &v) in s.cdnet.index_axis(Axis(0), t).iter().zip(m.iter()) {
+            if v && c != fluxsynth::CDNET_BOUNDARY {
+                all += 1;
+                object += usize::from(c == CDNET_OBJECT);
+            }
+        }
+    }
+    object as f64 / all.max(1) as f64
+}
+
+#[test]
+fn motion_masks_are_tightened_to_what_differs_from_the_background() {
+    // The flux tensor's 9x9x7 windows mark the ground around fast vehicles; where that
+    // ground matches its background in colour and in IR, it leaves FGM.
+    let untightened = MotionConfig {
+        background_match_sigmas: 0.0,
+        ..MotionConfig::default()
+    };
+    for name in [SceneName::Traffic, SceneName::Crossing] {
+        let (s, wide) = motion_masks_with(name, untightened);
+        let (_, tight) = motion_masks(name, MotionSource::Fused);
+        let (p_wide, p_tight) = (precision(&s, &wide), precision(&s, &tight));
+        let (r_wide, r_tight) = (
+            marked(&s, &wide, CDNET_OBJECT),
+            marked(&s, &tight, CDNET_OBJECT),
+        );
+        let (f_wide, f_tight) = (objects_found(&s, &wide), objects_found(&s, &tight));
+        let scores = format!(
+            "{name:?}: precision {p_wide:.3} -> {p_tight:.3}, object pixels found \
+             {r_wide:.3} -> {r_tight:.3}, objects found {f_wide:.3} -> {f_tight:.3}"
+        );
+        assert!(p_tight > p_wide + 0.1, "{scores}");
+        assert!(r_tight > r_wide - 0.01, "{scores}");
+        assert!(f_tight > f_wide - 0.01, "{scores}");
     }
 }
 
@@ -170,11 +216,15 @@ fn visible_motion_leaves_cast_and_cloud_shadows_out() {
 
 #[test]
 fn ir_agreement_finds_dark_clothes_and_leaves_shadows_out() {
-    let off = MotionConfig {
-        ir_agreement_sigmas: 0.0,
+    // Untightened, so that the masks differ by what the agreement adds alone.
+    let agree = MotionConfig {
+        background_match_sigmas: 0.0,
         ..MotionConfig::default()
     };
-    let agree = MotionConfig::default();
+    let off = MotionConfig {
+        ir_agreement_sigmas: 0.0,
+        ..agree
+    };
     assert!(agree.ir_agreement_sigmas > 0.0);
     // Dark trousers on light paving pass the light test; a noisy IR sensor hides them from
     // the IR flux, but they are warmer than the ground.

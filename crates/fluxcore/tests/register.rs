@@ -99,25 +99,26 @@ fn colour_frames_warped_by_a_homography_track_like_registered_ones() {
     let (warped, warped_sum) = run(Pipeline::new(cfg).unwrap(), n, |t| {
         (ir(t), Some(big[t].clone()))
     });
-    let (mut inter, mut union) = (0usize, 0usize);
+    // The masks follow each pixel's colour, which the two resamplings change at edges: a
+    // pixel agrees when the other mask has one within a pixel of it.
+    let (mut agree, mut all) = (0usize, 0usize);
     for (a, b) in reg.iter().zip(&warped) {
         assert_eq!(a.index, b.index);
         assert_eq!(b.motion.dim(), (240, 320));
-        inter += a
-            .motion
-            .iter()
-            .zip(&b.motion)
-            .filter(|(&x, &y)| x && y)
-            .count();
-        union += a
-            .motion
-            .iter()
-            .zip(&b.motion)
-            .filter(|(&x, &y)| x || y)
-            .count();
+        for (m, other) in [(&a.motion, &b.motion), (&b.motion, &a.motion)] {
+            for ((y, x), _) in m.indexed_iter().filter(|(_, &v)| v) {
+                all += 1;
+                let near = (y.saturating_sub(1)..(y + 2).min(240))
+                    .any(|yy| (x.saturating_sub(1)..(x + 2).min(320)).any(|xx| other[(yy, xx)]));
+                agree += usize::from(near);
+            }
+        }
     }
-    let j = inter as f64 / union as f64;
-    assert!(j > 0.95, "motion masks agree on {j:.3} of their union");
+    let j = agree as f64 / all as f64;
+    assert!(
+        j > 0.95,
+        "{j:.3} of the motion masks' pixels agree within a pixel"
+    );
     assert_eq!(reg_sum.trajectories.len(), warped_sum.trajectories.len());
     // Objects frame by frame: the same boxes, within a pixel or two.
     let (mut matched, mut total) = (0usize, 0usize);

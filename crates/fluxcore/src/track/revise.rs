@@ -36,6 +36,8 @@ struct GroupBirth {
 struct BackwardCut {
     revised: Vec<(u64, TrackedObject)>,
     added: Vec<Observation>,
+    /// Frames whose region of `a` was `b` alone: they move to `b`.
+    moved: Vec<u64>,
 }
 
 /// The middle value (the upper one of an even count), 0 for none.
@@ -173,8 +175,15 @@ impl ObjectTracker {
             .iter()
             .map(|o| (o.frame, o.object.in_group))
             .collect();
+        let seen_alone: HashMap<u64, TrackedObject> = a
+            .observations
+            .iter()
+            .filter(|o| !o.object.in_group && o.frame < birth.s)
+            .map(|o| (o.frame, o.object))
+            .collect();
         let mut region = Region::default();
         let mut elevation: Vec<u8> = Vec::new();
+        let mut apart = 0usize;
         for (f, mask) in masks {
             if f + 1 != expected || in_group.get(&f).copied().unwrap_or(true) {
                 break;
@@ -198,12 +207,39 @@ impl ObjectTracker {
             region.support = mask;
             elevation.clear();
             elevation.resize(region.bbox.area(), 0);
-            let Some(parts) = self.cut_in_two(&region, &members, &elevation) else {
-                break;
+            let parts = self.cut_in_two(&region, &members, &elevation);
+            let centroids = parts
+                .as_ref()
+                .and_then(|p| p[0].centroid().zip(p[1].centroid()));
+            let (Some(parts), Some((ma, mb))) = (parts, centroids) else {
+                // A group seen apart for fewer frames than make a track (its members
+                // touched again afterwards) was one before them: the pass goes on over the
+                // predictions.
+                apart += 1;
+                if apart >= c.min_duration {
+                    break;
+                }
+                // The member alone there is the one predicted nearer.
+                let near = |k: &Kalman, at: (f64, f64)| {
+                    let p = k.position();
+                    (p.0 - at.0).powi(2) + (p.1 - at.1).powi(2)
+                };
+                let alone = region.support.centroid().zip(seen_alone.get(&f));
+                if let Some((at, &object)) = alone.filter(|(at, _)| near(&kb, *at) < near(&ka, *at))
+                {
+                    kb.update(at, c.measurement_sigma);
+                    out.moved.push(f);
+                    out.added.push(Observation {
+                        frame: f,
+                        object: TrackedObject {
+                            id: birth.id_b,
+                            ..object
+                        },
+                    });
+                }
+                continue;
             };
-            let (Some(ma), Some(mb)) = (parts[0].centroid(), parts[1].centroid()) else {
-                break;
-            };
+            apart = 0;
             ka.update(ma, c.group_measurement_sigma);
             kb.update(mb, c.group_measurement_sigma);
             let object = |id: u64, p: &SupportMap, centroid: (f64, f64)| TrackedObject {
@@ -259,10 +295,15 @@ impl ObjectTracker {
         cut: BackwardCut,
         b_open: bool,
     ) {
-        let BackwardCut { revised, mut added } = cut;
+        let BackwardCut {
+            revised,
+            mut added,
+            moved,
+        } = cut;
         let Some(start) = added.last().map(|o| o.frame) else {
             return;
         };
+        a.observations.retain(|o| !moved.contains(&o.frame));
         let revised: HashMap<u64, TrackedObject> = revised.into_iter().collect();
         for o in &mut a.observations {
             if let Some(r) = revised.get(&o.frame) {
