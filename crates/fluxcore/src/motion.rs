@@ -542,12 +542,13 @@ impl ColorMotion {
             self.ir_reference.resize(h * w, 0.0);
         }
         let mut added = 0usize;
-        let mut any_darkened = false;
+        // The smallest window holding every darkened pixel.
+        let mut darkened_span: Option<Rect> = None;
         if let Some(fused) = self.fused.as_slice_mut() {
             let darkened = &mut self.darkened;
             let ir_reference = &mut self.ir_reference;
             let ir_background = &self.ir_background;
-            (added, any_darkened) = dispatch!(&rgb_t, a => {
+            (added, darkened_span) = dispatch!(&rgb_t, a => {
                 let a = contiguous(a);
                 fused
                     .par_chunks_mut(w)
@@ -564,10 +565,10 @@ impl ColorMotion {
                         if source != MotionSource::Rgb && row.len() == ir.len() {
                             row.copy_from_slice(ir);
                             if source == MotionSource::Ir || !seen.contains(&true) {
-                                return (0, false);
+                                return (0, None);
                             }
                         }
-                        let mut any_dark = false;
+                        let mut dark_span: Option<Rect> = None;
                         let mut ground = RowGround::new(known, reach);
                         let ir_bg = ir_background.get(y * w..(y + 1) * w).unwrap_or(&[]);
                         // Only the blocks the visible detector flagged need the light test.
@@ -605,7 +606,10 @@ impl ColorMotion {
                                     && ir_reference.is_some()
                                     && reference.is_some_and(|r| darker(now, r));
                                 *ir_r = ir_reference.unwrap_or(0.0);
-                                any_dark |= *d;
+                                if *d {
+                                    let here = Rect { y0: y, x0: x, y1: y + 1, x1: x + 1 };
+                                    dark_span = Some(dark_span.map_or(here, |r| span_of(r, here)));
+                                }
                                 let visible = ok && !light;
                                 *o = match source {
                                     MotionSource::Ir => i,
@@ -615,35 +619,60 @@ impl ColorMotion {
                                 added += usize::from(*o != i);
                             }
                         }
-                        (added, any_dark)
+                        (added, dark_span)
                     })
-                    .reduce(|| (0, false), |p, q| (p.0 + q.0, p.1 || q.1))
+                    .reduce(
+                        || (0, None),
+                        |p, q| {
+                            let span = match (p.1, q.1) {
+                                (Some(a), Some(b)) => Some(span_of(a, b)),
+                                (a, b) => a.or(b),
+                            };
+                            (p.0 + q.0, span)
+                        },
+                    )
             });
         }
-        let agreement = match (&ir_t, any_darkened) {
-            (Some(f), true) => {
+        let agreement = match (&ir_t, darkened_span) {
+            (Some(f), Some(span)) => {
+                // Every window the agreement reads around a darkened pixel.
+                let r = AGREEMENT_RADIUS;
+                let window = Rect {
+                    y0: span.y0.saturating_sub(r),
+                    x0: span.x0.saturating_sub(r),
+                    y1: (span.y1 + r).min(h),
+                    x1: (span.x1 + r).min(w),
+                };
                 let tables = (&mut self.agreement_sum, &mut self.agreement_count);
                 let sampled = (&self.darkened[..], ir, &self.ir_reference[..]);
-                agreement_tables(f.frame, sampled, w, h, tables);
-                Some(IrAgreement {
-                    sum: &self.agreement_sum,
-                    count: &self.agreement_count,
-                    sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
-                    width: w,
-                    height: h,
-                })
+                agreement_tables(f.frame, sampled, w, window, tables);
+                Some((
+                    span,
+                    IrAgreement {
+                        sum: &self.agreement_sum,
+                        count: &self.agreement_count,
+                        sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
+                        window,
+                    },
+                ))
             }
             _ => None,
         };
-        if let (Some(g), Some(fused)) = (&agreement, self.fused.as_slice_mut()) {
+        if let (Some((span, g)), Some(fused)) = (&agreement, self.fused.as_slice_mut()) {
             let darkened = &self.darkened;
-            added += fused
+            let rows = span.y0 * w..span.y1 * w;
+            added += fused[rows.clone()]
                 .par_chunks_mut(w)
-                .zip(darkened.par_chunks(w))
+                .zip(darkened[rows].par_chunks(w))
                 .enumerate()
-                .map(|(y, (row, dark))| {
+                .map(|(dy, (row, dark))| {
+                    let y = span.y0 + dy;
                     let mut added = 0usize;
-                    for (x, (o, &d)) in row.iter_mut().zip(dark).enumerate() {
+                    let cols = span.x0..span.x1;
+                    for (x, (o, &d)) in cols
+                        .clone()
+                        .zip(row[cols.clone()].iter_mut().zip(&dark[cols]))
+                    {
                         if d && !*o && g.differs(y, x) {
                             *o = true;
                             added += 1;
@@ -942,16 +971,24 @@ struct IrAgreement<'b> {
     count: &'b [u32],
     /// [`MotionConfig::ir_agreement_sigmas`] times the frame's noise sigma.
     sigmas: f32,
-    width: usize,
-    height: usize,
+    /// The part of the frame the tables cover (the windows around every darkened pixel).
+    window: Rect,
 }
 
 impl IrAgreement<'_> {
+    /// For a pixel whose window lies in [`IrAgreement::window`] (any darkened one).
     fn differs(&self, y: usize, x: usize) -> bool {
-        let r = AGREEMENT_RADIUS;
-        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(self.height));
-        let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(self.width));
-        let st = self.width + 1;
+        let (r, b) = (AGREEMENT_RADIUS, self.window);
+        // The window in the tables' coordinates.
+        let (y0, y1) = (
+            y.saturating_sub(r).max(b.y0) - b.y0,
+            (y + r + 1).min(b.y1) - b.y0,
+        );
+        let (x0, x1) = (
+            x.saturating_sub(r).max(b.x0) - b.x0,
+            (x + r + 1).min(b.x1) - b.x0,
+        );
+        let st = b.x1 - b.x0 + 1;
         let at = |t: &[f64], y: usize, x: usize| t.get(y * st + x).copied().unwrap_or(0.0);
         let n_at = |y: usize, x: usize| self.count.get(y * st + x).copied().unwrap_or(0);
         let sum = at(self.sum, y1, x1) - at(self.sum, y0, x1) - at(self.sum, y1, x0)
@@ -961,40 +998,57 @@ impl IrAgreement<'_> {
     }
 }
 
-/// Summed-area tables of `IR - reference` and of the count over the sampled pixels: the
-/// darkened ones outside the IR motion mask (next to a warm object that IR sees move, a
-/// shadow would borrow the object's contrast). Each is `(H + 1) x (W + 1)`, row 0 and column
-/// 0 zero.
+/// The smallest rectangle holding `a` and `b`.
+fn span_of(a: Rect, b: Rect) -> Rect {
+    Rect {
+        y0: a.y0.min(b.y0),
+        x0: a.x0.min(b.x0),
+        y1: a.y1.max(b.y1),
+        x1: a.x1.max(b.x1),
+    }
+}
+
+/// Summed-area tables of `IR - reference` and of the count over the sampled pixels of
+/// `window`: the darkened ones outside the IR motion mask (next to a warm object that IR
+/// sees move, a shadow would borrow the object's contrast). Each is `(h + 1) x (w + 1)` for
+/// the window's `h x w`, row 0 and column 0 zero; `width` is the frame's.
 fn agreement_tables(
     frame: FrameView<'_>,
     (darkened, ir_mask, reference): (&[bool], &[bool], &[f32]),
-    w: usize,
-    h: usize,
+    width: usize,
+    window: Rect,
     (sum, count): (&mut Vec<f64>, &mut Vec<u32>),
 ) {
-    let st = w + 1;
-    // Every entry but row 0 and column 0, which stay zero, is written below.
-    if sum.len() != st * (h + 1) {
-        sum.clear();
-        sum.resize(st * (h + 1), 0.0);
-        count.clear();
-        count.resize(st * (h + 1), 0);
+    let (wh, ww) = (window.y1 - window.y0, window.x1 - window.x0);
+    let st = ww + 1;
+    let len = st * (wh + 1);
+    // Sized once for the largest window; every entry used but row 0 and column 0, which
+    // are zeroed here, is written below.
+    if sum.len() < len {
+        sum.resize(len, 0.0);
+        count.resize(len, 0);
     }
+    let (sum, count) = (&mut sum[..len], &mut count[..len]);
+    sum[..st].fill(0.0);
+    count[..st].fill(0);
     sum.par_chunks_mut(st)
         .zip(count.par_chunks_mut(st))
         .skip(1)
         .enumerate()
-        .for_each(|(y, (s_row, n_row))| {
+        .for_each(|(dy, (s_row, n_row))| {
+            let y = window.y0 + dy;
             let (mut s, mut n) = (0.0f64, 0u32);
-            for x in 0..w {
-                let i = y * w + x;
+            s_row[0] = 0.0;
+            n_row[0] = 0;
+            for (dx, x) in (window.x0..window.x1).enumerate() {
+                let i = y * width + x;
                 let sampled = darkened.get(i) == Some(&true) && ir_mask.get(i) == Some(&false);
                 if let (true, Some(&b)) = (sampled, reference.get(i)) {
                     s += f64::from(frame.value(y, x) - b);
                     n += 1;
                 }
-                s_row[x + 1] = s;
-                n_row[x + 1] = n;
+                s_row[dx + 1] = s;
+                n_row[dx + 1] = n;
             }
         });
     accumulate_columns(sum, st);
