@@ -419,6 +419,16 @@ pub struct Rect {
 }
 
 impl Rect {
+    /// The smallest rectangle holding both `self` and `other`.
+    pub fn union(&self, other: &Rect) -> Rect {
+        Rect {
+            y0: self.y0.min(other.y0),
+            x0: self.x0.min(other.x0),
+            y1: self.y1.max(other.y1),
+            x1: self.x1.max(other.x1),
+        }
+    }
+
     /// The whole `height x width` image.
     pub fn full(height: usize, width: usize) -> Self {
         Rect {

@@ -608,7 +608,7 @@ impl ColorMotion {
                                 *ir_r = ir_reference.unwrap_or(0.0);
                                 if *d {
                                     let here = Rect { y0: y, x0: x, y1: y + 1, x1: x + 1 };
-                                    dark_span = Some(dark_span.map_or(here, |r| span_of(r, here)));
+                                    dark_span = Some(dark_span.map_or(here, |r| r.union(&here)));
                                 }
                                 let visible = ok && !light;
                                 *o = match source {
@@ -625,7 +625,7 @@ impl ColorMotion {
                         || (0, None),
                         |p, q| {
                             let span = match (p.1, q.1) {
-                                (Some(a), Some(b)) => Some(span_of(a, b)),
+                                (Some(a), Some(b)) => Some(a.union(&b)),
                                 (a, b) => a.or(b),
                             };
                             (p.0 + q.0, span)
@@ -636,13 +636,7 @@ impl ColorMotion {
         let agreement = match (&ir_t, darkened_span) {
             (Some(f), Some(span)) => {
                 // Every window the agreement reads around a darkened pixel.
-                let r = AGREEMENT_RADIUS;
-                let window = Rect {
-                    y0: span.y0.saturating_sub(r),
-                    x0: span.x0.saturating_sub(r),
-                    y1: (span.y1 + r).min(h),
-                    x1: (span.x1 + r).min(w),
-                };
+                let window = span.expand_clipped(AGREEMENT_RADIUS, h, w);
                 let tables = (&mut self.agreement_sum, &mut self.agreement_count);
                 let sampled = (&self.darkened[..], ir, &self.ir_reference[..]);
                 agreement_tables(f.frame, sampled, w, window, tables);
@@ -731,14 +725,18 @@ impl ColorMotion {
                             .filter(|(_, (&f, &i))| is_visible(f, i));
                         let first = cols.next()?.0;
                         let last = cols.next_back().map_or(first, |c| c.0);
-                        Some((y, y, first, last))
+                        Some(Rect {
+                            y0: y,
+                            x0: first,
+                            y1: y + 1,
+                            x1: last + 1,
+                        })
                     })
-                    .reduce_with(|a, b| (a.0.min(b.0), a.1.max(b.1), a.2.min(b.2), a.3.max(b.3)))
+                    .reduce_with(|a, b| a.union(&b))
             });
-            if let Some(Some((y0, y1, x0, x1))) = span {
+            if let Some(Some(span)) = span {
                 let m = VISIBLE_MARGIN;
-                let (y0, y1) = (y0.saturating_sub(m), (y1 + m + 1).min(h));
-                let (x0, x1) = (x0.saturating_sub(m), (x1 + m + 1).min(w));
+                let Rect { y0, x0, y1, x1 } = span.expand_clipped(m, h, w);
                 if self.visible.dim() != (h, w) {
                     self.visible = Array2::from_elem((h, w), false);
                 }
@@ -775,9 +773,7 @@ impl ColorMotion {
                             };
                             let now = a.at(y, x);
                             let lit = reference.is_some_and(|r| {
-                                let change =
-                                    (0..3).fold(0.0f32, |m, c| m.max((now[c] - r[c]).abs()));
-                                change > colour_limit && light.is_light(now, r)
+                                largest_change(now, r) > colour_limit && light.is_light(now, r)
                             });
                             *f = !lit;
                         }
@@ -863,8 +859,7 @@ fn tighten_mask(
                         continue;
                     }
                     let now = a.at(y, x);
-                    let change = (0..3).fold(0.0f32, |m, c| m.max((now[c] - bg[c]).abs()));
-                    if change > colour_limit {
+                    if largest_change(now, *bg) > colour_limit {
                         continue;
                     }
                     // Without the IR frame, what the IR detector marked stays.
@@ -950,6 +945,11 @@ fn mean_of<T: Copy>(
     }
 }
 
+/// The largest of the three channels' changes from `bg` to `now`.
+fn largest_change(now: [f32; 3], bg: [f32; 3]) -> f32 {
+    (0..3).fold(0.0f32, |m, c| m.max((now[c] - bg[c]).abs()))
+}
+
 /// Whether every channel of `now` is darker than the background's (a shadow's change).
 fn darker(now: [f32; 3], bg: [f32; 3]) -> bool {
     now.iter().zip(bg).all(|(&n, b)| n + 1.0 < 0.9 * (b + 1.0))
@@ -995,16 +995,6 @@ impl IrAgreement<'_> {
             + at(self.sum, y0, x0);
         let n = (n_at(y1, x1) + n_at(y0, x0)).saturating_sub(n_at(y0, x1) + n_at(y1, x0)) as usize;
         n >= AGREEMENT_MIN_PIXELS && (sum / n as f64).abs() as f32 > self.sigmas / (n as f32).sqrt()
-    }
-}
-
-/// The smallest rectangle holding `a` and `b`.
-fn span_of(a: Rect, b: Rect) -> Rect {
-    Rect {
-        y0: a.y0.min(b.y0),
-        x0: a.x0.min(b.x0),
-        y1: a.y1.max(b.y1),
-        x1: a.x1.max(b.x1),
     }
 }
 
@@ -1142,8 +1132,7 @@ struct ObjectTest {
 impl ObjectTest {
     #[inline]
     fn differs(&self, now: [f32; 3], bg: [f32; 3]) -> bool {
-        let change = (0..3).fold(0.0f32, |m, c| m.max((now[c] - bg[c]).abs()));
-        change > self.min_change && !self.light.is_light(now, bg)
+        largest_change(now, bg) > self.min_change && !self.light.is_light(now, bg)
     }
 }
 

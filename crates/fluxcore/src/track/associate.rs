@@ -10,7 +10,7 @@ use super::cluster::{split_cluster_on, Projection};
 use super::distance::{multi_stage_distance, Match, MatchStage};
 use super::graph::GraphNode;
 use super::kalman::Kalman;
-use super::region::{bbox_union, Region, SupportMap};
+use super::region::{Region, SupportMap};
 use super::stationary::Memory;
 use super::types::{Event, EventKind, Observation, Track, TrackState, TrackedObject};
 use super::ObjectTracker;
@@ -387,7 +387,7 @@ impl ObjectTracker {
                 let rect = regions[1..]
                     .iter()
                     .fold(self.regions[regions[0]].bbox, |r, &j| {
-                        bbox_union(&r, &self.regions[j].bbox)
+                        r.union(&self.regions[j].bbox)
                     });
                 let regs = &self.regions;
                 t.support.fill_from(rect, width, |i| {
@@ -724,7 +724,7 @@ impl ObjectTracker {
                 if gap as f32 > self.cfg.join_max_gap * across as f32 {
                     continue;
                 }
-                let union = bbox_union(&ra.bbox, &rb.bbox);
+                let union = ra.bbox.union(&rb.bbox);
                 bg.clear();
                 bg.extend(
                     sides(&union, across, labels.dim())
@@ -863,7 +863,7 @@ impl ObjectTracker {
             let mut has_rgb = true;
             for &j in &members {
                 let r = &regs[j];
-                rect = bbox_union(&rect, &r.bbox);
+                rect = rect.union(&r.bbox);
                 let a = r.area as f64;
                 area += r.area;
                 sx += r.centroid.0 * a;

@@ -131,16 +131,6 @@ impl SupportMap {
     }
 }
 
-/// The smallest box holding both `a` and `b`.
-pub(crate) fn bbox_union(a: &Rect, b: &Rect) -> Rect {
-    Rect {
-        y0: a.y0.min(b.y0),
-        x0: a.x0.min(b.x0),
-        y1: a.y1.max(b.y1),
-        x1: a.x1.max(b.x1),
-    }
-}
-
 /// One region `R_i(t)` of `FGR` and its features.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Region {
@@ -292,7 +282,7 @@ impl RegionExtractor {
                 self.ids.push(part.label);
                 self.sums.push(part.sums);
             } else {
-                self.boxes[slot] = bbox_union(&self.boxes[slot], &part.bbox);
+                self.boxes[slot] = self.boxes[slot].union(&part.bbox);
                 let s = &mut self.sums[slot];
                 for (a, b) in s.iter_mut().zip(part.sums) {
                     *a += b;

@@ -34,7 +34,7 @@ use ndarray::ArrayView2;
 use rayon::prelude::*;
 
 use super::kalman::Kalman;
-use super::region::{bbox_union, SupportMap};
+use super::region::SupportMap;
 use super::types::{Event, EventKind, Observation, Track, TrackState, TrackedObject};
 use super::ObjectTracker;
 use crate::dispatch;
@@ -218,9 +218,7 @@ fn held_mask(
     let Some(first) = masks.front() else {
         return out;
     };
-    let union = masks
-        .iter()
-        .fold(first.rect, |r, m| bbox_union(&r, &m.rect));
+    let union = masks.iter().fold(first.rect, |r, m| r.union(&m.rect));
     let grow = (union.height().max(union.width()) / 4).max(2);
     let rect = union.expand_clipped(grow, bg.height, bg.width);
     let (w, tau) = (bg.width, bg.threshold());
