@@ -170,22 +170,13 @@ impl ObjectTracker {
             .filter(|(f, _)| *f < birth.s)
             .cloned()
             .collect();
-        let in_group: HashMap<u64, bool> = a
-            .observations
-            .iter()
-            .map(|o| (o.frame, o.object.in_group))
-            .collect();
-        let seen_alone: HashMap<u64, TrackedObject> = a
-            .observations
-            .iter()
-            .filter(|o| !o.object.in_group && o.frame < birth.s)
-            .map(|o| (o.frame, o.object))
-            .collect();
+        let observed: HashMap<u64, TrackedObject> =
+            a.observations.iter().map(|o| (o.frame, o.object)).collect();
         let mut region = Region::default();
         let mut elevation: Vec<u8> = Vec::new();
         let mut apart = 0usize;
         for (f, mask) in masks {
-            if f + 1 != expected || in_group.get(&f).copied().unwrap_or(true) {
+            if f + 1 != expected || observed.get(&f).is_none_or(|o| o.in_group) {
                 break;
             }
             expected = f;
@@ -224,7 +215,7 @@ impl ObjectTracker {
                     let p = k.position();
                     (p.0 - at.0).powi(2) + (p.1 - at.1).powi(2)
                 };
-                let alone = region.support.centroid().zip(seen_alone.get(&f));
+                let alone = region.support.centroid().zip(observed.get(&f));
                 if let Some((at, &object)) = alone.filter(|(at, _)| near(&kb, *at) < near(&ka, *at))
                 {
                     kb.update(at, c.measurement_sigma);
