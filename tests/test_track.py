@@ -123,6 +123,33 @@ def test_traffic_at_640x480_keeps_the_cars_whole() -> None:
         assert len([i for i in ids if i is not None]) == 1, (gt_id, ids)
 
 
+@pytest.mark.parametrize("name", ["noisy", "camouflage"])
+def test_small_frames_are_tracked_at_their_object_scale(name: str) -> None:
+    # 160x120, a common thermal sensor size: people about 6 x 18 pixels. The edges'
+    # smoothing of the 320x240 reference blurs them away (MOTA 0.12 and 0.69 at
+    # object_scale=1 on the CLI's runs, docs/design.md).
+    sc = synth.scene(name, n_frames=120, size=(120, 160))
+    t = fluxpy.Tracker()
+    assert t.object_scale is None
+    frames = [t.update(sc.ir[i], sc.rgb[i]) for i in range(3)]
+    assert t.object_scale == 0.5 and all(f is None for f in frames)
+    _, auto = fluxpy.track_video(sc.ir, sc.rgb)
+    _, fixed = fluxpy.track_video(sc.ir, sc.rgb, object_scale=1)
+    s_auto = mot.score_mot(auto.mot_rows(), sc.to_mot())
+    s_fixed = mot.score_mot(fixed.mot_rows(), sc.to_mot())
+    assert s_auto["mota"] >= 0.90 and s_auto["idf1"] >= 0.90, s_auto
+    assert s_auto["num_switches"] == 0, s_auto
+    assert s_fixed["mota"] < s_auto["mota"] - 0.2, (s_fixed, s_auto)
+
+
+def test_object_scale_round_trips_and_the_paper_keeps_1() -> None:
+    t = fluxpy.Tracker(object_scale=2.5)
+    assert t.config["object_scale"] == 2.5 and t.object_scale == 2.5
+    assert fluxpy.Tracker(**t.config).config == t.config
+    assert fluxpy.Tracker().config["object_scale"] == "auto"
+    assert fluxpy.Tracker(preset="paper").object_scale == 1.0
+
+
 @pytest.mark.parametrize("size", [(240, 320), (480, 640)])
 def test_the_cold_walker_with_a_torso_at_ground_temperature_has_one_id(
     size: tuple[int, int],
@@ -291,6 +318,9 @@ def test_config_round_trips_and_toml_loads(tmp_path: Path) -> None:
         ({"flux": {"n_ds": 4}}, "n_ds"),
         ({"segment": {"colour_edge": "x"}}, "colour_edge"),
         ({"track": 3}, "track"),
+        ({"object_scale": 0}, "object_scale"),
+        ({"object_scale": "big"}, "object_scale"),
+        ({"object_scale": [1]}, "object_scale"),
     ],
 )
 def test_bad_config_is_a_config_error_naming_the_option(config: dict, needle: str) -> None:

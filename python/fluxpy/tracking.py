@@ -295,9 +295,17 @@ class Tracker:
         first :meth:`update`; an all-zero mask raises it at once.
     **config
         ``preset`` (``"default"`` or ``"paper"``: exactly the paper's system, IR-only
-        motion and T = 4) and up to four sections, each a dict of one stage's options;
-        missing options keep the preset's values and unknown ones raise
+        motion and T = 4), ``object_scale`` and up to four sections, each a dict of one
+        stage's options; missing options keep the preset's values and unknown ones raise
         :class:`~fluxpy.ConfigError`:
+
+        - ``object_scale``: how large objects are against the defaults' 320x240 scale,
+          ``"auto"`` (the default: ``sqrt(H * W / (240 * 320))`` of the first frame) or a
+          number (the paper preset: 1). The object-sized options below (the least areas
+          ``flux.min_area``, ``segment`` ``min_area`` and ``min_part_area``,
+          ``track.min_mean_area``, times the scale squared, and the edges' smoothing
+          ``sigma``, times the scale up to 1) are given at that reference;
+          :attr:`object_scale` says what the stream got;
 
         - ``flux``: the options of :class:`fluxpy.FluxTensor` (n_ds, n_dt, n_as, n_at,
           threshold — ``"auto"`` or a number —, noise_factor, closing_radius, fill_holes,
@@ -332,6 +340,7 @@ class Tracker:
     --------
     >>> t = fluxpy.Tracker(flux={"threshold": 6.0}, track={"max_coast": 5})  # doctest: +SKIP
     >>> paper = fluxpy.Tracker(preset="paper")  # doctest: +SKIP
+    >>> lepton = fluxpy.Tracker(object_scale=0.5)  # doctest: +SKIP
     >>> ir_only = fluxpy.Tracker(motion="ir")  # doctest: +SKIP
     >>> live = fluxpy.Tracker(keep_history=False)  # doctest: +SKIP
     >>> wide = fluxpy.Tracker(homography=fluxpy.read_homography("H.txt"))  # doctest: +SKIP
@@ -377,6 +386,13 @@ class Tracker:
             roi=_roi(roi),
         )
         return self
+
+    @property
+    def object_scale(self) -> float | None:
+        """The object scale of the stream (see the parameters), or None while
+        ``object_scale="auto"`` has not seen a frame yet."""
+        s = self._inner.object_scale
+        return None if s is None else float(s)
 
     @property
     def homography(self) -> npt.NDArray[np.float64] | None:

@@ -21,6 +21,7 @@ pub mod morphology;
 pub mod motion;
 pub mod pipeline;
 pub mod register;
+pub mod scale;
 pub mod segment;
 pub mod shape;
 pub mod track;
@@ -35,6 +36,7 @@ pub use pipeline::{
     FrameOutput, MotionStats, OwnedFrameOutput, Pipeline, PipelineConfig, Preset, StageTimes,
 };
 pub use register::{estimate_homography, Estimate, Homography};
+pub use scale::ObjectScale;
 pub use segment::{SegmentConfig, SegmentStats, Segmenter, StageConfig};
 pub use shape::SplitConfig;
 pub use track::{

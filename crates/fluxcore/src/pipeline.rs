@@ -20,6 +20,7 @@ use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
 use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
 use crate::motion::{ColorHold, ColorMotion, IrFrame, MotionConfig, MotionSource};
 use crate::register::{self, Homography};
+use crate::scale::{scaled_area, ObjectScale};
 use crate::segment::{
     SegmentConfig, SegmentStats, Segmenter, StreamInputs, WarmStart, WARM_MIN_AGE,
 };
@@ -85,6 +86,12 @@ impl std::str::FromStr for Preset {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PipelineConfig {
+    /// How large objects are relative to the defaults' 320x240 ([`ObjectScale`]; TOML
+    /// `object_scale = "auto"` or a number): the object-sized values (least areas, the edges'
+    /// smoothing) are given at that reference and follow the objects' size
+    /// ([`for_object_scale`](Self::for_object_scale)). `Auto` (the default) takes it from the
+    /// first frame's size; the paper preset keeps 1.
+    pub object_scale: ObjectScale,
     /// Motion detection (Section II).
     pub flux: FluxConfig,
     /// Which sensors motion comes from, and the visible detector's options.
@@ -108,6 +115,7 @@ impl PipelineConfig {
         match preset {
             Preset::Default => PipelineConfig::default(),
             Preset::Paper => PipelineConfig {
+                object_scale: ObjectScale::Fixed(1.0),
                 flux: FluxConfig::paper(),
                 motion: MotionConfig::paper(),
                 segment: SegmentConfig::paper(),
@@ -134,11 +142,44 @@ impl PipelineConfig {
         cfg
     }
 
+    /// These settings, given at the defaults' reference scale (320x240), for objects `s`
+    /// times as large (see [`crate::scale`]): the least areas of a motion blob
+    /// (`flux.min_area`), of a segmented region (`segment.stage.min_area`), of a shape
+    /// split's part (`segment.split.min_part_area`) and of a track (`track.min_mean_area`)
+    /// times `s^2`, the edge indicators' smoothing `segment.edges.sigma` times `min(s, 1)`.
+    /// Unchanged at 1.
+    ///
+    /// ```rust
+    /// use fluxcore::PipelineConfig;
+    ///
+    /// let d = PipelineConfig::default();
+    /// let half = d.for_object_scale(0.5);
+    /// assert_eq!(half.segment.stage.min_area * 4, d.segment.stage.min_area);
+    /// assert_eq!(half.segment.edges.sigma * 2.0, d.segment.edges.sigma);
+    /// let double = d.for_object_scale(2.0);
+    /// assert_eq!(double.track.min_mean_area, 4.0 * d.track.min_mean_area);
+    /// assert_eq!(double.segment.edges.sigma, d.segment.edges.sigma);
+    /// assert_eq!(d.for_object_scale(1.0), d);
+    /// ```
+    pub fn for_object_scale(&self, s: f64) -> Self {
+        if s == 1.0 || !s.is_finite() || s <= 0.0 {
+            return self.clone();
+        }
+        let mut cfg = self.clone();
+        cfg.flux.min_area = scaled_area(self.flux.min_area, s);
+        cfg.segment.stage.min_area = scaled_area(self.segment.stage.min_area, s);
+        cfg.segment.split.min_part_area = scaled_area(self.segment.split.min_part_area, s);
+        cfg.track.min_mean_area = (f64::from(self.track.min_mean_area) * s * s) as f32;
+        cfg.segment.edges.sigma = self.segment.edges.sigma * s.min(1.0) as f32;
+        cfg
+    }
+
     /// Checks every stage's values.
     ///
     /// # Errors
     /// [`Error::Config`] naming the offending field.
     pub fn validate(&self) -> Result<()> {
+        self.object_scale.validate()?;
         self.flux.validate()?;
         self.motion.validate()?;
         self.segment.validate()?;
@@ -476,6 +517,25 @@ pub struct Pipeline {
     /// The (colour, IR) frame sizes the coverage of the warped colour frames was computed
     /// for.
     coverage_for: Option<((usize, usize), (usize, usize))>,
+    /// The object scale the stages were built for.
+    built_scale: f64,
+    /// The object scale of this stream, once known.
+    scale: Option<f64>,
+}
+
+/// The stages of `cfg` (already scaled), from scratch.
+fn build_stages(
+    cfg: &PipelineConfig,
+) -> Result<(FluxTensor, Option<ColorMotion>, Segmenter, ObjectTracker)> {
+    Ok((
+        FluxTensor::new(cfg.flux.clone())?,
+        match cfg.motion.source {
+            MotionSource::Ir => None,
+            _ => Some(ColorMotion::new(cfg.motion, &cfg.flux)?),
+        },
+        Segmenter::new(cfg.segment)?,
+        ObjectTracker::new(cfg.track)?,
+    ))
 }
 
 impl Pipeline {
@@ -486,14 +546,17 @@ impl Pipeline {
     pub fn new(cfg: PipelineConfig) -> Result<Self> {
         cfg.validate()?;
         let ring = cfg.flux.latency() + 1;
+        // With `Auto` the scale is known at the first frame; the stages start at 1.
+        let (built_scale, scale) = match cfg.object_scale {
+            ObjectScale::Fixed(s) => (s, Some(s)),
+            ObjectScale::Auto => (1.0, None),
+        };
+        let (flux, color, segmenter, tracker) = build_stages(&cfg.for_object_scale(built_scale))?;
         Ok(Pipeline {
-            flux: FluxTensor::new(cfg.flux.clone())?,
-            color: match cfg.motion.source {
-                MotionSource::Ir => None,
-                _ => Some(ColorMotion::new(cfg.motion, &cfg.flux)?),
-            },
-            segmenter: Segmenter::new(cfg.segment)?,
-            tracker: ObjectTracker::new(cfg.track)?,
+            flux,
+            color,
+            segmenter,
+            tracker,
             ring_ir: vec![None; ring],
             ring_rgb: vec![None; ring],
             with_rgb: None,
@@ -504,8 +567,39 @@ impl Pipeline {
             standing: Vec::new(),
             roi: None,
             coverage_for: None,
+            built_scale,
+            scale,
             cfg,
         })
+    }
+
+    /// Builds the stages again for the object scale of frames of `dim` when it differs from
+    /// the one they have (the first frame of a stream with [`ObjectScale::Auto`]).
+    fn fit_scale(&mut self, dim: (usize, usize)) -> Result<()> {
+        let s = self.cfg.object_scale.resolve(dim);
+        if s != self.built_scale {
+            let (mut flux, mut color, segmenter, tracker) =
+                build_stages(&self.cfg.for_object_scale(s))?;
+            if let Some(roi) = &self.roi {
+                flux.set_roi(Some(roi.view()))?;
+                if let Some(c) = &mut color {
+                    c.set_roi(Some(roi.view()))?;
+                }
+            }
+            let keep = self.tracker.keeps_history();
+            (self.flux, self.color, self.segmenter) = (flux, color, segmenter);
+            self.tracker = tracker.with_keep_history(keep);
+            self.coverage_for = None;
+            self.built_scale = s;
+        }
+        self.scale = Some(s);
+        Ok(())
+    }
+
+    /// The object scale the stream is processed at ([`PipelineConfig::object_scale`]):
+    /// `None` with `Auto` until the first frame of a stream has come.
+    pub fn object_scale(&self) -> Option<f64> {
+        self.scale
     }
 
     /// Watches only the pixels where `roi` is true (`H x W`, the IR frames' size; CDnet's
@@ -607,7 +701,8 @@ impl Pipeline {
         self.tracker.keeps_history()
     }
 
-    /// The configuration.
+    /// The configuration as given: its object-sized values at the reference scale (the
+    /// stages use [`PipelineConfig::for_object_scale`] of it at [`Pipeline::object_scale`]).
     pub fn config(&self) -> &PipelineConfig {
         &self.cfg
     }
@@ -643,6 +738,9 @@ impl Pipeline {
         self.with_rgb = None;
         self.frames_in = 0;
         self.times = StageTimes::default();
+        if self.cfg.object_scale == ObjectScale::Auto {
+            self.scale = None;
+        }
     }
 
     /// Takes the next frame; returns the result of frame `frames_in - 1 - latency` once
@@ -690,6 +788,9 @@ impl Pipeline {
         }
         if let (Some(c), Some(rgb)) = (&self.color, rgb) {
             c.check(rgb)?;
+        }
+        if self.frames_in == 0 {
+            self.fit_scale(ir.dim())?;
         }
         let slot = (self.frames_in % self.ring_ir.len() as u64) as usize;
         let t0 = Instant::now();

@@ -5,7 +5,7 @@
 //! `FrameResult` and `TrackingResult`.
 
 use fluxcore::{
-    FluxConfig, MotionConfig, OwnedFrameOutput, Pipeline, PipelineConfig, TrackConfig,
+    FluxConfig, MotionConfig, ObjectScale, OwnedFrameOutput, Pipeline, PipelineConfig, TrackConfig,
     TrackedObject, TrackingSummary,
 };
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
@@ -17,7 +17,14 @@ use crate::errors::{from_core, ConfigError, FormatError, ShapeError};
 use crate::segment::{segment_config, Inputs};
 use crate::threads;
 
-const SECTIONS: &[&str] = &["preset", "flux", "motion", "segment", "track"];
+const SECTIONS: &[&str] = &[
+    "preset",
+    "object_scale",
+    "flux",
+    "motion",
+    "segment",
+    "track",
+];
 
 /// One stage's config from the dict given for its section `name`, missing options at the
 /// values of `base`.
@@ -35,6 +42,24 @@ fn section<T: serde::Serialize + serde::de::DeserializeOwned>(
     config::deserialize_over(base, table, |path| format!("{name}.{}", path.join(".")))
 }
 
+/// `object_scale="auto"` or a number.
+fn object_scale(v: &Bound<'_, PyAny>) -> PyResult<ObjectScale> {
+    if let Ok(name) = v.extract::<String>() {
+        return name.parse().map_err(from_core);
+    }
+    match v.extract::<f64>() {
+        Ok(s) => {
+            let scale = ObjectScale::Fixed(s);
+            scale.validate().map_err(from_core)?;
+            Ok(scale)
+        }
+        Err(_) => Err(ConfigError::new_err(format!(
+            "object_scale must be \"auto\" or a number, got {}",
+            v.repr()?
+        ))),
+    }
+}
+
 fn config_from_kwargs(d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig> {
     let mut cfg = PipelineConfig::default();
     if let Some(d) = d {
@@ -48,6 +73,7 @@ fn config_from_kwargs(d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig>
             }
             match key.as_str() {
                 "preset" => {}
+                "object_scale" => cfg.object_scale = object_scale(&v)?,
                 "flux" => cfg.flux = section::<FluxConfig>("flux", &v, &cfg.flux)?,
                 // A name alone is the source: motion="ir" | "rgb" | "fused".
                 "motion" => match v.extract::<String>() {
@@ -328,6 +354,12 @@ impl PyTracker {
             ))
         })?;
         PyTracker::build(cfg, keep_history)?.with_inputs(homography, roi)
+    }
+
+    /// The object scale of the stream (None with "auto" before the first frame).
+    #[getter]
+    fn object_scale(&self) -> Option<f64> {
+        self.inner.object_scale()
     }
 
     /// The homography (RGB to IR) the colour frames are warped by, if any.

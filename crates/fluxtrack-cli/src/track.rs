@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 use fluxcore::{
-    ColorView, FrameOutput, MotionSource, OwnedFrameOutput, Pipeline, Preset, Threshold,
-    TrackingSummary,
+    ColorView, FrameOutput, MotionSource, ObjectScale, OwnedFrameOutput, Pipeline, Preset,
+    Threshold, TrackingSummary,
 };
 use ndarray::{Array3, ArrayView2, ArrayView3};
 
@@ -76,6 +76,12 @@ pub struct TrackArgs {
     /// overrides the preset and the config file [default: fused; paper preset: ir]
     #[arg(long, value_name = "ir|rgb|fused")]
     pub motion: Option<MotionSource>,
+    /// How large objects are against the defaults' 320x240 scale: `auto` (from the frame
+    /// size, sqrt(W H / (320 x 240))) or a factor; the object-sized settings (least areas,
+    /// the edges' smoothing) follow it. Overrides the preset and the config file
+    /// [default: auto; paper preset: 1]
+    #[arg(long, value_name = "auto|S")]
+    pub object_scale: Option<ObjectScale>,
     /// Homography from RGB to IR pixel coordinates (three lines of three numbers, as
     /// `fluxtrack register` writes): the colour frames are warped onto the IR grid before
     /// fusion, so they may have another size and field of view
@@ -140,6 +146,8 @@ pub struct TrackSummary {
     pub out: PathBuf,
     /// The frame rate the settings were scaled to, and where it came from.
     pub rate: (f64, &'static str),
+    /// The object scale the settings were scaled to, and where it came from.
+    pub object_scale: (f64, String),
 }
 
 /// Where the time of a run went beside the pipeline: reading and writing run on threads of
@@ -284,6 +292,11 @@ impl std::fmt::Display for TrackSummary {
         writeln!(f, "{}", self.motion)?;
         writeln!(f, "{}", self.contours)?;
         writeln!(f, "frame rate {} fps ({})", self.rate.0, self.rate.1)?;
+        writeln!(
+            f,
+            "object scale {:.2} ({})",
+            self.object_scale.0, self.object_scale.1
+        )?;
         let [a, d, m, s, stop, start] = self.events;
         write!(
             f,
@@ -993,6 +1006,9 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     if let Some(m) = args.motion {
         config.motion.source = m;
     }
+    if let Some(s) = args.object_scale {
+        config.object_scale = s;
+    }
     if let Some(p) = &args.homography {
         config.homography = Some(crate::register::read_homography(p)?);
     }
@@ -1034,6 +1050,15 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         None => None,
     };
     let names = ir.output_names("masks")?;
+    let (h, w) = (header.height as usize, header.width as usize);
+    let object_scale = (
+        config.object_scale.resolve((h, w)),
+        match (config.object_scale, args.object_scale) {
+            (ObjectScale::Auto, _) => format!("auto: {w}x{h} against 320x240"),
+            (_, Some(_)) => "--object-scale".to_string(),
+            _ => "the settings".to_string(),
+        },
+    );
     let mut pipeline = Pipeline::new(config)?.with_keep_history(!args.no_history);
     pipeline.set_roi(roi.as_ref().map(|r| r.view()))?;
     let wanted = Wanted::of(args);
@@ -1108,6 +1133,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         contours,
         out: args.out.clone(),
         rate: (rate.fps, rate_from),
+        object_scale,
     })
 }
 
