@@ -2,7 +2,7 @@
 
 Runs each script below in a fresh process, in order, and writes its printed tables under a
 heading that names the command, with the commit, the date and the machine on top. The page
-is never edited by hand: rerun this script to refresh it (about 10 minutes on 2 cores; add
+is never edited by hand: rerun this script to refresh it (about 15 minutes on 2 cores; add
 --bench for the speed benchmarks, about 10 more).
 
     python examples/results_page.py [--out docs/results.md] [--bench]
@@ -27,6 +27,7 @@ SCORES = [
         ["examples/segment_claims.py"],
     ),
     ("Tracking on the generated scenes (MOTChallenge scores)", ["examples/track_claims.py"]),
+    ("One set of defaults from 160x120 to 1920x1080 (object scale)", ["examples/scale_claims.py"]),
     ("Real recordings (../shared/data)", ["examples/real_data.py"]),
 ]
 BENCHES = [
