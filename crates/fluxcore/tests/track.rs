@@ -487,6 +487,30 @@ fn two_objects_with_background_between_stay_two() {
 }
 
 #[test]
+fn a_walker_above_a_vehicle_at_the_frames_edge_stays_apart_from_it() {
+    // Pavement (80) above row 25, road (120) below; a warm walker on the pavement and a warm
+    // van on the road, both at the right edge, where the band right of the pair is cut
+    // off. The road between them differs from the pavement above and the band left of the
+    // pair (mostly pavement), not from the road below: not a bridge of the objects.
+    let script = |_t: usize| vec![(1, 112, 4, 6, 18), (2, 100, 36, 20, 8)];
+    let ir = |_t: usize| {
+        let mut f = Array2::<u8>::from_shape_fn((H, W), |(y, _)| if y < 25 { 80 } else { 120 });
+        for (_, x, y, w, h) in script(0) {
+            f.slice_mut(ndarray::s![
+                y as usize..(y + h) as usize,
+                x as usize..(x + w) as usize
+            ])
+            .fill(150);
+        }
+        f
+    };
+    let (per_frame, _) = run_pieces(20, TrackConfig::default(), ir, script);
+    for (t, row) in per_frame.iter().enumerate() {
+        assert_eq!(row.len(), 2, "frame {t}: {row:?}");
+    }
+}
+
+#[test]
 fn two_tracks_that_separate_across_a_warm_band_still_split() {
     // Two objects seen apart walk away from each other; from frame 10 the ground between
     // them is warm (a bridge that is not background): moving apart, they stay two.
