@@ -105,8 +105,8 @@ pub fn load_config(path: &Path, base: &FluxConfig) -> Result<FluxConfig> {
     })
 }
 
-/// Reads a [`PipelineConfig`] (tables `[flux]`, `[segment.*]`, `[track]`, an optional
-/// top-level `preset`) from a TOML file and validates it. `preset`, when given, replaces
+/// Reads a [`PipelineConfig`] (tables `[flux]`, `[motion]`, `[segment.*]`, `[track]`,
+/// optional top-level `preset`, `object_scale` and `homography`) from a TOML file and validates it. `preset`, when given, replaces
 /// the file's; the error names the file, the line and the key.
 pub fn load_pipeline_config(path: &Path, preset: Option<Preset>) -> Result<PipelineConfig> {
     let text = read_config(path)?;
@@ -136,6 +136,8 @@ pub fn pipeline_config(path: Option<&Path>, preset: Option<Preset>) -> Result<Pi
 #[allow(dead_code)]
 struct PipelineFile {
     preset: Option<Preset>,
+    object_scale: Option<fluxcore::ObjectScale>,
+    homography: Option<fluxcore::Homography>,
     flux: Option<FluxConfig>,
     motion: Option<fluxcore::MotionConfig>,
     segment: Option<fluxcore::SegmentConfig>,

@@ -433,6 +433,73 @@ fn track_motion_source_comes_from_the_option_or_the_config() {
     assert_eq!(from_file, fs::read(out2.join("tracks.txt")).unwrap());
 }
 
+#[test]
+fn track_object_scale_comes_from_the_frame_size_the_option_or_the_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene");
+    synth_scene(&scene, 12);
+    let (ir, rgb) = (scene.join("ir"), scene.join("rgb"));
+    let out = tmp.path().join("out");
+    let o = track(&ir, Some(&rgb), &out, &[]);
+    assert_ok(&o);
+    assert!(
+        stdout(&o).contains("object scale 1.00 (auto: 320x240 against 320x240)"),
+        "{}",
+        stdout(&o)
+    );
+    let o = track(&ir, Some(&rgb), &out, &["--object-scale", "0.5"]);
+    assert_ok(&o);
+    assert!(
+        stdout(&o).contains("object scale 0.50 (--object-scale)"),
+        "{}",
+        stdout(&o)
+    );
+    let cfg = tmp.path().join("scale.toml");
+    fs::write(&cfg, "object_scale = 2\n").unwrap();
+    let o = track(&ir, Some(&rgb), &out, &["--config", cfg.to_str().unwrap()]);
+    assert_ok(&o);
+    assert!(
+        stdout(&o).contains("object scale 2.00 (the settings)"),
+        "{}",
+        stdout(&o)
+    );
+    let fresh = tmp.path().join("fresh");
+    for bad in ["0", "-1", "huge"] {
+        let o = track(&ir, Some(&rgb), &fresh, &[&format!("--object-scale={bad}")]);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
+        assert!(stderr(&o).contains("object_scale"), "{bad}: {}", stderr(&o));
+        assert!(!fresh.exists());
+    }
+    // The other top-level key of a config file, as Tracker.config_toml writes it.
+    fs::write(
+        &cfg,
+        "homography = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n",
+    )
+    .unwrap();
+    let identity = tmp.path().join("identity");
+    assert_ok(&track(
+        &ir,
+        Some(&rgb),
+        &identity,
+        &["--config", cfg.to_str().unwrap()],
+    ));
+    let plain = track(&ir, Some(&rgb), &fresh, &[]);
+    assert_ok(&plain);
+    assert_eq!(
+        fs::read(identity.join("tracks.txt")).unwrap(),
+        fs::read(fresh.join("tracks.txt")).unwrap()
+    );
+    fs::remove_dir_all(&fresh).unwrap();
+    fs::write(&cfg, "object_scale = 0\n").unwrap();
+    let o = track(
+        &ir,
+        Some(&rgb),
+        &fresh,
+        &["--config", cfg.to_str().unwrap()],
+    );
+    assert_fails(&o, &fresh, &["object_scale"]);
+}
+
 /// The rows of a `tracks.txt`, sorted by frame and id.
 fn sorted_rows(p: &Path) -> Vec<(u32, u32, f64, f64, f64, f64)> {
     let mut r = mot_rows(p);
