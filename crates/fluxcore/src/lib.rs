@@ -11,6 +11,7 @@
 #![deny(missing_docs)]
 
 pub mod aligned;
+mod auto_value;
 pub mod edges;
 pub mod error;
 pub mod filters;

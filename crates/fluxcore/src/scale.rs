@@ -13,6 +13,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+use crate::auto_value::{self, AutoOrNumber};
 use crate::error::{Error, Result};
 
 /// The frame size the defaults are given for, `(height, width)`.
@@ -119,42 +120,17 @@ impl Serialize for ObjectScale {
 
 impl<'de> Deserialize<'de> for ObjectScale {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        d.deserialize_any(ObjectScaleVisitor)
+        auto_value::deserialize(d)
     }
 }
 
-/// An object scale is written as the string `"auto"` or a number.
-struct ObjectScaleVisitor;
+impl AutoOrNumber for ObjectScale {
+    const EXPECTING: &'static str = "\"auto\" or a number > 0";
 
-impl ObjectScaleVisitor {
-    fn fixed<E: serde::de::Error>(v: f64) -> std::result::Result<ObjectScale, E> {
+    fn fixed(v: f64) -> Result<Self> {
         let scale = ObjectScale::Fixed(v);
-        scale.validate().map_err(|e| E::custom(e.to_string()))?;
+        scale.validate()?;
         Ok(scale)
-    }
-}
-
-impl serde::de::Visitor<'_> for ObjectScaleVisitor {
-    type Value = ObjectScale;
-
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("\"auto\" or a number > 0")
-    }
-
-    fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<ObjectScale, E> {
-        Self::fixed(v)
-    }
-
-    fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<ObjectScale, E> {
-        Self::fixed(v as f64)
-    }
-
-    fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<ObjectScale, E> {
-        Self::fixed(v as f64)
-    }
-
-    fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<ObjectScale, E> {
-        v.parse().map_err(|e: Error| E::custom(e.to_string()))
     }
 }
 

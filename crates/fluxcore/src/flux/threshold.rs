@@ -34,6 +34,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+use crate::auto_value::{self, AutoOrNumber};
 use crate::error::{Error, Result};
 use crate::frame::PixelType;
 
@@ -113,42 +114,17 @@ impl Serialize for Threshold {
 
 impl<'de> Deserialize<'de> for Threshold {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        d.deserialize_any(ThresholdVisitor)
+        auto_value::deserialize(d)
     }
 }
 
-/// A threshold is written as the string `"auto"` or a number.
-struct ThresholdVisitor;
+impl AutoOrNumber for Threshold {
+    const EXPECTING: &'static str = "\"auto\" or a number >= 0";
 
-impl ThresholdVisitor {
-    fn fixed<E: serde::de::Error>(t: f64) -> std::result::Result<Threshold, E> {
-        let t = Threshold::Fixed(t as f32);
-        t.validate().map_err(|e| E::custom(e.to_string()))?;
+    fn fixed(v: f64) -> Result<Self> {
+        let t = Threshold::Fixed(v as f32);
+        t.validate()?;
         Ok(t)
-    }
-}
-
-impl serde::de::Visitor<'_> for ThresholdVisitor {
-    type Value = Threshold;
-
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("\"auto\" or a number >= 0")
-    }
-
-    fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<Threshold, E> {
-        Self::fixed(v)
-    }
-
-    fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Threshold, E> {
-        Self::fixed(v as f64)
-    }
-
-    fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Threshold, E> {
-        Self::fixed(v as f64)
-    }
-
-    fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Threshold, E> {
-        v.parse().map_err(|e: Error| E::custom(e.to_string()))
     }
 }
 
