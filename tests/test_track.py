@@ -321,6 +321,7 @@ def test_config_round_trips_and_toml_loads(tmp_path: Path) -> None:
         ({"object_scale": 0}, "object_scale"),
         ({"object_scale": "big"}, "object_scale"),
         ({"object_scale": [1]}, "object_scale"),
+        ({"object_scale": True}, "object_scale"),
     ],
 )
 def test_bad_config_is_a_config_error_naming_the_option(config: dict, needle: str) -> None:

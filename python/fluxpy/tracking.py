@@ -374,10 +374,11 @@ class Tracker:
         homography: npt.ArrayLike | None = None,
         roi: npt.ArrayLike | None = None,
     ) -> Tracker:
-        """A tracker configured by a TOML file with ``[flux]``, ``[segment.edges]``,
-        ``[segment.contour]``, ``[segment.split]``, ``[segment.stage]`` and ``[track]``
-        tables and an optional top-level ``homography`` (the form :meth:`config_toml`
-        writes); ``homography`` and ``roi`` as for the constructor."""
+        """A tracker configured by a TOML file with ``[flux]``, ``[motion]``,
+        ``[segment.edges]``, ``[segment.contour]``, ``[segment.split]``, ``[segment.stage]``
+        and ``[track]`` tables and optional top-level ``preset``, ``object_scale`` and
+        ``homography`` (the form :meth:`config_toml` writes); ``homography`` and ``roi`` as
+        for the constructor."""
         self = cls.__new__(cls)
         self._inner = _Tracker.from_toml(
             os.fspath(path),

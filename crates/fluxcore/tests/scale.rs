@@ -108,6 +108,26 @@ fn object_scale_reads_from_toml_and_bad_values_name_it() {
 }
 
 #[test]
+fn a_value_that_the_scale_takes_out_of_range_is_an_error_naming_the_scale() {
+    let mut cfg = PipelineConfig::default();
+    cfg.segment.stage.min_area = 400_000;
+    let mut p = Pipeline::new(cfg).unwrap();
+    let err = p
+        .update(FrameView::U8(blank(480, 640).view()), None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("min_area") && err.contains("object_scale 2.00"),
+        "{err}"
+    );
+    assert_eq!(p.frames_in(), 0);
+    // The reference's size needs no scaling: the same pipeline takes it.
+    p.update(FrameView::U8(blank(240, 320).view()), None)
+        .unwrap();
+    assert_eq!(p.object_scale(), Some(1.0));
+}
+
+#[test]
 fn areas_follow_the_square_of_the_scale_and_the_smoothing_only_shrinks() {
     let d = PipelineConfig::default();
     let big = d.for_object_scale(3.0);

@@ -10,21 +10,14 @@ use fluxcore::{
 };
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
 
 use crate::config;
 use crate::errors::{from_core, ConfigError, FormatError, ShapeError};
 use crate::segment::{segment_config, Inputs};
 use crate::threads;
 
-const SECTIONS: &[&str] = &[
-    "preset",
-    "object_scale",
-    "flux",
-    "motion",
-    "segment",
-    "track",
-];
+const SECTIONS: &[&str] = &["flux", "motion", "segment", "track"];
 
 /// One stage's config from the dict given for its section `name`, missing options at the
 /// values of `base`.
@@ -44,6 +37,12 @@ fn section<T: serde::Serialize + serde::de::DeserializeOwned>(
 
 /// `object_scale="auto"` or a number.
 fn object_scale(v: &Bound<'_, PyAny>) -> PyResult<ObjectScale> {
+    if v.is_instance_of::<PyBool>() {
+        return Err(ConfigError::new_err(format!(
+            "object_scale must be \"auto\" or a number, got {}",
+            v.repr()?
+        )));
+    }
     if let Ok(name) = v.extract::<String>() {
         return name.parse().map_err(from_core);
     }
@@ -93,8 +92,8 @@ fn config_from_kwargs(d: Option<&Bound<'_, PyDict>>) -> PyResult<PipelineConfig>
                 "track" => cfg.track = section::<TrackConfig>("track", &v, &cfg.track)?,
                 _ => {
                     return Err(ConfigError::new_err(format!(
-                        "unknown option {key:?}; Tracker takes the sections {} (each a dict \
-                         of that stage's options)",
+                        "unknown option {key:?}; Tracker takes preset, object_scale and the \
+                         sections {} (each a dict of that stage's options)",
                         SECTIONS.join(", ")
                     )))
                 }
@@ -331,7 +330,8 @@ impl PyTracker {
     }
 
     /// A tracker configured by a TOML file (tables [flux], [motion], [segment.edges],
-    /// [segment.contour], [segment.split], [segment.stage], [track]; a top-level preset).
+    /// [segment.contour], [segment.split], [segment.stage], [track]; top-level preset,
+    /// object_scale and homography).
     #[staticmethod]
     #[pyo3(signature = (path, *, keep_history=true, homography=None, roi=None))]
     fn from_toml(

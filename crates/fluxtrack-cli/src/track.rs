@@ -58,8 +58,9 @@ pub struct TrackArgs {
     /// (MOTChallenge), events.json, and overlays/ with --overlays (or those --outputs names)
     #[arg(long, short, value_name = "OUT")]
     pub out: PathBuf,
-    /// TOML file with [flux], [segment.edges], [segment.contour], [segment.split],
-    /// [segment.stage] and [track] tables and an optional `preset = "paper"`; missing keys
+    /// TOML file with [flux], [motion], [segment.edges], [segment.contour],
+    /// [segment.split], [segment.stage] and [track] tables and optional top-level `preset`,
+    /// `object_scale` and `homography` (as fluxpy's Tracker.config_toml writes); missing keys
     /// keep the preset's values
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,

@@ -833,8 +833,8 @@ impl ObjectTracker {
                     (0..b.channels).any(|c| (v[c] - b.median[c]).abs() > k * b.sigma[c])
                 };
                 // All bands but one (an end of the object may lie beyond the box, undetected),
-                // and at least three: where the frame's edge cuts a band off, two are met by
-                // ground of another surface (road below pavement) as much as by an object.
+                // and all of them where the frame's edge leaves fewer than four: two are met
+                // by ground of another surface (road below pavement) as much as by an object.
                 let need = bg.len().saturating_sub(1).max(bg.len().min(3));
                 if bg.iter().filter(|b| differs(b)).count() >= need {
                     body += 1;
