@@ -21,16 +21,6 @@ import fluxpy
 from fluxpy import synth
 from fluxpy.eval import mot
 
-SCENES = [
-    "crossing",
-    "side_by_side",
-    "shadows",
-    "camouflage",
-    "traffic",
-    "noisy",
-    "cold",
-    "stop_and_go",
-]
 SIZES = "160x120,320x240,640x480,1280x720,1920x1080"
 
 
@@ -41,7 +31,7 @@ def score(sc: synth.SynthScene, **config: object) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--scenes", default=",".join(synth.SCENES))
     ap.add_argument("--sizes", default=SIZES, help="WxH,...")
     ap.add_argument("--frames", type=int, default=120)
     ap.add_argument("--seed", type=int, default=0)

@@ -20,17 +20,6 @@ from fluxpy import synth
 from fluxpy.eval import baselines, mot
 from fluxpy.tracking import frames_to_mot
 
-SCENES = [
-    "crossing",
-    "side_by_side",
-    "shadows",
-    "camouflage",
-    "traffic",
-    "noisy",
-    "cold",
-    "stop_and_go",
-]
-
 
 def row(name: str, s: dict, fps: float | None = None) -> str:
     f = "" if fps is None else f"{fps:8.0f}"
@@ -42,7 +31,7 @@ def row(name: str, s: dict, fps: float | None = None) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--scenes", default=",".join(synth.SCENES))
     ap.add_argument("--sizes", default="320x240,640x480", help="WxH,...")
     ap.add_argument("--frames", type=int, default=120)
     ap.add_argument("--seed", type=int, default=0)
@@ -84,6 +73,7 @@ def scene_table(name: str, size: tuple[int, int], n_frames: int, seed: int) -> N
     rows = baselines.iou_tracker(baselines.connected_components_boxes(masks))
     print(row("MOG2 (IR) + CC + IoU tracker", mot.score_mot(rows, gt)))
     print("  events:", ", ".join(f"{k} {list(ids)}@{f}" for f, k, ids in result.events))
+
 
 if __name__ == "__main__":
     main()
