@@ -72,6 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })?;
         let fps = |d: Duration| frames as f64 / d.as_secs_f64().max(1e-9);
         let fuse_fps = fused_frames as f64 / t_fuse.as_secs_f64().max(1e-9);
+        let (t_alone, t_joined) = pool.install(|| stage_times(&s, &flux_cfg, frames))?;
         println!(
             "run {run}: {name:?} {w}x{h}: IR flux {:.0} fps, visible {:.0} fps, fusion {:.0} fps, \
              motion stage {:.0} fps; fused masks {checksum:016x}",
@@ -80,6 +81,50 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             fuse_fps,
             fps(t_ir + t_rgb + t_fuse),
         );
+        println!(
+            "run {run}: as the pipeline runs them: IR alone {:.0} fps, fused stage {:.0} fps \
+             ({:.2}x the IR detector's time)",
+            fps(t_alone),
+            fps(t_joined),
+            t_joined.as_secs_f64() / t_alone.as_secs_f64().max(1e-9),
+        );
     }
     Ok(())
+}
+
+/// The time of the IR detector alone over the scene, then of the fused stage as the
+/// pipeline runs it: the two detectors side by side (`rayon::join`), then the fusion.
+fn stage_times(
+    s: &fluxsynth::Scene,
+    flux_cfg: &FluxConfig,
+    frames: usize,
+) -> Result<(Duration, Duration), fluxcore::Error> {
+    let mut alone = FluxTensor::new(flux_cfg.clone())?;
+    let t0 = Instant::now();
+    for t in 0..frames {
+        std::hint::black_box(alone.push(FrameView::U8(s.ir.index_axis(Axis(0), t)))?);
+    }
+    let t_alone = t0.elapsed();
+    let mut ir_flux = FluxTensor::new(flux_cfg.clone())?;
+    let mut color = ColorMotion::new(MotionConfig::default(), flux_cfg)?;
+    let t0 = Instant::now();
+    for t in 0..frames {
+        let ir = FrameView::U8(s.ir.index_axis(Axis(0), t));
+        let rgb = ColorView::U8(s.rgb.index_axis(Axis(0), t));
+        let (out, visible) = rayon::join(|| ir_flux.push(ir), || color.push(rgb));
+        let (Some(r), true) = (out?, visible?) else {
+            continue;
+        };
+        let i = usize::try_from(r.index).unwrap_or(0);
+        let ir_t = IrFrame {
+            frame: FrameView::U8(s.ir.index_axis(Axis(0), i)),
+            noise_sigma: r.noise_sigma,
+        };
+        std::hint::black_box(color.fuse(
+            r.mask,
+            Some(ir_t),
+            ColorView::U8(s.rgb.index_axis(Axis(0), i)),
+        ));
+    }
+    Ok((t_alone, t0.elapsed()))
 }

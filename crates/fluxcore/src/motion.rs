@@ -25,7 +25,7 @@
 
 use std::collections::VecDeque;
 
-use ndarray::{s, Array2, ArrayView2, ArrayView3};
+use ndarray::{Array2, ArrayView2, ArrayView3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -33,7 +33,10 @@ use crate::dispatch;
 use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrame, FluxTensor, Threshold};
 use crate::frame::{ColorView, FrameView, Pixel, PixelType, Rect};
-use crate::morphology::{dilate_square, postprocess_mask, remove_small_regions, MorphScratch};
+use crate::morphology::{
+    pack_mask, packed_words, postprocess_packed, remove_small_then_dilate_packed, unpack,
+    MorphScratch,
+};
 
 /// Which sensors the motion mask `FGM` comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -210,8 +213,11 @@ pub struct ColorMotion {
     /// The IR background at the darkened pixels (where it is not known yet, that of the
     /// nearest known pixels of the row).
     ir_reference: Vec<f32>,
-    /// The visible part of the fused mask, grown by [`VISIBLE_MARGIN`].
-    visible: Array2<bool>,
+    /// The fused mask bit-packed for its post-processing, its visible part grown by
+    /// [`VISIBLE_MARGIN`], and the IR mask ([`crate::morphology::pack_mask`]).
+    fused_bits: Vec<u64>,
+    visible_bits: Vec<u64>,
+    ir_bits: Vec<u64>,
     /// The IR agreement's summed-area tables ([`agreement_tables`]).
     agreement_sum: Vec<f64>,
     agreement_count: Vec<u32>,
@@ -265,7 +271,9 @@ impl ColorMotion {
             seen_rows: Vec::new(),
             darkened: Vec::new(),
             ir_reference: Vec::new(),
-            visible: Array2::from_elem((0, 0), false),
+            fused_bits: Vec::new(),
+            visible_bits: Vec::new(),
+            ir_bits: Vec::new(),
             agreement_sum: Vec::new(),
             agreement_count: Vec::new(),
             morph: MorphScratch::default(),
@@ -541,14 +549,35 @@ impl ColorMotion {
             self.ir_reference.clear();
             self.ir_reference.resize(h * w, 0.0);
         }
-        let mut added = 0usize;
-        // The smallest window holding every darkened pixel.
-        let mut darkened_span: Option<Rect> = None;
+        // Tightened, the IR part of the mask has lost its windows' margin too, so the margin
+        // goes around all of it.
+        let only_visible = source == MotionSource::Rgb || tighten;
+        let ir_frame = ir_t
+            .as_ref()
+            .filter(|_| self.ir_background.len() == h * w)
+            .map(|f| f.frame);
+        let sigmas = self.cfg.background_match_sigmas;
+        let ground_match = tighten.then_some(GroundMatch {
+            models: Backgrounds {
+                colour: &self.background,
+                known: &self.known,
+                ir: &self.ir_background,
+                coverage: self.coverage.as_deref(),
+            },
+            colour_limit,
+            ir_limit: ir_t
+                .as_ref()
+                .filter(|_| ir_frame.is_some())
+                .map_or(0.0, |f| (sigmas * f.noise_sigma).max(0.5)),
+            ir_mask: ir,
+            ir: ir_frame,
+        });
+        let mut changes = Changes::default();
         if let Some(fused) = self.fused.as_slice_mut() {
             let darkened = &mut self.darkened;
             let ir_reference = &mut self.ir_reference;
             let ir_background = &self.ir_background;
-            (added, darkened_span) = dispatch!(&rgb_t, a => {
+            changes = dispatch!(&rgb_t, a => {
                 let a = contiguous(a);
                 fused
                     .par_chunks_mut(w)
@@ -556,217 +585,178 @@ impl ColorMotion {
                     .zip(background.par_chunks(w).zip(known.par_chunks(w)))
                     .enumerate()
                     .map(|(y, ((row, (dark, ir_ref)), (bg, known)))| {
-                        let mut added = 0usize;
+                        let mut c = Changes::default();
                         dark.fill(false);
                         let ir = ir.get(y * w..(y + 1) * w).unwrap_or(&[]);
                         let seen = seen_all
                             .get((y / s) * seen_width..(y / s + 1) * seen_width)
                             .unwrap_or(&[]);
+                        let mut judge_visible = source != MotionSource::Ir;
                         if source != MotionSource::Rgb && row.len() == ir.len() {
                             row.copy_from_slice(ir);
-                            if source == MotionSource::Ir || !seen.contains(&true) {
-                                return (0, None);
-                            }
+                            judge_visible &= seen.contains(&true);
                         }
-                        let mut dark_span: Option<Rect> = None;
-                        let mut ground = RowGround::new(known, reach);
-                        let ir_bg = ir_background.get(y * w..(y + 1) * w).unwrap_or(&[]);
-                        // Only the blocks the visible detector flagged need the light test.
-                        let blocks = row.chunks_mut(s).zip(dark.chunks_mut(s));
-                        let blocks = blocks.zip(ir_ref.chunks_mut(s)).zip(ir.chunks(s));
-                        for (bx, ((((out, dark), ir_ref), ir), &seen)) in
-                            blocks.zip(seen).enumerate()
-                        {
-                            if !seen {
-                                if source == MotionSource::Rgb {
-                                    out.fill(false);
-                                    added += ir.iter().filter(|&&i| i).count();
-                                }
-                                continue;
-                            }
-                            let cells = out.iter_mut().zip(dark.iter_mut()).zip(ir_ref.iter_mut());
-                            for (k, (((o, d), ir_r), &i)) in cells.zip(ir).enumerate() {
-                                let x = bx * s + k;
-                                let now = a.at(y, x);
-                                let ok = allowed(y * w + x);
-                                // Where the ground behind is not known yet (objects in
-                                // view at the start), the nearest known ground of the row
-                                // stands in for it; without any, nothing is judged an object.
-                                let (reference, ir_reference) = match known.get(x) {
-                                    Some(true) => (Some(bg[x]), ir_bg.get(x).copied()),
-                                    _ => {
-                                        let near = ground.near(x);
-                                        (mean_of(bg, near, mean3), mean_of(ir_bg, near, mean))
+                        if judge_visible {
+                            let mut ground = RowGround::new(known, reach);
+                            let ir_bg = ir_background.get(y * w..(y + 1) * w).unwrap_or(&[]);
+                            // Only the blocks the visible detector flagged need the light test.
+                            let blocks = row.chunks_mut(s).zip(dark.chunks_mut(s));
+                            let blocks = blocks.zip(ir_ref.chunks_mut(s)).zip(ir.chunks(s));
+                            for (bx, ((((out, dark), ir_ref), ir), &seen)) in
+                                blocks.zip(seen).enumerate()
+                            {
+                                if !seen {
+                                    if source == MotionSource::Rgb {
+                                        out.fill(false);
+                                        c.added += ir.iter().filter(|&&i| i).count();
                                     }
-                                };
-                                let light = reference.is_none_or(|r| light.is_light(now, r));
-                                *d = ok
-                                    && light
-                                    && judged
-                                    && ir_reference.is_some()
-                                    && reference.is_some_and(|r| darker(now, r));
-                                *ir_r = ir_reference.unwrap_or(0.0);
-                                if *d {
-                                    let here = Rect { y0: y, x0: x, y1: y + 1, x1: x + 1 };
-                                    dark_span = Some(dark_span.map_or(here, |r| r.union(&here)));
+                                    continue;
                                 }
-                                let visible = ok && !light;
-                                *o = match source {
-                                    MotionSource::Ir => i,
-                                    MotionSource::Rgb => visible,
-                                    MotionSource::Fused => i || visible,
-                                };
-                                added += usize::from(*o != i);
+                                let cells =
+                                    out.iter_mut().zip(dark.iter_mut()).zip(ir_ref.iter_mut());
+                                for (k, (((o, d), ir_r), &i)) in cells.zip(ir).enumerate() {
+                                    let x = bx * s + k;
+                                    let now = a.at(y, x);
+                                    let ok = allowed(y * w + x);
+                                    // Where the ground behind is not known yet (objects in
+                                    // view at the start), the nearest known ground of the
+                                    // row stands in for it; without any, nothing is judged
+                                    // an object.
+                                    let (reference, ir_reference) = match known.get(x) {
+                                        Some(true) => (Some(bg[x]), ir_bg.get(x).copied()),
+                                        _ => {
+                                            let near = ground.near(x);
+                                            (mean_of(bg, near, mean3), mean_of(ir_bg, near, mean))
+                                        }
+                                    };
+                                    let light = reference.is_none_or(|r| light.is_light(now, r));
+                                    *d = ok
+                                        && light
+                                        && judged
+                                        && ir_reference.is_some()
+                                        && reference.is_some_and(|r| darker(now, r));
+                                    *ir_r = ir_reference.unwrap_or(0.0);
+                                    if *d {
+                                        c.darkened = with_pixel(c.darkened, y, x);
+                                    }
+                                    let visible = ok && !light;
+                                    *o = match source {
+                                        MotionSource::Ir => i,
+                                        MotionSource::Rgb => visible,
+                                        MotionSource::Fused => i || visible,
+                                    };
+                                    c.added += usize::from(*o != i);
+                                }
                             }
                         }
-                        (added, dark_span)
+                        if let Some(g) = &ground_match {
+                            for (x, o) in row.iter_mut().enumerate() {
+                                if *o && g.matches(&a, y, x, w) {
+                                    *o = false;
+                                    c.removed += 1;
+                                }
+                            }
+                        }
+                        c
                     })
-                    .reduce(
-                        || (0, None),
-                        |p, q| {
-                            let span = match (p.1, q.1) {
-                                (Some(a), Some(b)) => Some(a.union(&b)),
-                                (a, b) => a.or(b),
-                            };
-                            (p.0 + q.0, span)
-                        },
-                    )
+                    .reduce(Changes::default, Changes::merge)
             });
         }
-        let agreement = match (&ir_t, darkened_span) {
-            (Some(f), Some(span)) => {
-                // Every window the agreement reads around a darkened pixel.
-                let window = span.expand_clipped(AGREEMENT_RADIUS, h, w);
-                let tables = (&mut self.agreement_sum, &mut self.agreement_count);
-                let sampled = (&self.darkened[..], ir, &self.ir_reference[..]);
-                agreement_tables(f.frame, sampled, w, window, tables);
-                Some((
-                    span,
-                    IrAgreement {
-                        sum: &self.agreement_sum,
-                        count: &self.agreement_count,
-                        sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
-                        window,
-                    },
-                ))
-            }
-            _ => None,
-        };
-        if let (Some((span, g)), Some(fused)) = (&agreement, self.fused.as_slice_mut()) {
-            let darkened = &self.darkened;
-            let rows = span.y0 * w..span.y1 * w;
-            added += fused[rows.clone()]
-                .par_chunks_mut(w)
-                .zip(darkened[rows].par_chunks(w))
-                .enumerate()
-                .map(|(dy, (row, dark))| {
-                    let y = span.y0 + dy;
-                    let mut added = 0usize;
-                    let cols = span.x0..span.x1;
-                    for (x, (o, &d)) in cols
-                        .clone()
-                        .zip(row[cols.clone()].iter_mut().zip(&dark[cols]))
-                    {
-                        if d && !*o && g.differs(y, x) {
-                            *o = true;
-                            added += 1;
-                        }
-                    }
-                    added
-                })
-                .sum::<usize>();
-        }
-        let removed = if tighten {
-            let ir_frame = ir_t.as_ref().filter(|_| self.ir_background.len() == h * w);
-            let sigmas = self.cfg.background_match_sigmas;
-            let ir_limit = ir_frame.map_or(0.0, |f| (sigmas * f.noise_sigma).max(0.5));
-            let models = Backgrounds {
-                colour: &self.background,
-                known: &self.known,
-                ir: &self.ir_background,
-                coverage: self.coverage.as_deref(),
+        if let (Some(f), Some(span)) = (&ir_t, changes.darkened) {
+            // Every window the agreement reads around a darkened pixel.
+            let window = span.expand_clipped(AGREEMENT_RADIUS, h, w);
+            let tables = (&mut self.agreement_sum, &mut self.agreement_count);
+            let sampled = (&self.darkened[..], ir, &self.ir_reference[..]);
+            agreement_tables(f.frame, sampled, w, window, tables);
+            let g = IrAgreement {
+                sum: &self.agreement_sum,
+                count: &self.agreement_count,
+                sigmas: self.cfg.ir_agreement_sigmas * f.noise_sigma,
+                window,
             };
-            match self.fused.as_slice_mut() {
-                Some(fused) if self.known.len() == h * w && self.background.len() == h * w => {
-                    tighten_mask(
-                        fused,
-                        w,
-                        models,
-                        (colour_limit, ir_limit),
-                        ir,
-                        ir_frame,
-                        rgb_t,
-                    )
-                }
-                _ => 0,
+            if let Some(fused) = self.fused.as_slice_mut() {
+                let darkened = &self.darkened;
+                let rows = span.y0 * w..span.y1 * w;
+                let agreed = dispatch!(&rgb_t, a => {
+                    let a = contiguous(a);
+                    fused[rows.clone()]
+                        .par_chunks_mut(w)
+                        .zip(darkened[rows].par_chunks(w))
+                        .enumerate()
+                        .map(|(dy, (row, dark))| {
+                            let y = span.y0 + dy;
+                            let mut c = Changes::default();
+                            let cols = span.x0..span.x1;
+                            for (x, (o, &d)) in cols
+                                .clone()
+                                .zip(row[cols.clone()].iter_mut().zip(&dark[cols]))
+                            {
+                                if !d || *o || !g.differs(y, x) {
+                                    continue;
+                                }
+                                c.added += 1;
+                                // Tightened at once, as every pixel of the mask is.
+                                if ground_match.as_ref().is_some_and(|m| m.matches(&a, y, x, w)) {
+                                    c.removed += 1;
+                                    continue;
+                                }
+                                *o = true;
+                            }
+                            c
+                        })
+                        .reduce(Changes::default, Changes::merge)
+                });
+                changes = changes.merge(agreed);
             }
-        } else {
-            0
-        };
+        }
         // Both masks were post-processed already; a union that differs from the IR mask
         // only needs its holes and specks removed.
-        if added > 0 || removed > 0 {
+        if let (true, Some(fused)) = (changes.any(), self.fused.as_slice_mut()) {
+            pack_mask(fused, w, h, &mut self.fused_bits);
             // The visible pixels are judged one by one, so they outline an object exactly,
             // where the IR flux's windows leave a margin: a pixel more around them gives the
             // contour an outside to start from, and so an edge to stop on.
-            // Tightened, the IR part has lost its windows' margin too.
-            let only_visible = source == MotionSource::Rgb || tighten;
-            let is_visible = |f: bool, i: bool| f && (only_visible || !i);
-            // The smallest window holding every visible pixel, with room for the margin.
-            let span = self.fused.as_slice().map(|f| {
-                f.par_chunks(w)
-                    .zip(ir.par_chunks(w))
-                    .enumerate()
-                    .filter_map(|(y, (f, i))| {
-                        let mut cols = f
-                            .iter()
-                            .zip(i)
-                            .enumerate()
-                            .filter(|(_, (&f, &i))| is_visible(f, i));
-                        let first = cols.next()?.0;
-                        let last = cols.next_back().map_or(first, |c| c.0);
-                        Some(Rect {
-                            y0: y,
-                            x0: first,
-                            y1: y + 1,
-                            x1: last + 1,
-                        })
-                    })
-                    .reduce_with(|a, b| a.union(&b))
-            });
-            if let Some(Some(span)) = span {
-                let m = VISIBLE_MARGIN;
-                let Rect { y0, x0, y1, x1 } = span.expand_clipped(m, h, w);
-                if self.visible.dim() != (h, w) {
-                    self.visible = Array2::from_elem((h, w), false);
-                }
-                let mut window = self.visible.slice_mut(s![y0..y1, x0..x1]);
-                for (y, mut row) in (y0..y1).zip(window.rows_mut()) {
-                    let f = self.fused.row(y);
-                    let i = ir.get(y * w + x0..y * w + x1).unwrap_or(&[]);
-                    row.iter_mut()
-                        .zip(f.slice(s![x0..x1]).iter().zip(i))
-                        .for_each(|(v, (&f, &i))| *v = is_visible(f, i));
-                }
-                // Specks are not grown: a margin would carry them past `min_area`.
-                remove_small_regions(window.view_mut(), self.flux.min_area, &mut self.morph);
-                dilate_square(window.view_mut(), m, &mut self.morph);
-                // As visible motion does, a margin pixel joins unless its change is light's
-                // (judged against the row's known ground where its own is not known yet).
-                let (known, background) = (&self.known[..], &self.background[..]);
-                let mut fused = self.fused.slice_mut(s![y0..y1, x0..x1]);
-                dispatch!(&rgb_t, a => {
-                    let a = contiguous(a);
-                    for (y, (mut out, grown)) in
-                        (y0..).zip(fused.rows_mut().into_iter().zip(window.rows()))
-                    {
-                        let known = known.get(y * w..(y + 1) * w).unwrap_or(&[]);
-                        let bg = background.get(y * w..(y + 1) * w).unwrap_or(&[]);
-                        let mut ground = RowGround::new(known, reach);
-                        for (x, (f, &g)) in (x0..).zip(out.iter_mut().zip(grown.iter())) {
-                            if !g || *f {
-                                continue;
-                            }
+            let m = VISIBLE_MARGIN;
+            self.visible_bits.clone_from(&self.fused_bits);
+            if !only_visible {
+                pack_mask(ir, w, h, &mut self.ir_bits);
+                let bits = self.visible_bits.iter_mut().zip(&self.ir_bits);
+                bits.for_each(|(v, &i)| *v &= !i);
+            }
+            // Specks are not grown: a margin would carry them past `min_area`.
+            let min_area = self.flux.min_area;
+            remove_small_then_dilate_packed(
+                &mut self.visible_bits,
+                w,
+                h,
+                min_area,
+                m,
+                &mut self.morph,
+            );
+            // As visible motion does, a margin pixel joins unless its change is light's
+            // (judged against the row's known ground where its own is not known yet).
+            let (known, background) = (&self.known[..], &self.background[..]);
+            let words = packed_words(w);
+            let fused_bits = &mut self.fused_bits;
+            let grown = &self.visible_bits;
+            dispatch!(&rgb_t, a => {
+                let a = contiguous(a);
+                for y in 0..h {
+                    let known = known.get(y * w..(y + 1) * w).unwrap_or(&[]);
+                    let bg = background.get(y * w..(y + 1) * w).unwrap_or(&[]);
+                    let mut ground = RowGround::new(known, reach);
+                    let words = y * words..(y + 1) * words;
+                    let out = fused_bits.get_mut(words.clone()).unwrap_or(&mut []);
+                    let grown = grown.get(words).unwrap_or(&[]);
+                    if grown.iter().all(|&g| g == 0) {
+                        continue;
+                    }
+                    for (k, (o, &g)) in out.iter_mut().zip(grown).enumerate() {
+                        let mut margin = g & !*o;
+                        while margin != 0 {
+                            let bit = margin.trailing_zeros() as usize;
+                            margin &= margin - 1;
+                            let x = 64 * k + bit;
                             let reference = match known.get(x) {
                                 Some(true) => bg.get(x).copied(),
                                 _ => mean_of(bg, ground.near(x), mean3),
@@ -775,20 +765,26 @@ impl ColorMotion {
                             let lit = reference.is_some_and(|r| {
                                 largest_change(now, r) > colour_limit && light.is_light(now, r)
                             });
-                            *f = !lit;
+                            if !lit {
+                                *o |= 1 << bit;
+                            }
                         }
                     }
-                });
-            }
-            postprocess_mask(
-                self.fused.view_mut(),
+                }
+            });
+            let (fill, min_area) = (self.flux.fill_holes, self.flux.min_area);
+            postprocess_packed(
+                &mut self.fused_bits,
+                w,
+                h,
                 0,
-                self.flux.fill_holes,
-                self.flux.min_area,
+                fill,
+                min_area,
                 &mut self.morph,
             );
-            if let (Some(r), Some(f)) = (&self.roi, self.fused.as_slice_mut()) {
-                f.iter_mut().zip(r).for_each(|(m, &r)| *m &= r);
+            unpack(&self.fused_bits, w, h, fused);
+            if let Some(r) = &self.roi {
+                fused.iter_mut().zip(r).for_each(|(m, &r)| *m &= r);
             }
         }
         let rate = self.cfg.background_rate;
@@ -810,7 +806,7 @@ impl ColorMotion {
     }
 }
 
-/// What [`tighten_mask`] compares a frame with, `H x W` row-major each.
+/// What [`GroundMatch`] compares a frame with, `H x W` row-major each.
 #[derive(Clone, Copy)]
 struct Backgrounds<'a> {
     colour: &'a [[f32; 3]],
@@ -822,60 +818,84 @@ struct Backgrounds<'a> {
     coverage: Option<&'a [bool]>,
 }
 
-/// Removes from the fused mask the pixels whose colour and IR both match their known
-/// backgrounds ([`MotionConfig::background_match_sigmas`]); where the ground is not known
-/// yet (judged against the row's known ground, as the light test is, vehicles in view from
-/// the start fell apart), and outside the colour frame's `coverage`, nothing is removed.
-/// Returns how many were removed.
-fn tighten_mask(
-    fused: &mut [bool],
-    w: usize,
-    models: Backgrounds<'_>,
-    (colour_limit, ir_limit): (f32, f32),
-    ir_mask: &[bool],
-    ir: Option<&IrFrame<'_>>,
-    rgb_t: ColorView<'_>,
-) -> usize {
-    let Backgrounds {
-        colour: background,
-        known,
-        ir: ir_background,
-        coverage,
-    } = models;
-    dispatch!(&rgb_t, a => {
-        let a = contiguous(a);
-        fused
-            .par_chunks_mut(w)
-            .enumerate()
-            .map(|(y, row)| {
-                let mut removed = 0usize;
-                for (x, m) in row.iter_mut().enumerate() {
-                    let i = y * w + x;
-                    let (true, Some(true), Some(bg)) = (*m, known.get(i), background.get(i))
-                    else {
-                        continue;
-                    };
-                    if coverage.is_some_and(|c| c.get(i) != Some(&true)) {
-                        continue;
-                    }
-                    let now = a.at(y, x);
-                    if largest_change(now, *bg) > colour_limit {
-                        continue;
-                    }
-                    // Without the IR frame, what the IR detector marked stays.
-                    let ir_differs = match (ir, ir_background.get(i)) {
-                        (Some(f), Some(&b)) => (f.frame.value(y, x) - b).abs() > ir_limit,
-                        _ => ir_mask.get(i) == Some(&true),
-                    };
-                    if !ir_differs {
-                        *m = false;
-                        removed += 1;
-                    }
-                }
-                removed
-            })
-            .sum::<usize>()
-    })
+/// The tightening ([`MotionConfig::background_match_sigmas`]): whether a pixel of the fused
+/// mask shows its known ground, colour and IR alike, and so leaves the mask. Where the
+/// ground is not known yet (judged against the row's known ground, as the light test is,
+/// vehicles in view from the start fell apart), and outside the colour frame's `coverage`,
+/// nothing is removed.
+#[derive(Clone, Copy)]
+struct GroundMatch<'a, 'f> {
+    models: Backgrounds<'a>,
+    /// The largest channel change, and the IR change, that still match.
+    colour_limit: f32,
+    ir_limit: f32,
+    /// Without the IR frame, what the IR detector marked stays.
+    ir_mask: &'a [bool],
+    ir: Option<FrameView<'f>>,
+}
+
+impl GroundMatch<'_, '_> {
+    /// For pixel `(y, x)` of a frame `width` wide whose colour frame is `rows`.
+    #[inline]
+    fn matches<P: Pixel>(&self, rows: &Rows<'_, '_, P>, y: usize, x: usize, width: usize) -> bool {
+        let i = y * width + x;
+        let m = &self.models;
+        let (Some(true), Some(&bg)) = (m.known.get(i), m.colour.get(i)) else {
+            return false;
+        };
+        if m.coverage.is_some_and(|c| c.get(i) != Some(&true)) {
+            return false;
+        }
+        if largest_change(rows.at(y, x), bg) > self.colour_limit {
+            return false;
+        }
+        let ir_differs = match (&self.ir, m.ir.get(i)) {
+            (Some(f), Some(&b)) => (f.value(y, x) - b).abs() > self.ir_limit,
+            _ => self.ir_mask.get(i) == Some(&true),
+        };
+        !ir_differs
+    }
+}
+
+/// What a pass of the fusion changed in the mask, and where.
+#[derive(Debug, Clone, Copy, Default)]
+struct Changes {
+    /// Pixels that differ from the IR mask (set by visible motion or the IR agreement, or
+    /// cleared with visible motion alone).
+    added: usize,
+    /// Pixels the tightening removed.
+    removed: usize,
+    /// The smallest window holding every darkened pixel.
+    darkened: Option<Rect>,
+}
+
+impl Changes {
+    fn merge(self, other: Changes) -> Changes {
+        let union = |a: Option<Rect>, b: Option<Rect>| match (a, b) {
+            (Some(a), Some(b)) => Some(a.union(&b)),
+            (a, b) => a.or(b),
+        };
+        Changes {
+            added: self.added + other.added,
+            removed: self.removed + other.removed,
+            darkened: union(self.darkened, other.darkened),
+        }
+    }
+
+    fn any(&self) -> bool {
+        self.added > 0 || self.removed > 0
+    }
+}
+
+/// `window` grown to hold pixel `(y, x)`.
+fn with_pixel(window: Option<Rect>, y: usize, x: usize) -> Option<Rect> {
+    let here = Rect {
+        y0: y,
+        x0: x,
+        y1: y + 1,
+        x1: x + 1,
+    };
+    Some(window.map_or(here, |r| r.union(&here)))
 }
 
 /// An IR frame and the noise sigma the detector estimated for it, for the IR agreement of
@@ -1232,25 +1252,56 @@ impl<P: Pixel> Rows<'_, '_, P> {
 
 /// [`block_luma`] of a contiguous 8-bit frame, in integers.
 fn block_luma_u8(px: &[u8], h: usize, w: usize, s: usize, out: &mut [u16]) {
-    let ow = w.div_ceil(s);
-    out.par_chunks_mut(ow).enumerate().for_each(|(by, row)| {
-        let ys = by * s..((by + 1) * s).min(h);
-        let full = ys.len() == s;
-        for (bx, o) in row.iter_mut().enumerate() {
-            let xs = bx * s..((bx + 1) * s).min(w);
-            let mut sum = 0u32;
-            for y in ys.clone() {
-                let line = &px[3 * (y * w + xs.start)..3 * (y * w + xs.end)];
-                for p in line.chunks_exact(3) {
-                    sum += u32::from(p[0]) + 2 * u32::from(p[1]) + u32::from(p[2]);
-                }
+    match s {
+        1 => block_luma_u8_of::<1>(px, h, w, out),
+        2 => block_luma_u8_of::<2>(px, h, w, out),
+        3 => block_luma_u8_of::<3>(px, h, w, out),
+        _ => block_luma_u8_of::<4>(px, h, w, out),
+    }
+}
+
+/// [`block_luma_u8`] for blocks of `S x S` (at most 4: a block's sum, at most
+/// `16 * 4 * 255`, fits a `u16`).
+fn block_luma_u8_of<const S: usize>(px: &[u8], h: usize, w: usize, out: &mut [u16]) {
+    let ow = w.div_ceil(S);
+    let full_w = w / S;
+    // A block clipped by the frame's edge, scaled to a full block's sum.
+    let clipped = |by: usize, bx: usize| {
+        let ys = by * S..((by + 1) * S).min(h);
+        let xs = bx * S..((bx + 1) * S).min(w);
+        let mut sum = 0u32;
+        for y in ys.clone() {
+            let line = px
+                .get(3 * (y * w + xs.start)..3 * (y * w + xs.end))
+                .unwrap_or(&[]);
+            for p in line.chunks_exact(3) {
+                sum += u32::from(p[0]) + 2 * u32::from(p[1]) + u32::from(p[2]);
             }
-            let n = (ys.len() * xs.len()) as u32;
-            *o = if full && xs.len() == s {
-                sum as u16
-            } else {
-                ((sum * (s * s) as u32 + n / 2) / n) as u16
-            };
+        }
+        let n = ((ys.len() * xs.len()) as u32).max(1);
+        ((sum * (S * S) as u32 + n / 2) / n) as u16
+    };
+    out.par_chunks_mut(ow).enumerate().for_each(|(by, row)| {
+        if (by + 1) * S > h {
+            row.iter_mut()
+                .enumerate()
+                .for_each(|(bx, o)| *o = clipped(by, bx));
+            return;
+        }
+        let (full, partial) = row.split_at_mut(full_w.min(row.len()));
+        full.fill(0);
+        for y in by * S..(by + 1) * S {
+            let line = px.get(3 * y * w..3 * (y * w + S * full_w)).unwrap_or(&[]);
+            for (o, block) in full.iter_mut().zip(line.chunks_exact(3 * S)) {
+                let mut sum = 0u16;
+                for p in block.chunks_exact(3) {
+                    sum += u16::from(p[0]) + 2 * u16::from(p[1]) + u16::from(p[2]);
+                }
+                *o += sum;
+            }
+        }
+        for (k, o) in partial.iter_mut().enumerate() {
+            *o = clipped(by, full_w + k);
         }
     });
 }
@@ -1374,6 +1425,28 @@ mod tests {
         // Noise does not make an object's colour light.
         assert!(!noisy.is_light([200.0, 40.0, 40.0], [120.0, 130.0, 140.0]));
         assert!(!noisy.is_light([30.0, 80.0, 35.0], [120.0, 130.0, 140.0]));
+    }
+
+    #[test]
+    fn integer_luminance_is_the_general_one_at_every_block_size() {
+        for (h, w) in [(9, 13), (8, 12), (1, 5), (7, 1)] {
+            let frame = ndarray::Array3::from_shape_fn((h, w, 3), |(y, x, c)| {
+                ((y * 37 + x * 11 + c * 101) * 7 % 256) as u8
+            });
+            for s in 1..=4 {
+                let dim = (h.div_ceil(s), w.div_ceil(s));
+                let mut general = Array2::<u16>::zeros(dim);
+                let view = frame.view();
+                assert!(block_luma(&view, s, general.view_mut(), |v| v as u16).is_ok());
+                let mut fast = vec![0u16; dim.0 * dim.1];
+                block_luma_u8(frame.as_slice().unwrap_or(&[]), h, w, s, &mut fast);
+                assert_eq!(
+                    general.as_slice(),
+                    Some(&fast[..]),
+                    "{h}x{w}, blocks of {s}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -829,11 +829,16 @@ impl Pipeline {
                 None
             }
         };
-        let out = self.flux.push(ir)?;
-        let visible = match (&mut self.color, rgb) {
-            (Some(c), Some(rgb)) => c.push(rgb)?,
-            _ => false,
-        };
+        // The two detectors are independent; together they keep both threads busy.
+        let (color, flux) = (&mut self.color, &mut self.flux);
+        let (out, visible) = rayon::join(
+            || flux.push(ir),
+            || match (color, rgb) {
+                (Some(c), Some(rgb)) => c.push(rgb),
+                _ => Ok(false),
+            },
+        );
+        let (out, visible) = (out?, visible?);
         self.times.motion += t0.elapsed();
         self.with_rgb = Some(rgb.is_some());
         self.frames_in += 1;

@@ -16,7 +16,9 @@ use ndarray::{ArrayView2, ArrayViewMut2};
 use crate::error::{Error, Result};
 
 pub(crate) use packed::{fill_holes_slice, label_slice};
-pub use packed::{packed_words, postprocess_packed, unpack};
+pub use packed::{
+    pack_mask, packed_words, postprocess_packed, remove_small_then_dilate_packed, unpack,
+};
 
 /// A maximal horizontal stretch `[start, end)` of equal value on one row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -259,6 +259,53 @@ pub fn postprocess_packed(
     s.bits_tmp = tmp;
 }
 
+/// Packs a row-major `width x height` mask into the form of [`postprocess_packed`] (`out`
+/// resized to fit).
+pub fn pack_mask(mask: &[bool], width: usize, height: usize, out: &mut Vec<u64>) {
+    pack(mask, width, height, out);
+}
+
+/// On a bit-packed mask (as [`postprocess_packed`]): removes the 8-connected regions under
+/// `min_area` pixels, then dilates with a `(2r+1) x (2r+1)` square (pixels outside the
+/// image count as background). The same as
+/// [`remove_small_regions`](super::remove_small_regions) and then
+/// [`dilate_square`](super::dilate_square), without unpacking between them.
+pub fn remove_small_then_dilate_packed(
+    data: &mut Vec<u64>,
+    width: usize,
+    height: usize,
+    min_area: usize,
+    r: usize,
+    s: &mut MorphScratch,
+) {
+    if width == 0 || height == 0 {
+        return;
+    }
+    let words = packed_words(width);
+    let mut tmp = std::mem::take(&mut s.bits_tmp);
+    let mut b = Bits {
+        words,
+        width,
+        height,
+        data,
+    };
+    if min_area > 1 {
+        collect_runs_bits(&b, true, s);
+        link_runs(height, true, s);
+        let n = component_areas(s);
+        for i in 0..n {
+            let root = find(&mut s.parent, i as u32) as usize;
+            if s.area[root] < min_area as u64 {
+                let run = s.runs[i];
+                let row = &mut b.data[run.row as usize * words..(run.row as usize + 1) * words];
+                set_bits(row, run.start as usize, run.end as usize, false);
+            }
+        }
+    }
+    morph_square(&mut b, r, true, &mut tmp);
+    s.bits_tmp = tmp;
+}
+
 /// Hole filling followed by the removal of 8-connected regions under `min_area` pixels, in
 /// one labelling: the foreground runs are collected once and the background runs are the
 /// gaps between them. A hole (a 4-connected background component off the border) joins the

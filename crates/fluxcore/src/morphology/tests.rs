@@ -207,6 +207,27 @@ proptest! {
     }
 
     #[test]
+    fn packed_filter_then_dilation_matches_naive(
+        bits in prop_oneof![Just(0.1), Just(0.4)].prop_flat_map(|p| {
+            proptest::collection::vec(proptest::bool::weighted(p), 70 * 9)
+        }),
+        w in prop_oneof![Just(70usize), Just(64), Just(7), Just(130), Just(630)],
+        r in prop_oneof![0usize..3, Just(64)],
+        min_area in 0usize..20,
+    ) {
+        let h = bits.len() / w;
+        let m = grid(&bits, w, h);
+        let want = naive_morph(&naive_remove_small(&m, min_area.max(1)), r, true);
+        let mut s = MorphScratch::default();
+        let mut packed = Vec::new();
+        pack_mask(m.as_slice().unwrap_or(&[]), w, h, &mut packed);
+        remove_small_then_dilate_packed(&mut packed, w, h, min_area, r, &mut s);
+        let mut got = vec![false; w * h];
+        unpack(&packed, w, h, &mut got);
+        prop_assert_eq!(got.as_slice(), want.as_slice().unwrap_or(&[]));
+    }
+
+    #[test]
     fn labels_match_naive(
         bits in proptest::collection::vec(any::<bool>(), 80 * 3),
         w in prop_oneof![Just(10usize), Just(80), Just(3)],
