@@ -791,18 +791,15 @@ impl ColorMotion {
         let fused = &self.fused;
         let phase = self.frames % BACKGROUND_ROWS;
         self.frames += 1;
-        if let (Some(f), Some(moving), Some(known)) = (
-            &ir_t,
-            fused.as_slice(),
-            (self.known.len() == h * w).then_some(&self.known[..]),
-        ) {
-            // Before the colour pass, which marks the pixels seen free as known.
-            let model = (&mut self.ir_background[..], known);
-            dispatch!(&f.frame, a => update_ir_background(a, moving, rate, phase, model));
-        }
         let test = self.object_test();
+        let ir = ir_t
+            .as_ref()
+            .filter(|_| self.known.len() == h * w && self.ir_background.len() == h * w)
+            .map(|f| (f.frame, &mut self.ir_background[..]));
         let model = (&mut self.background[..], &mut self.known[..]);
-        dispatch!(&rgb_t, a => update_background(a, fused.view(), (rate, test), phase, model));
+        if let Some(moving) = fused.as_slice() {
+            dispatch!(&rgb_t, a => update_backgrounds(a, ir, moving, (rate, test), phase, model));
+        }
     }
 }
 
@@ -1075,42 +1072,6 @@ fn accumulate_columns<T: Copy + std::ops::AddAssign>(table: &mut [T], stride: us
     }
 }
 
-/// The IR background's update, as [`update_background`]'s: the rows of this `phase`,
-/// pixels outside `moving`; those not yet `known` take the frame.
-fn update_ir_background<P: Pixel>(
-    a: &ArrayView2<'_, P>,
-    moving: &[bool],
-    rate: f32,
-    phase: usize,
-    (bg, known): (&mut [f32], &[bool]),
-) {
-    let w = a.dim().1;
-    let rate = (rate * BACKGROUND_ROWS as f32).min(1.0);
-    let frame = a.as_slice();
-    bg.par_chunks_mut(w)
-        .zip(known.par_chunks(w))
-        .zip(moving.par_chunks(w))
-        .enumerate()
-        .skip(phase)
-        .step_by(BACKGROUND_ROWS)
-        .for_each(|(y, ((row, known), moving))| {
-            for (x, ((b, &k), &m)) in row.iter_mut().zip(known).zip(moving).enumerate() {
-                let now = match frame {
-                    Some(f) => f[y * w + x].to_f32(),
-                    None => a[(y, x)].to_f32(),
-                };
-                let r = if m {
-                    0.0
-                } else if !k {
-                    1.0
-                } else {
-                    rate
-                };
-                *b += r * (now - *b);
-            }
-        });
-}
-
 /// The values of `m` in row-major order: its own slice in standard layout, else a copy in
 /// `scratch` (which keeps its allocation from call to call).
 fn row_major<'r, 'v: 'r>(m: ArrayView2<'v, bool>, scratch: &'r mut Vec<bool>) -> &'r [bool] {
@@ -1349,49 +1310,73 @@ fn copy_background<P: Pixel>(a: &ArrayView3<'_, P>, bg: &mut [[f32; 3]]) {
     });
 }
 
-fn update_background<P: Pixel>(
+/// The backgrounds' update after a fused frame, on the rows of this `phase` (one row in
+/// [`BACKGROUND_ROWS`] per frame, at that many times the rate): pixels outside `moving` move
+/// towards the frame, and those not yet `known` take it. The IR model, when given, is
+/// updated first, from the pixels known before this frame.
+fn update_backgrounds<P: Pixel>(
     a: &ArrayView3<'_, P>,
-    fused: ArrayView2<'_, bool>,
+    ir: Option<(FrameView<'_>, &mut [f32])>,
+    moving: &[bool],
     (rate, test): (f32, ObjectTest),
     phase: usize,
     (bg, known): (&mut [[f32; 3]], &mut [bool]),
 ) {
     let w = a.dim().1;
     let rows = contiguous(a);
-    let Some(moving) = fused.as_slice() else {
-        return;
-    };
     let rate = (rate * BACKGROUND_ROWS as f32).min(1.0);
     let ghost_rate = GHOST_RATE.max(rate);
-    bg.par_chunks_mut(w)
-        .zip(known.par_chunks_mut(w))
-        .zip(moving.par_chunks(w))
-        .enumerate()
-        .skip(phase)
-        .step_by(BACKGROUND_ROWS)
-        .for_each(|(y, ((row, known), moving))| {
-            let pixels = row.iter_mut().zip(known.iter_mut()).zip(moving);
-            for (x, ((b, k), &m)) in pixels.enumerate() {
-                // Moving pixels keep their model; pixels first seen still take the
-                // frame; still pixels that show an object where none moves (a ghost of
-                // one that stood there in the first frames, or one that stopped) are
-                // learnt fast.
-                let now = rows.at(y, x);
-                let r = if m {
-                    0.0
-                } else if !*k {
-                    1.0
-                } else if test.differs(now, *b) {
-                    ghost_rate
-                } else {
-                    rate
-                };
-                *k |= !m;
-                for (v, n) in b.iter_mut().zip(now) {
-                    *v += r * (n - *v);
-                }
+    let colour_row = |y: usize, row: &mut [[f32; 3]], known: &mut [bool], moving: &[bool]| {
+        let pixels = row.iter_mut().zip(known.iter_mut()).zip(moving);
+        for (x, ((b, k), &m)) in pixels.enumerate() {
+            // Moving pixels keep their model; pixels first seen still take the frame; still
+            // pixels that show an object where none moves (a ghost of one that stood there in
+            // the first frames, or one that stopped) are learnt fast.
+            let now = rows.at(y, x);
+            let r = if m {
+                0.0
+            } else if !*k {
+                1.0
+            } else if test.differs(now, *b) {
+                ghost_rate
+            } else {
+                rate
+            };
+            *k |= !m;
+            for (v, n) in b.iter_mut().zip(now) {
+                *v += r * (n - *v);
             }
-        });
+        }
+    };
+    let colour = bg.par_chunks_mut(w).zip(known.par_chunks_mut(w));
+    let colour = colour.zip(moving.par_chunks(w)).enumerate();
+    match ir {
+        Some((frame, ir_bg)) => colour
+            .zip(ir_bg.par_chunks_mut(w))
+            .skip(phase)
+            .step_by(BACKGROUND_ROWS)
+            .for_each(|((y, ((row, known), moving)), ir_row)| {
+                dispatch!(&frame, f => {
+                    let line = f.row(y);
+                    let pixels = ir_row.iter_mut().zip(&*known).zip(moving).zip(line.iter());
+                    for (((b, &k), &m), &v) in pixels {
+                        let r = if m {
+                            0.0
+                        } else if !k {
+                            1.0
+                        } else {
+                            rate
+                        };
+                        *b += r * (v.to_f32() - *b);
+                    }
+                });
+                colour_row(y, row, known, moving);
+            }),
+        None => colour
+            .skip(phase)
+            .step_by(BACKGROUND_ROWS)
+            .for_each(|(y, ((row, known), moving))| colour_row(y, row, known, moving)),
+    }
 }
 
 #[cfg(test)]
