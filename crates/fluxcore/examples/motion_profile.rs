@@ -1,7 +1,9 @@
 //! Times the motion stage's parts on a generated scene, as the pipeline runs them:
 //! `motion_profile [SCENE] [W H] [FRAMES] [REPEATS]` prints the fps of the IR flux tensor,
 //! of the visible detector (`ColorMotion::push`) and of the fusion (`fuse`) separately, and a
-//! checksum of the fused masks (equal only for identical masks).
+//! checksum of the fused masks (equal only for identical masks); then the time of the
+//! stage as the pipeline runs it (the two detectors side by side, then the fusion) against
+//! the IR detector alone on the same frames.
 //!
 //! Runs inside a rayon pool, as fluxpy and the CLI do.
 

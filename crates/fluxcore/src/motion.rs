@@ -757,6 +757,9 @@ impl ColorMotion {
                             let bit = margin.trailing_zeros() as usize;
                             margin &= margin - 1;
                             let x = 64 * k + bit;
+                            if x >= w {
+                                break;
+                            }
                             let reference = match known.get(x) {
                                 Some(true) => bg.get(x).copied(),
                                 _ => mean_of(bg, ground.near(x), mean3),

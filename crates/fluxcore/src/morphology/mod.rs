@@ -5,8 +5,9 @@
 //! The API takes `ndarray` views (`H x W`, any layout; row-major ones are used in place).
 //! Underneath, masks are bit-packed 64 pixels to a word and components are found on runs
 //! with union-find; scratch space lives in a [`MorphScratch`] reused from frame to frame.
-//! The motion detector works on the packed
-//! form directly: [`packed_words`], [`postprocess_packed`], [`unpack`].
+//! The motion detectors work on the packed
+//! form directly: [`pack_mask`], [`packed_words`], [`postprocess_packed`],
+//! [`remove_small_then_dilate_packed`], [`unpack`].
 
 mod kernels;
 mod packed;

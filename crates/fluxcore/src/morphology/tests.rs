@@ -222,6 +222,12 @@ proptest! {
         let mut packed = Vec::new();
         pack_mask(m.as_slice().unwrap_or(&[]), w, h, &mut packed);
         remove_small_then_dilate_packed(&mut packed, w, h, min_area, r, &mut s);
+        // The bits past the width stay clear.
+        let words = packed_words(w);
+        if w % 64 != 0 {
+            let past = !((1u64 << (w % 64)) - 1);
+            prop_assert!(packed.chunks(words).all(|row| row[words - 1] & past == 0));
+        }
         let mut got = vec![false; w * h];
         unpack(&packed, w, h, &mut got);
         prop_assert_eq!(got.as_slice(), want.as_slice().unwrap_or(&[]));
