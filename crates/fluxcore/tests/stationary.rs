@@ -130,6 +130,36 @@ fn a_stopped_object_keeps_its_id_box_and_state_then_moves_on() {
     assert!(traj.observations.iter().any(|o| o.frame == 30));
 }
 
+/// Two objects walk towards each other and stop touching in frame 30 (columns 40..48 and
+/// 48..56); their motion regions are seen while they move only.
+fn meet_and_stand(t: usize) -> Frame {
+    let (a, b) = (10 + t.min(30), 78 - t.min(30));
+    let regions = if t < 30 {
+        vec![(a, 20), (b, 20)]
+    } else {
+        vec![]
+    };
+    Frame::plain(vec![(a, 20), (b, 20)], regions)
+}
+
+#[test]
+fn two_objects_that_stop_touching_stand_apart_with_their_ids() {
+    let (frames, summary) = run(80, TrackConfig::default(), meet_and_stand);
+    assert_eq!(summary.trajectories.len(), 2, "{:?}", kinds(&summary));
+    let ids: Vec<u64> = summary.trajectories.iter().map(|t| t.id).collect();
+    for (t, row) in frames.iter().enumerate().skip(32) {
+        let mut row = row.clone();
+        row.sort_by_key(|o| o.2);
+        assert_eq!(row.len(), 2, "frame {t}: {row:?}");
+        for (o, x0) in row.iter().zip([40, 48]) {
+            assert_eq!(o.1, TrackState::Stationary, "frame {t}: {row:?}");
+            assert!(o.2.abs_diff(x0) <= 1, "frame {t}: the held boxes {row:?}");
+        }
+        assert_ne!(row[0].0, row[1].0, "frame {t}");
+        assert!(row.iter().all(|o| ids.contains(&o.0)));
+    }
+}
+
 #[test]
 fn the_paper_setting_coasts_and_ends_as_before() {
     let cfg = TrackConfig {

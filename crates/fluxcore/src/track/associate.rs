@@ -48,6 +48,8 @@ pub(super) struct Scratch {
     /// `join_fragments`: the backgrounds around a pair, and the values of one band.
     bg: Vec<Background>,
     values: Vec<f32>,
+    /// `hold_stationary`: the ids of the tracks not seen in this frame at their last masks.
+    pub(super) unseen: Vec<u32>,
 }
 
 impl ObjectTracker {

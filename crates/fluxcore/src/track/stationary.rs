@@ -8,7 +8,10 @@
 //! - **Stop.** A track that finds no region, was seen moving (at least `min_duration`
 //!   frames, `min_displacement` pixels from where it started) gets a *held mask*: the
 //!   pixels connected to those of its recent masks where the IR differs from the
-//!   background by more than [`CONTRAST_SIGMAS`] noise sigmas. When that mask covers at
+//!   background by more than [`CONTRAST_SIGMAS`] noise sigmas, and that belong to no other
+//!   object (those seen in this frame, those standing, and the last masks of the other
+//!   tracks not seen now: two people who stop touching each keep their own pixels, where
+//!   the first one's mask grew into the second's before). When that mask covers at
 //!   least half of its recent area, its contrast (mean of `IR - background` over the mask,
 //!   minus the same over a ring around it, which cancels a change of the camera's offset)
 //!   is clear, and its centroid moved at most `stationary_max_speed` pixels per frame since
@@ -173,14 +176,30 @@ struct Candidate {
     centroid: (f64, f64),
 }
 
+/// Which pixels belong to objects in this frame: those of the id image (the tracks seen,
+/// and those standing already), and the last masks of the tracks not seen (`u32::MAX`
+/// where two of them overlap), which may be standing there unseen.
+#[derive(Clone, Copy)]
+struct Claims<'a> {
+    ids: &'a [u32],
+    unseen: &'a [u32],
+}
+
+impl Claims<'_> {
+    /// Whether pixel `i` belongs to no object but, perhaps, `own`.
+    fn free(&self, i: usize, own: u32) -> bool {
+        let of = |v: Option<&u32>| v.is_none_or(|&v| v == 0 || v == own);
+        of(self.ids.get(i)) && (of(self.unseen.get(i)) || self.unseen.get(i) == Some(&u32::MAX))
+    }
+}
+
 /// Mean of `IR - background` over a mask minus the same over a ring around it (ring pixels
-/// of other objects, `ids != 0` but not `own`, left out); `None` when either has too few
-/// pixels.
+/// of other objects left out, [`Claims`]); `None` when either has too few pixels.
 fn contrast(
     mask: &SupportMap,
     ir: FrameView<'_>,
     bg: &Background,
-    ids: &[u32],
+    claims: Claims<'_>,
     own: u32,
 ) -> Option<f32> {
     let (h, w) = (bg.height, bg.width);
@@ -194,7 +213,7 @@ fn contrast(
             if mask.contains(y as i64, x as i64) {
                 si += d;
                 ni += 1;
-            } else if ids[i] == 0 || ids[i] == own {
+            } else if claims.free(i, own) {
                 so += d;
                 no += 1;
             }
@@ -211,7 +230,7 @@ fn held_mask(
     masks: &VecDeque<SupportMap>,
     ir: FrameView<'_>,
     bg: &Background,
-    ids: &[u32],
+    claims: Claims<'_>,
     own: u32,
 ) -> SupportMap {
     let mut out = SupportMap::default();
@@ -223,7 +242,7 @@ fn held_mask(
     let rect = union.expand_clipped(grow, bg.height, bg.width);
     let (w, tau) = (bg.width, bg.threshold());
     let diff = |y: usize, x: usize| bg.diff(y * w + x, ir.value(y, x));
-    let free = |i: usize| ids[i] == 0 || ids[i] == own;
+    let free = |i: usize| claims.free(i, own);
     let (mut warm, mut cold) = (0usize, 0usize);
     for y in union.y0..union.y1 {
         for x in union.x0..union.x1 {
@@ -325,6 +344,24 @@ impl ObjectTracker {
         let c = self.cfg;
         let bg = &self.background;
         let warm = bg.frames >= 2;
+        // A neighbour that stops beside one not seen now (both standing still, say) does not
+        // take its pixels into its held mask: the other may be standing there too.
+        let unseen = &mut self.scratch.unseen;
+        unseen.clear();
+        unseen.resize(ids.len(), 0);
+        for t in self.tracks.iter().filter(|t| !t.absorbed && t.missed > 0) {
+            let r = t.template.rect;
+            let (rw, id) = (r.width(), t.id as u32);
+            for y in r.y0..r.y1 {
+                for x in r.x0..r.x1 {
+                    let (i, p) = (y * width + x, (y - r.y0) * rw + (x - r.x0));
+                    if let (Some(v), Some(true)) = (unseen.get_mut(i), t.template.pixels.get(p)) {
+                        *v = if *v == 0 || *v == id { id } else { u32::MAX };
+                    }
+                }
+            }
+        }
+        let unseen = &self.scratch.unseen[..];
         for (k, t) in self.tracks.iter_mut().enumerate() {
             if t.absorbed || group_of.get(k).is_some_and(|&g| g != usize::MAX) {
                 continue;
@@ -375,10 +412,11 @@ impl ObjectTracker {
                     if !moved || m.recent.is_empty() {
                         continue;
                     }
-                    let held = held_mask(&m.recent, ir, bg, ids, own);
+                    let claims = Claims { ids, unseen };
+                    let held = held_mask(&m.recent, ir, bg, claims, own);
                     let recent_area = m.recent.iter().map(|r| r.area).max().unwrap_or(0);
                     let found = held.centroid().filter(|_| 2 * held.area >= recent_area);
-                    let k0 = found.and_then(|_| contrast(&held, ir, bg, ids, own));
+                    let k0 = found.and_then(|_| contrast(&held, ir, bg, claims, own));
                     let (Some(centroid), Some(k0)) = (found, k0) else {
                         m.candidate = None;
                         continue;
@@ -441,7 +479,8 @@ impl ObjectTracker {
                     });
                 }
                 TrackState::Stationary => {
-                    let Some(k1) = contrast(&m.held, ir, bg, ids, own) else {
+                    let claims = Claims { ids, unseen };
+                    let Some(k1) = contrast(&m.held, ir, bg, claims, own) else {
                         continue;
                     };
                     if k1 * m.contrast.signum() < c.stationary_keep * m.contrast.abs() {
