@@ -160,6 +160,28 @@ fn two_objects_that_stop_touching_stand_apart_with_their_ids() {
     }
 }
 
+/// [`meet_and_stand`] until frame 80, then both walk on to the right together, still
+/// touching, their motion regions seen again.
+fn meet_stand_and_walk_on(t: usize) -> Frame {
+    if t < 80 {
+        return meet_and_stand(t);
+    }
+    let (a, b) = (40 + (t - 80), 48 + (t - 80));
+    Frame::plain(vec![(a, 20), (b, 20)], vec![(a, 20), (b, 20)])
+}
+
+#[test]
+fn two_objects_that_stood_touching_walk_on_as_two() {
+    let (frames, summary) = run(110, TrackConfig::default(), meet_stand_and_walk_on);
+    assert_eq!(summary.trajectories.len(), 2, "{:?}", kinds(&summary));
+    let ids: Vec<u64> = summary.trajectories.iter().map(|t| t.id).collect();
+    for (t, row) in frames.iter().enumerate().skip(84) {
+        assert_eq!(row.len(), 2, "frame {t}: {row:?}");
+        assert!(row.iter().all(|o| ids.contains(&o.0)), "frame {t}: {row:?}");
+        assert_ne!(row[0].0, row[1].0, "frame {t}");
+    }
+}
+
 #[test]
 fn the_paper_setting_coasts_and_ends_as_before() {
     let cfg = TrackConfig {

@@ -789,9 +789,15 @@ impl ObjectTracker {
         })
     }
 
-    /// Whether two tracks' Kalman velocities agree within `join_velocity_tolerance` of the
-    /// faster one's speed (at least of one pixel per frame).
+    /// Whether two tracks move together as pieces of one object: neither has stood (a track
+    /// held on its own mask while it stood is an object of its own, and two that stood side
+    /// by side share a velocity, at rest and as they walk on), and their Kalman velocities
+    /// agree within `join_velocity_tolerance` of the faster one's speed (at least of one
+    /// pixel per frame).
     fn moving_together(&self, a: usize, b: usize) -> bool {
+        if self.tracks[a].still.stood || self.tracks[b].still.stood {
+            return false;
+        }
         let (va, vb) = (
             self.tracks[a].kalman.velocity(),
             self.tracks[b].kalman.velocity(),

@@ -166,6 +166,8 @@ pub(crate) struct Memory {
     contrast: f32,
     /// Where it seemed to stand the last frame it found no region while moving.
     candidate: Option<Candidate>,
+    /// Whether it has stood (been held on its own mask) at some time.
+    pub(super) stood: bool,
 }
 
 /// A held mask found in one frame, to be confirmed in the next.
@@ -462,6 +464,7 @@ impl ObjectTracker {
                         });
                     }
                     m.state = TrackState::Stationary;
+                    m.stood = true;
                     m.contrast = k0;
                     m.held = held;
                     m.held_centroid = centroid;
