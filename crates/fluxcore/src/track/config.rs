@@ -78,7 +78,8 @@ pub struct TrackConfig {
     /// Two tracks seen for `fragment_age` frames whose regions `join_fragments` would join
     /// are pieces of one object tracked apart (and the younger is absorbed) only when their
     /// Kalman velocities differ by at most this fraction of the faster one's speed (at
-    /// least one pixel per frame); otherwise they are two objects, or a split.
+    /// least one pixel per frame), and neither has stood (with `stationary`); otherwise
+    /// they are two objects, or a split.
     pub join_velocity_tolerance: f32,
     /// Frames a track may go unseen (coasting on its prediction) before it ends.
     pub max_coast: usize,
