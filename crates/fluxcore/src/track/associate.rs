@@ -48,8 +48,10 @@ pub(super) struct Scratch {
     /// `join_fragments`: the backgrounds around a pair, and the values of one band.
     bg: Vec<Background>,
     values: Vec<f32>,
-    /// `hold_stationary`: the ids of the tracks not seen in this frame at their last masks.
+    /// `hold_stationary`: the ids of the tracks not seen in this frame at their last masks
+    /// (zero elsewhere, and everywhere between frames), and the boxes painted.
     pub(super) unseen: Vec<u32>,
+    pub(super) unseen_rects: Vec<Rect>,
 }
 
 impl ObjectTracker {

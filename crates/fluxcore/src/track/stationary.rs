@@ -348,11 +348,15 @@ impl ObjectTracker {
         let warm = bg.frames >= 2;
         // A neighbour that stops beside one not seen now (both standing still, say) does not
         // take its pixels into its held mask: the other may be standing there too.
-        let unseen = &mut self.scratch.unseen;
-        unseen.clear();
-        unseen.resize(ids.len(), 0);
+        let (unseen, painted) = (&mut self.scratch.unseen, &mut self.scratch.unseen_rects);
+        if unseen.len() != ids.len() {
+            unseen.clear();
+            unseen.resize(ids.len(), 0);
+        }
+        painted.clear();
         for t in self.tracks.iter().filter(|t| !t.absorbed && t.missed > 0) {
             let r = t.template.rect;
+            painted.push(r);
             let (rw, id) = (r.width(), t.id as u32);
             for y in r.y0..r.y1 {
                 for x in r.x0..r.x1 {
@@ -495,6 +499,15 @@ impl ObjectTracker {
             stand(t, frame, &mut self.objects, ids, width);
         }
         let rate = c.background_rate;
+        // Zero again where painted: the buffer stays zero between frames.
+        let unseen = &mut self.scratch.unseen;
+        for r in &self.scratch.unseen_rects {
+            for y in r.y0..r.y1 {
+                if let Some(row) = unseen.get_mut(y * width + r.x0..y * width + r.x1) {
+                    row.fill(0);
+                }
+            }
+        }
         dispatch!(ir, a => self.background.update(a, ids, rate));
     }
 }
