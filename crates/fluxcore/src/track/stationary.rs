@@ -355,17 +355,15 @@ impl ObjectTracker {
         }
         painted.clear();
         for t in self.tracks.iter().filter(|t| !t.absorbed && t.missed > 0) {
-            let r = t.template.rect;
-            painted.push(r);
-            let (rw, id) = (r.width(), t.id as u32);
-            for y in r.y0..r.y1 {
-                for x in r.x0..r.x1 {
-                    let (i, p) = (y * width + x, (y - r.y0) * rw + (x - r.x0));
-                    if let (Some(v), Some(true)) = (unseen.get_mut(i), t.template.pixels.get(p)) {
-                        *v = if *v == 0 || *v == id { id } else { u32::MAX };
-                    }
+            painted.push(t.template.rect);
+            let id = t.id as u32;
+            paint(unseen, width, &t.template, |v| {
+                if v == 0 || v == id {
+                    id
+                } else {
+                    u32::MAX
                 }
-            }
+            });
         }
         let unseen = &self.scratch.unseen[..];
         for (k, t) in self.tracks.iter_mut().enumerate() {
@@ -386,7 +384,7 @@ impl ObjectTracker {
                         });
                     } else {
                         // Not a start yet: report the held mask instead of the region.
-                        paint(ids, width, &t.support, |v| v == own, 0);
+                        paint(ids, width, &t.support, |v| if v == own { 0 } else { v });
                         t.observations.pop();
                         if let Some(i) = self.objects.iter().position(|o| o.id == t.id) {
                             self.objects.remove(i);
@@ -529,7 +527,12 @@ fn stand(
     let o = report(t.id, &m.held, m.held_centroid);
     t.observations.push(Observation { frame, object: o });
     objects.push(o);
-    paint(ids, width, &m.held, |v| v == 0, t.id as u32);
+    paint(
+        ids,
+        width,
+        &m.held,
+        |v| if v == 0 { t.id as u32 } else { v },
+    );
 }
 
 /// The object reported for a held mask.
@@ -544,15 +547,18 @@ fn report(id: u64, held: &SupportMap, centroid: (f64, f64)) -> TrackedObject {
     }
 }
 
-/// Sets the id image to `to` at the mask's pixels whose id passes `when`.
-fn paint(ids: &mut [u32], width: usize, mask: &SupportMap, when: impl Fn(u32) -> bool, to: u32) {
+/// Sets the id image at the mask's pixels to `to(the id there)`.
+fn paint(ids: &mut [u32], width: usize, mask: &SupportMap, to: impl Fn(u32) -> u32) {
     let r = mask.rect;
     let rw = r.width();
     for y in r.y0..r.y1 {
         for x in r.x0..r.x1 {
             let i = y * width + x;
-            if mask.pixels[(y - r.y0) * rw + (x - r.x0)] && when(ids[i]) {
-                ids[i] = to;
+            if let (Some(true), Some(v)) = (
+                mask.pixels.get((y - r.y0) * rw + (x - r.x0)),
+                ids.get_mut(i),
+            ) {
+                *v = to(*v);
             }
         }
     }
