@@ -552,25 +552,19 @@ impl ColorMotion {
         // Tightened, the IR part of the mask has lost its windows' margin too, so the margin
         // goes around all of it.
         let only_visible = source == MotionSource::Rgb || tighten;
-        let ir_frame = ir_t
-            .as_ref()
-            .filter(|_| self.ir_background.len() == h * w)
-            .map(|f| f.frame);
         let sigmas = self.cfg.background_match_sigmas;
+        // With `ir_t`, the IR background was sized to the frame above.
         let ground_match = tighten.then_some(GroundMatch {
-            models: Backgrounds {
-                colour: &self.background,
-                known: &self.known,
-                ir: &self.ir_background,
-                coverage: self.coverage.as_deref(),
-            },
+            colour: &self.background,
+            known: &self.known,
+            ir_background: &self.ir_background,
+            coverage: self.coverage.as_deref(),
             colour_limit,
             ir_limit: ir_t
                 .as_ref()
-                .filter(|_| ir_frame.is_some())
                 .map_or(0.0, |f| (sigmas * f.noise_sigma).max(0.5)),
             ir_mask: ir,
-            ir: ir_frame,
+            ir: ir_t.as_ref().map(|f| f.frame),
         });
         let mut changes = Changes::default();
         if let Some(fused) = self.fused.as_slice_mut() {
@@ -806,18 +800,6 @@ impl ColorMotion {
     }
 }
 
-/// What [`GroundMatch`] compares a frame with, `H x W` row-major each.
-#[derive(Clone, Copy)]
-struct Backgrounds<'a> {
-    colour: &'a [[f32; 3]],
-    /// Whether each pixel's ground has been seen.
-    known: &'a [bool],
-    /// Empty without IR frames.
-    ir: &'a [f32],
-    /// The pixels that see the colour frame (every one when `None`).
-    coverage: Option<&'a [bool]>,
-}
-
 /// The tightening ([`MotionConfig::background_match_sigmas`]): whether a pixel of the fused
 /// mask shows its known ground, colour and IR alike, and so leaves the mask. Where the
 /// ground is not known yet (judged against the row's known ground, as the light test is,
@@ -825,7 +807,13 @@ struct Backgrounds<'a> {
 /// nothing is removed.
 #[derive(Clone, Copy)]
 struct GroundMatch<'a, 'f> {
-    models: Backgrounds<'a>,
+    /// The backgrounds, `H x W` row-major each: colour, whether each pixel's ground has
+    /// been seen, IR (empty without IR frames).
+    colour: &'a [[f32; 3]],
+    known: &'a [bool],
+    ir_background: &'a [f32],
+    /// The pixels that see the colour frame (every one when `None`).
+    coverage: Option<&'a [bool]>,
     /// The largest channel change, and the IR change, that still match.
     colour_limit: f32,
     ir_limit: f32,
@@ -839,17 +827,16 @@ impl GroundMatch<'_, '_> {
     #[inline]
     fn matches<P: Pixel>(&self, rows: &Rows<'_, '_, P>, y: usize, x: usize, width: usize) -> bool {
         let i = y * width + x;
-        let m = &self.models;
-        let (Some(true), Some(&bg)) = (m.known.get(i), m.colour.get(i)) else {
+        let (Some(true), Some(&bg)) = (self.known.get(i), self.colour.get(i)) else {
             return false;
         };
-        if m.coverage.is_some_and(|c| c.get(i) != Some(&true)) {
+        if self.coverage.is_some_and(|c| c.get(i) != Some(&true)) {
             return false;
         }
         if largest_change(rows.at(y, x), bg) > self.colour_limit {
             return false;
         }
-        let ir_differs = match (&self.ir, m.ir.get(i)) {
+        let ir_differs = match (&self.ir, self.ir_background.get(i)) {
             (Some(f), Some(&b)) => (f.value(y, x) - b).abs() > self.ir_limit,
             _ => self.ir_mask.get(i) == Some(&true),
         };

@@ -578,17 +578,17 @@ impl Pipeline {
     fn fit_scale(&mut self, dim: (usize, usize)) -> Result<()> {
         let s = self.cfg.object_scale.resolve(dim);
         if s != self.built_scale {
-            let scaled = self.cfg.for_object_scale(s);
-            // A value valid at the reference may leave its range once scaled.
-            scaled.validate().map_err(|e| match e {
-                Error::Config(m) => Error::Config(format!(
-                    "{m} (after object_scale {s:.2} for {}x{} frames scaled it; give a \
-                     fixed object_scale or a smaller value)",
-                    dim.1, dim.0
-                )),
-                other => other,
-            })?;
-            let (mut flux, mut color, segmenter, tracker) = build_stages(&scaled)?;
+            // A value valid at the reference may leave its range once scaled; the stages
+            // check their settings as they are built.
+            let (mut flux, mut color, segmenter, tracker) =
+                build_stages(&self.cfg.for_object_scale(s)).map_err(|e| match e {
+                    Error::Config(m) => Error::Config(format!(
+                        "{m} (after object_scale {s:.2} for {}x{} frames scaled it; give a \
+                         fixed object_scale or a smaller value)",
+                        dim.1, dim.0
+                    )),
+                    other => other,
+                })?;
             if let Some(roi) = &self.roi {
                 flux.set_roi(Some(roi.view()))?;
                 if let Some(c) = &mut color {

@@ -142,21 +142,35 @@ fn meet_and_stand(t: usize) -> Frame {
     Frame::plain(vec![(a, 20), (b, 20)], regions)
 }
 
-#[test]
-fn two_objects_that_stop_touching_stand_apart_with_their_ids() {
-    let (frames, summary) = run(80, TrackConfig::default(), meet_and_stand);
-    assert_eq!(summary.trajectories.len(), 2, "{:?}", kinds(&summary));
+/// Checks that two trajectories were kept and that every frame from `from` on reports two
+/// objects with distinct ids of them; returns those frames' objects, left to right.
+fn two_kept_apart(
+    frames: &Reported,
+    summary: &TrackingSummary,
+    from: usize,
+) -> Vec<Vec<(u64, TrackState, usize)>> {
+    assert_eq!(summary.trajectories.len(), 2, "{:?}", kinds(summary));
     let ids: Vec<u64> = summary.trajectories.iter().map(|t| t.id).collect();
-    for (t, row) in frames.iter().enumerate().skip(32) {
+    let mut rows = Vec::new();
+    for (t, row) in frames.iter().enumerate().skip(from) {
         let mut row = row.clone();
         row.sort_by_key(|o| o.2);
         assert_eq!(row.len(), 2, "frame {t}: {row:?}");
+        assert!(row.iter().all(|o| ids.contains(&o.0)), "frame {t}: {row:?}");
+        assert_ne!(row[0].0, row[1].0, "frame {t}");
+        rows.push(row);
+    }
+    rows
+}
+
+#[test]
+fn two_objects_that_stop_touching_stand_apart_with_their_ids() {
+    let (frames, summary) = run(80, TrackConfig::default(), meet_and_stand);
+    for (t, row) in (32..).zip(two_kept_apart(&frames, &summary, 32)) {
         for (o, x0) in row.iter().zip([40, 48]) {
             assert_eq!(o.1, TrackState::Stationary, "frame {t}: {row:?}");
             assert!(o.2.abs_diff(x0) <= 1, "frame {t}: the held boxes {row:?}");
         }
-        assert_ne!(row[0].0, row[1].0, "frame {t}");
-        assert!(row.iter().all(|o| ids.contains(&o.0)));
     }
 }
 
@@ -173,13 +187,7 @@ fn meet_stand_and_walk_on(t: usize) -> Frame {
 #[test]
 fn two_objects_that_stood_touching_walk_on_as_two() {
     let (frames, summary) = run(110, TrackConfig::default(), meet_stand_and_walk_on);
-    assert_eq!(summary.trajectories.len(), 2, "{:?}", kinds(&summary));
-    let ids: Vec<u64> = summary.trajectories.iter().map(|t| t.id).collect();
-    for (t, row) in frames.iter().enumerate().skip(84) {
-        assert_eq!(row.len(), 2, "frame {t}: {row:?}");
-        assert!(row.iter().all(|o| ids.contains(&o.0)), "frame {t}: {row:?}");
-        assert_ne!(row[0].0, row[1].0, "frame {t}");
-    }
+    two_kept_apart(&frames, &summary, 84);
 }
 
 #[test]

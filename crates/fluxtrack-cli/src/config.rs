@@ -106,8 +106,9 @@ pub fn load_config(path: &Path, base: &FluxConfig) -> Result<FluxConfig> {
 }
 
 /// Reads a [`PipelineConfig`] (tables `[flux]`, `[motion]`, `[segment.*]`, `[track]`,
-/// optional top-level `preset`, `object_scale` and `homography`) from a TOML file and validates it. `preset`, when given, replaces
-/// the file's; the error names the file, the line and the key.
+/// optional top-level `preset`, `object_scale` and `homography`) from a TOML file and
+/// validates it. `preset`, when given, replaces the file's; the error names the file, the
+/// line and the key.
 pub fn load_pipeline_config(path: &Path, preset: Option<Preset>) -> Result<PipelineConfig> {
     let text = read_config(path)?;
     let fail = |message: String| CliError::ConfigFile {

@@ -129,8 +129,9 @@ impl Bits<'_> {
     }
 }
 
-/// Packs a row-major `width x height` mask into `out`; returns the words per row.
-fn pack(mask: &[bool], width: usize, height: usize, out: &mut Vec<u64>) -> usize {
+/// Packs a row-major `width x height` mask into the form of [`postprocess_packed`] (`out`
+/// resized to fit); returns the words per row.
+pub fn pack_mask(mask: &[bool], width: usize, height: usize, out: &mut Vec<u64>) -> usize {
     let words = width.div_ceil(64);
     out.clear();
     out.resize(words * height, 0);
@@ -243,26 +244,27 @@ pub fn postprocess_packed(
             }
         }
     }
-    if min_area > 1 {
-        collect_runs_bits(&b, true, s);
-        link_runs(height, true, s);
-        let n = component_areas(s);
-        for i in 0..n {
-            let root = find(&mut s.parent, i as u32) as usize;
-            if s.area[root] < min_area as u64 {
-                let run = s.runs[i];
-                let row = &mut b.data[run.row as usize * words..(run.row as usize + 1) * words];
-                set_bits(row, run.start as usize, run.end as usize, false);
-            }
-        }
-    }
+    remove_small_bits(&mut b, min_area, s);
     s.bits_tmp = tmp;
 }
 
-/// Packs a row-major `width x height` mask into the form of [`postprocess_packed`] (`out`
-/// resized to fit).
-pub fn pack_mask(mask: &[bool], width: usize, height: usize, out: &mut Vec<u64>) {
-    pack(mask, width, height, out);
+/// Clears the 8-connected regions of the packed mask under `min_area` pixels.
+fn remove_small_bits(b: &mut Bits<'_>, min_area: usize, s: &mut MorphScratch) {
+    if min_area <= 1 {
+        return;
+    }
+    let words = b.words;
+    collect_runs_bits(b, true, s);
+    link_runs(b.height, true, s);
+    let n = component_areas(s);
+    for i in 0..n {
+        let root = find(&mut s.parent, i as u32) as usize;
+        if s.area[root] < min_area as u64 {
+            let run = s.runs[i];
+            let row = &mut b.data[run.row as usize * words..(run.row as usize + 1) * words];
+            set_bits(row, run.start as usize, run.end as usize, false);
+        }
+    }
 }
 
 /// On a bit-packed mask (as [`postprocess_packed`]): removes the 8-connected regions under
@@ -289,19 +291,7 @@ pub fn remove_small_then_dilate_packed(
         height,
         data,
     };
-    if min_area > 1 {
-        collect_runs_bits(&b, true, s);
-        link_runs(height, true, s);
-        let n = component_areas(s);
-        for i in 0..n {
-            let root = find(&mut s.parent, i as u32) as usize;
-            if s.area[root] < min_area as u64 {
-                let run = s.runs[i];
-                let row = &mut b.data[run.row as usize * words..(run.row as usize + 1) * words];
-                set_bits(row, run.start as usize, run.end as usize, false);
-            }
-        }
-    }
+    remove_small_bits(&mut b, min_area, s);
     morph_square(&mut b, r, true, &mut tmp);
     s.bits_tmp = tmp;
 }
@@ -485,7 +475,7 @@ pub(super) fn morph_mask(
     }
     let mut data = std::mem::take(&mut s.packed);
     let mut tmp = std::mem::take(&mut s.bits_tmp);
-    let words = pack(mask, width, height, &mut data);
+    let words = pack_mask(mask, width, height, &mut data);
     let mut b = Bits {
         words,
         width,
@@ -512,7 +502,7 @@ fn label_runs(
     s: &mut MorphScratch,
 ) {
     let mut data = std::mem::take(&mut s.packed);
-    let words = pack(mask, width, height, &mut data);
+    let words = pack_mask(mask, width, height, &mut data);
     let b = Bits {
         words,
         width,
@@ -620,7 +610,7 @@ pub(super) fn postprocess_slice(
         return;
     }
     let mut data = std::mem::take(&mut s.packed);
-    pack(mask, width, height, &mut data);
+    pack_mask(mask, width, height, &mut data);
     postprocess_packed(&mut data, width, height, r, fill, min_area, s);
     unpack(&data, width, height, mask);
     s.packed = data;
