@@ -25,6 +25,8 @@ fn noise(t: usize, i: usize) -> f32 {
 struct Frame {
     objects: Vec<(usize, usize)>,
     regions: Vec<(usize, usize)>,
+    /// Rows of each region, from its top.
+    region_rows: usize,
     /// Camera gain and offset of the frame.
     gain: f32,
     offset: f32,
@@ -35,6 +37,7 @@ impl Frame {
         Frame {
             objects,
             regions,
+            region_rows: OH,
             gain: 1.0,
             offset: 0.0,
         }
@@ -64,7 +67,7 @@ fn run(n: usize, cfg: TrackConfig, script: impl Fn(usize) -> Frame) -> (Reported
         let ir = ir.mapv(|v| v.round() as u8);
         let mut labels = Array2::<u32>::zeros((H, W));
         for (k, &(ox, oy)) in f.regions.iter().enumerate() {
-            for y in oy..(oy + OH).min(H) {
+            for y in oy..(oy + f.region_rows).min(H) {
                 for x in ox..(ox + OW).min(W) {
                     labels[(y, x)] = k as u32 + 1;
                 }
@@ -128,6 +131,85 @@ fn a_stopped_object_keeps_its_id_box_and_state_then_moves_on() {
     );
     // Online, the first try is not reported, but the trajectory has it.
     assert!(traj.observations.iter().any(|o| o.frame == 30));
+}
+
+/// As [`stop_and_go`], but while it stands its legs (the bottom `OH / 4` rows) are still
+/// seen moving.
+fn stop_with_moving_legs(t: usize) -> Frame {
+    let x = 10 + t.min(30) + t.saturating_sub(110);
+    if (30..110).contains(&t) {
+        let legs = 20 + OH - OH / 4;
+        Frame {
+            region_rows: OH / 4,
+            ..Frame::plain(vec![(x, 20)], vec![(x, legs)])
+        }
+    } else {
+        Frame::plain(vec![(x, 20)], vec![(x, 20)])
+    }
+}
+
+#[test]
+fn an_object_that_stops_while_its_legs_still_move_stands_whole() {
+    let (frames, summary) = run(140, TrackConfig::default(), stop_with_moving_legs);
+    assert_eq!(summary.trajectories.len(), 1, "{:?}", kinds(&summary));
+    let traj = &summary.trajectories[0];
+    let k = kinds(&summary);
+    assert_eq!(k.len(), 3, "{k:?}");
+    assert_eq!(k[1].1, EventKind::Stop, "{k:?}");
+    assert_eq!(k[2], (110, EventKind::Start), "{k:?}");
+    // The stop is told within a few frames of the legs' region replacing the whole.
+    let stop = k[1].0 as usize;
+    assert!((30..34).contains(&stop), "{k:?}");
+    for (t, row) in frames
+        .iter()
+        .enumerate()
+        .skip(stop + 2)
+        .take(110 - stop - 2)
+    {
+        assert_eq!(row.len(), 1, "frame {t}: {row:?}");
+        let (id, state, x0) = row[0];
+        assert_eq!(
+            (id, state, x0),
+            (traj.id, TrackState::Stationary, 40),
+            "frame {t}"
+        );
+    }
+    // Reported with the whole object's box, not the legs'.
+    for o in traj
+        .observations
+        .iter()
+        .filter(|o| (36..110).contains(&o.frame))
+    {
+        let b = o.object.bbox;
+        assert!(b.y1 - b.y0 >= OH - 2, "frame {}: {b:?}", o.frame);
+    }
+}
+
+/// Moves right by one pixel per frame; from frame 30 only its bottom half is seen moving
+/// (its top has lost its contrast to the motion detector, not to IR).
+fn walks_seen_in_part(t: usize) -> Frame {
+    let x = 10 + t;
+    if t >= 30 {
+        let lower = 20 + OH / 2;
+        Frame {
+            region_rows: OH / 2,
+            ..Frame::plain(vec![(x, 20)], vec![(x, lower)])
+        }
+    } else {
+        Frame::plain(vec![(x, 20)], vec![(x, 20)])
+    }
+}
+
+#[test]
+fn an_object_seen_in_part_while_it_walks_does_not_stop() {
+    let (frames, summary) = run(80, TrackConfig::default(), walks_seen_in_part);
+    assert_eq!(summary.trajectories.len(), 1, "{:?}", kinds(&summary));
+    assert_eq!(kinds(&summary), vec![(0, EventKind::Appearance)]);
+    for (t, row) in frames.iter().enumerate() {
+        assert_eq!(row.len(), 1, "frame {t}: {row:?}");
+        assert_eq!(row[0].1, TrackState::Moving, "frame {t}");
+        assert_eq!(row[0].2, 10 + t, "frame {t}: it follows the region");
+    }
 }
 
 /// Two objects walk towards each other and stop touching in frame 30 (columns 40..48 and

@@ -5,13 +5,16 @@
 //! background model of the IR, updated only where no object is (so that a stopped object
 //! does not fade into it), tells whether a track's appearance is still where it stopped:
 //!
-//! - **Stop.** A track that finds no region, was seen moving (at least `min_duration`
-//!   frames, `min_displacement` pixels from where it started) gets a *held mask*: the
-//!   pixels connected to those of its recent masks where the IR differs from the
-//!   background by more than [`CONTRAST_SIGMAS`] noise sigmas, and that belong to no other
-//!   object (those seen in this frame, those standing, and the last masks of the other
-//!   tracks not seen now: two people who stop touching each keep their own pixels, where
-//!   the first one's mask grew into the second's before). When that mask covers at
+//! - **Stop.** A track that finds no region, or only a part of one (at most three quarters
+//!   of its recent masks' area and less than half of the held mask below: what still moves
+//!   of an object that stops, its legs, or a compressed video's flicker on its edges), that
+//!   was seen moving (at least `min_duration` frames, `min_displacement` pixels from where
+//!   it started) gets a *held mask*: the pixels connected to those of its recent masks where
+//!   the IR differs from the background by more than [`CONTRAST_SIGMAS`] noise sigmas,
+//!   and that belong to no other object (those seen in this frame, those standing, and the
+//!   last masks of the other tracks not seen now: two people who stop touching each keep
+//!   their own pixels, where the first one's mask grew into the second's before). When that
+//!   mask covers at
 //!   least half of its recent area, its contrast (mean of `IR - background` over the mask,
 //!   minus the same over a ring around it, which cancels a change of the camera's offset)
 //!   is clear, and its centroid moved at most `stationary_max_speed` pixels per frame since
@@ -39,7 +42,7 @@ use rayon::prelude::*;
 use super::kalman::Kalman;
 use super::region::SupportMap;
 use super::types::{Event, EventKind, Observation, Track, TrackState, TrackedObject};
-use super::ObjectTracker;
+use super::{ObjectTracker, TrackConfig};
 use crate::dispatch;
 use crate::frame::{FrameView, Pixel};
 use crate::segment::{FusedEdges, IrBackground};
@@ -164,7 +167,7 @@ pub(crate) struct Memory {
     held_centroid: (f64, f64),
     /// Contrast of the held mask at the stop.
     contrast: f32,
-    /// Where it seemed to stand the last frame it found no region while moving.
+    /// Where it seemed to stand the last frame it found no region (or a part) while moving.
     candidate: Option<Candidate>,
     /// Whether it has stood (been held on its own mask) at some time.
     pub(super) stood: bool,
@@ -372,8 +375,8 @@ impl ObjectTracker {
             }
             let own = t.id as u32;
             let seen_now = t.missed == 0 && t.observations.last().is_some_and(|o| o.frame == frame);
-            let m = &mut t.still;
             if seen_now {
+                let m = &mut t.still;
                 if m.state == TrackState::Stationary {
                     if 2 * t.support.area >= m.held.area {
                         m.state = TrackState::Moving;
@@ -384,16 +387,21 @@ impl ObjectTracker {
                         });
                     } else {
                         // Not a start yet: report the held mask instead of the region.
-                        paint(ids, width, &t.support, |v| if v == own { 0 } else { v });
-                        t.observations.pop();
-                        if let Some(i) = self.objects.iter().position(|o| o.id == t.id) {
-                            self.objects.remove(i);
-                        }
-                        stand(t, frame, &mut self.objects, ids, width);
+                        stand_instead(t, frame, &mut self.objects, ids, width);
                         continue;
                     }
                 }
-                m.candidate = None;
+                if warm && t.still.state == TrackState::Moving && in_part(t) {
+                    let claims = Claims { ids, unseen };
+                    if try_stop(t, frame, ir, bg, claims, &c, &mut self.events) {
+                        // It stood there already: the region was what still moved of it.
+                        stand_instead(t, frame, &mut self.objects, ids, width);
+                        continue;
+                    }
+                } else {
+                    t.still.candidate = None;
+                }
+                let m = &mut t.still;
                 if m.recent.len() == RECENT {
                     m.recent.pop_front();
                 }
@@ -403,85 +411,13 @@ impl ObjectTracker {
             if !warm || t.missed == 0 {
                 continue;
             }
+            let m = &mut t.still;
             match m.state {
                 TrackState::Moving => {
-                    let moved = t.observations.len() >= c.min_duration
-                        && match (t.observations.first(), t.observations.last()) {
-                            (Some(a), Some(b)) => {
-                                let ((x0, y0), (x1, y1)) = (a.object.centroid, b.object.centroid);
-                                (x1 - x0).hypot(y1 - y0) >= f64::from(c.min_displacement)
-                            }
-                            _ => false,
-                        };
-                    if !moved || m.recent.is_empty() {
-                        continue;
-                    }
                     let claims = Claims { ids, unseen };
-                    let held = held_mask(&m.recent, ir, bg, claims, own);
-                    let recent_area = m.recent.iter().map(|r| r.area).max().unwrap_or(0);
-                    let found = held.centroid().filter(|_| 2 * held.area >= recent_area);
-                    let k0 = found.and_then(|_| contrast(&held, ir, bg, claims, own));
-                    let (Some(centroid), Some(k0)) = (found, k0) else {
-                        m.candidate = None;
-                        continue;
-                    };
-                    if k0.abs() <= bg.threshold() {
-                        m.candidate = None;
+                    if !try_stop(t, frame, ir, bg, claims, &c, &mut self.events) {
                         continue;
                     }
-                    // Stopped when it stands where it stood in the previous try.
-                    let still = m.candidate.as_ref().is_some_and(|cand| {
-                        let dt = frame.saturating_sub(cand.frame).max(1) as f64;
-                        let (x0, y0) = cand.centroid;
-                        (centroid.0 - x0).hypot(centroid.1 - y0) <= c.stationary_max_speed * dt
-                    });
-                    let Some(cand) = m.candidate.take().filter(|_| still) else {
-                        m.candidate = Some(Candidate {
-                            frame,
-                            mask: held,
-                            centroid,
-                        });
-                        continue;
-                    };
-                    // The last moving frames saw what still moved of it (a leg, an arm): it
-                    // was standing there already.
-                    let near = held.rect.expand_clipped(RING, bg.height, bg.width);
-                    for o in t.observations.iter_mut().rev().take(RECENT) {
-                        let b = o.object.bbox;
-                        let inside = b.y0 >= near.y0
-                            && b.x0 >= near.x0
-                            && b.y1 <= near.y1
-                            && b.x1 <= near.x1;
-                        if o.object.in_group || !inside || 2 * o.object.area >= held.area {
-                            break;
-                        }
-                        o.object = report(t.id, &held, centroid);
-                    }
-                    // The frame of the first try was already standing.
-                    if t.observations.last().is_some_and(|o| o.frame < cand.frame) {
-                        let o = report(t.id, &cand.mask, cand.centroid);
-                        t.observations.push(Observation {
-                            frame: cand.frame,
-                            object: o,
-                        });
-                    }
-                    m.state = TrackState::Stationary;
-                    m.stood = true;
-                    m.contrast = k0;
-                    m.held = held;
-                    m.held_centroid = centroid;
-                    t.kalman = Kalman::new(
-                        centroid,
-                        (0.0, 0.0),
-                        c.measurement_sigma,
-                        c.measurement_sigma,
-                        c.accel_sigma,
-                    );
-                    self.events.push(Event {
-                        frame: cand.frame,
-                        kind: EventKind::Stop,
-                        ids: vec![t.id],
-                    });
                 }
                 TrackState::Stationary => {
                     let claims = Claims { ids, unseen };
@@ -510,6 +446,111 @@ impl ObjectTracker {
     }
 }
 
+/// The stop test of a moving track (the module docs): a held mask with a clear contrast
+/// where it stood in the previous try. `seen` is the area of the region it found in this
+/// frame, if any: a stop then needs a held mask more than twice as large. True when it
+/// stopped (state, filter and event set; its last moving observations inside the held
+/// mask rewritten with it).
+fn try_stop(
+    t: &mut Track,
+    frame: u64,
+    ir: FrameView<'_>,
+    bg: &Background,
+    claims: Claims<'_>,
+    c: &TrackConfig,
+    events: &mut Vec<Event>,
+) -> bool {
+    let own = t.id as u32;
+    let seen = (t.missed == 0).then_some(t.support.area);
+    let m = &mut t.still;
+    let moved = t.observations.len() >= c.min_duration
+        && match (t.observations.first(), t.observations.last()) {
+            (Some(a), Some(b)) => {
+                let ((x0, y0), (x1, y1)) = (a.object.centroid, b.object.centroid);
+                (x1 - x0).hypot(y1 - y0) >= f64::from(c.min_displacement)
+            }
+            _ => false,
+        };
+    if !moved || m.recent.is_empty() {
+        return false;
+    }
+    let held = held_mask(&m.recent, ir, bg, claims, own);
+    if seen.is_some_and(|area| 2 * area >= held.area) {
+        // Most of what stands there is seen moving: it moves.
+        m.candidate = None;
+        return false;
+    }
+    let recent_area = m.recent.iter().map(|r| r.area).max().unwrap_or(0);
+    let found = held.centroid().filter(|_| 2 * held.area >= recent_area);
+    let k0 = found.and_then(|_| contrast(&held, ir, bg, claims, own));
+    let (Some(centroid), Some(k0)) = (found, k0) else {
+        m.candidate = None;
+        return false;
+    };
+    if k0.abs() <= bg.threshold() {
+        m.candidate = None;
+        return false;
+    }
+    // Stopped when it stands where it stood in the previous try.
+    let still = m.candidate.as_ref().is_some_and(|cand| {
+        let dt = frame.saturating_sub(cand.frame).max(1) as f64;
+        let (x0, y0) = cand.centroid;
+        (centroid.0 - x0).hypot(centroid.1 - y0) <= c.stationary_max_speed * dt
+    });
+    let Some(cand) = m.candidate.take().filter(|_| still) else {
+        m.candidate = Some(Candidate {
+            frame,
+            mask: held,
+            centroid,
+        });
+        return false;
+    };
+    // The last moving frames saw what still moved of it (a leg, an arm): it
+    // was standing there already.
+    let near = held.rect.expand_clipped(RING, bg.height, bg.width);
+    for o in t.observations.iter_mut().rev().take(RECENT) {
+        let b = o.object.bbox;
+        let inside = b.y0 >= near.y0 && b.x0 >= near.x0 && b.y1 <= near.y1 && b.x1 <= near.x1;
+        if o.object.in_group || !inside || 2 * o.object.area >= held.area {
+            break;
+        }
+        o.object = report(t.id, &held, centroid);
+    }
+    // The frame of the first try was already standing.
+    if t.observations.last().is_some_and(|o| o.frame < cand.frame) {
+        let o = report(t.id, &cand.mask, cand.centroid);
+        t.observations.push(Observation {
+            frame: cand.frame,
+            object: o,
+        });
+    }
+    m.state = TrackState::Stationary;
+    m.stood = true;
+    m.contrast = k0;
+    m.held = held;
+    m.held_centroid = centroid;
+    t.kalman = Kalman::new(
+        centroid,
+        (0.0, 0.0),
+        c.measurement_sigma,
+        c.measurement_sigma,
+        c.accel_sigma,
+    );
+    events.push(Event {
+        frame: cand.frame,
+        kind: EventKind::Stop,
+        ids: vec![t.id],
+    });
+    true
+}
+
+/// Whether the region a moving track found is much smaller than its recent masks (three
+/// quarters of the largest or less), so that it may be what still moves of a stopping object.
+fn in_part(t: &Track) -> bool {
+    let recent = t.still.recent.iter().map(|r| r.area).max().unwrap_or(0);
+    4 * t.support.area <= 3 * recent
+}
+
 /// Standing: the track is reported in `frame` with its held mask (into its observations,
 /// `objects` and the id image), not missed.
 fn stand(
@@ -533,6 +574,24 @@ fn stand(
         &m.held,
         |v| if v == 0 { t.id as u32 } else { v },
     );
+}
+
+/// [`stand`] in place of the region the track found in `frame`: the region's pixels leave
+/// the id image, its observation and object are dropped.
+fn stand_instead(
+    t: &mut Track,
+    frame: u64,
+    objects: &mut Vec<TrackedObject>,
+    ids: &mut [u32],
+    width: usize,
+) {
+    let own = t.id as u32;
+    paint(ids, width, &t.support, |v| if v == own { 0 } else { v });
+    t.observations.pop();
+    if let Some(i) = objects.iter().position(|o| o.id == t.id) {
+        objects.remove(i);
+    }
+    stand(t, frame, objects, ids, width);
 }
 
 /// The object reported for a held mask.
