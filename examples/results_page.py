@@ -29,6 +29,7 @@ SCORES = [
     ("Tracking on the generated scenes (MOTChallenge scores)", ["examples/track_claims.py"]),
     ("One set of defaults from 160x120 to 1920x1080 (object scale)", ["examples/scale_claims.py"]),
     ("Real recordings (../shared/data)", ["examples/real_data.py"]),
+    ("H.264 videos against the exact frames", ["examples/video_claims.py"]),
 ]
 BENCHES = [
     ("Detector speed against MOG2 and the NumPy reference", ["bench/motion.py"]),
