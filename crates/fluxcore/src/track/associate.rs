@@ -11,7 +11,7 @@ use super::distance::{multi_stage_distance, Match, MatchStage};
 use super::graph::GraphNode;
 use super::kalman::Kalman;
 use super::region::{Region, SupportMap};
-use super::stationary::Memory;
+use super::stationary::{Flood, Memory};
 use super::types::{Event, EventKind, Observation, Track, TrackState, TrackedObject};
 use super::ObjectTracker;
 use crate::frame::{ColorView, FrameView, Rect};
@@ -52,6 +52,8 @@ pub(super) struct Scratch {
     /// (zero elsewhere, and everywhere between frames), and the boxes painted.
     pub(super) unseen: Vec<u32>,
     pub(super) unseen_rects: Vec<Rect>,
+    /// `hold_stationary`: the flood fill of a held mask.
+    pub(super) flood: Flood,
 }
 
 impl ObjectTracker {

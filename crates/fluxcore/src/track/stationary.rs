@@ -181,6 +181,24 @@ struct Candidate {
     centroid: (f64, f64),
 }
 
+/// What a stop test reads of the frame: its IR, the background model and the pixels other
+/// objects claim.
+#[derive(Clone, Copy)]
+struct Seen<'f, 'c> {
+    ir: FrameView<'f>,
+    bg: &'c Background,
+    claims: Claims<'c>,
+}
+
+/// The buffers of a held mask's flood fill, kept from frame to frame.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Flood {
+    /// The pixels of the mask's window taken so far.
+    on: Vec<bool>,
+    /// Pixels taken whose neighbours are still to be visited.
+    stack: Vec<(usize, usize)>,
+}
+
 /// Which pixels belong to objects in this frame: those of the id image (the tracks seen,
 /// and those standing already), and the last masks of the tracks not seen (`u32::MAX`
 /// where two of them overlap), which may be standing there unseen.
@@ -237,6 +255,7 @@ fn held_mask(
     bg: &Background,
     claims: Claims<'_>,
     own: u32,
+    flood: &mut Flood,
 ) -> SupportMap {
     let mut out = SupportMap::default();
     let Some(first) = masks.front() else {
@@ -261,8 +280,10 @@ fn held_mask(
     let sign = if warm >= cold { 1.0 } else { -1.0 };
     let rw = rect.width();
     let local = |y: usize, x: usize| (y - rect.y0) * rw + (x - rect.x0);
-    let mut on = vec![false; rect.area()];
-    let mut stack = Vec::new();
+    let Flood { on, stack } = flood;
+    on.clear();
+    on.resize(rect.area(), false);
+    stack.clear();
     for y in union.y0..union.y1 {
         for x in union.x0..union.x1 {
             let inside = masks.iter().any(|m| m.contains(y as i64, x as i64));
@@ -368,7 +389,7 @@ impl ObjectTracker {
                 }
             });
         }
-        let unseen = &self.scratch.unseen[..];
+        let (unseen, flood) = (&self.scratch.unseen[..], &mut self.scratch.flood);
         for (k, t) in self.tracks.iter_mut().enumerate() {
             if t.absorbed || group_of.get(k).is_some_and(|&g| g != usize::MAX) {
                 continue;
@@ -393,7 +414,14 @@ impl ObjectTracker {
                 }
                 if warm && t.still.state == TrackState::Moving && in_part(t) {
                     let claims = Claims { ids, unseen };
-                    if try_stop(t, frame, ir, bg, claims, &c, &mut self.events) {
+                    if try_stop(
+                        t,
+                        frame,
+                        Seen { ir, bg, claims },
+                        &c,
+                        &mut self.events,
+                        flood,
+                    ) {
                         // It stood there already: the region was what still moved of it.
                         stand_instead(t, frame, &mut self.objects, ids, width);
                         continue;
@@ -415,7 +443,14 @@ impl ObjectTracker {
             match m.state {
                 TrackState::Moving => {
                     let claims = Claims { ids, unseen };
-                    if !try_stop(t, frame, ir, bg, claims, &c, &mut self.events) {
+                    if !try_stop(
+                        t,
+                        frame,
+                        Seen { ir, bg, claims },
+                        &c,
+                        &mut self.events,
+                        flood,
+                    ) {
                         continue;
                     }
                 }
@@ -454,12 +489,12 @@ impl ObjectTracker {
 fn try_stop(
     t: &mut Track,
     frame: u64,
-    ir: FrameView<'_>,
-    bg: &Background,
-    claims: Claims<'_>,
+    seen_in: Seen<'_, '_>,
     c: &TrackConfig,
     events: &mut Vec<Event>,
+    flood: &mut Flood,
 ) -> bool {
+    let Seen { ir, bg, claims } = seen_in;
     let own = t.id as u32;
     let seen = (t.missed == 0).then_some(t.support.area);
     let m = &mut t.still;
@@ -474,7 +509,7 @@ fn try_stop(
     if !moved || m.recent.is_empty() {
         return false;
     }
-    let held = held_mask(&m.recent, ir, bg, claims, own);
+    let held = held_mask(&m.recent, ir, bg, claims, own, flood);
     if seen.is_some_and(|area| 2 * area >= held.area) {
         // Most of what stands there is seen moving: it moves.
         m.candidate = None;
