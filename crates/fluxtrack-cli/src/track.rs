@@ -20,6 +20,7 @@ use fluxcore::{
     Threshold, TrackingSummary,
 };
 use ndarray::{Array3, ArrayView2, ArrayView3};
+use rayon::prelude::*;
 
 use crate::config::pipeline_config;
 use crate::error::{CliError, Result};
@@ -379,12 +380,19 @@ impl Outputs {
         let mut job = overlap::WriteJob::default();
         if let Some(path) = self.png(self.masks.as_ref(), f.index)? {
             let mut px = self.writer.buffer(w * h);
-            px.extend(f.regions.iter().map(|&l| if l != 0 { 255 } else { 0 }));
+            // A slice's loop is vectorised; the general iterator's is not.
+            match f.regions.as_slice() {
+                Some(labels) => px.extend(labels.iter().map(|&l| u8::from(l != 0) * 255)),
+                None => px.extend(f.regions.iter().map(|&l| u8::from(l != 0) * 255)),
+            }
             job.masks = Some((path, px));
         }
         if let Some(path) = self.png(self.motion.as_ref(), f.index)? {
             let mut px = self.writer.buffer(w * h);
-            px.extend(f.motion.iter().map(|&m| if m { 255 } else { 0 }));
+            match f.motion.as_slice() {
+                Some(mask) => px.extend(mask.iter().map(|&m| u8::from(m) * 255)),
+                None => px.extend(f.motion.iter().map(|&m| u8::from(m) * 255)),
+            }
             job.motion = Some((path, px));
         }
         if self.draw {
@@ -987,10 +995,12 @@ fn publish(
         ),
     };
     io::check_interrupted()?;
-    for stage in [masks, motion, overlays].into_iter().flatten() {
-        // The writer synced each file.
-        stage.commit_synced()?;
-    }
+    // The writer synced each file. In parallel: replacing a folder removes the previous
+    // run's files, and removals in different folders do not wait for each other.
+    let stages: Vec<Staging> = [masks, motion, overlays].into_iter().flatten().collect();
+    stages
+        .into_par_iter()
+        .try_for_each(|stage| stage.commit_synced().map(drop))?;
     for file in [video, tracks, events_file].into_iter().flatten() {
         file.commit()?;
     }
