@@ -318,7 +318,9 @@ fn write_frames(out: &Path, scene: &Scene, run: &PipelineRun, sheet: &Array2<u8>
         Staging::create(out, gt)?,
     ];
     let mask_bytes = |m: ArrayView2<'_, bool>| -> Vec<u8> {
-        m.iter().map(|&v| if v { 255 } else { 0 }).collect()
+        let mut px = Vec::with_capacity(m.len());
+        io::extend_mask_bytes(&mut px, m, |v| v);
+        px
     };
     let plane = |a: ArrayView2<'_, u8>| -> Vec<u8> { a.iter().copied().collect() };
     (0..n).into_par_iter().try_for_each(|t| -> Result<()> {

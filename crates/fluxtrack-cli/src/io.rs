@@ -560,6 +560,19 @@ impl Drop for Staging {
     }
 }
 
+/// Appends the 0/255 bytes of a mask (255 where `set`) to `px`, from a slice when the view
+/// is contiguous: its loop is vectorised; the general iterator's is not.
+pub fn extend_mask_bytes<T: Copy>(
+    px: &mut Vec<u8>,
+    mask: ndarray::ArrayView2<'_, T>,
+    set: impl Fn(T) -> bool,
+) {
+    match mask.as_slice() {
+        Some(values) => px.extend(values.iter().map(|&v| u8::from(set(v)) * 255)),
+        None => px.extend(mask.iter().map(|&v| u8::from(set(v)) * 255)),
+    }
+}
+
 /// Creates the output folder `out` if needed (a failed run removes it again once empty)
 /// and removes what killed runs left in it. `out` must be a folder if it exists.
 pub fn create_out(out: &Path) -> Result<()> {

@@ -256,7 +256,9 @@ fn detect(
 ) -> Result<(Duration, usize)> {
     let writer_gone = || CliError::Internal("the mask writer stopped".into());
     let to_bytes = |mask: ndarray::ArrayView2<'_, bool>| -> Vec<u8> {
-        mask.iter().map(|&m| if m { 255 } else { 0 }).collect()
+        let mut px = Vec::with_capacity(mask.len());
+        io::extend_mask_bytes(&mut px, mask, |m| m);
+        px
     };
     let mut ft = FluxTensor::new(config)?;
     ft.set_roi(roi.as_ref().map(|r| r.view()))?;

@@ -380,19 +380,12 @@ impl Outputs {
         let mut job = overlap::WriteJob::default();
         if let Some(path) = self.png(self.masks.as_ref(), f.index)? {
             let mut px = self.writer.buffer(w * h);
-            // A slice's loop is vectorised; the general iterator's is not.
-            match f.regions.as_slice() {
-                Some(labels) => px.extend(labels.iter().map(|&l| u8::from(l != 0) * 255)),
-                None => px.extend(f.regions.iter().map(|&l| u8::from(l != 0) * 255)),
-            }
+            io::extend_mask_bytes(&mut px, f.regions, |l| l != 0);
             job.masks = Some((path, px));
         }
         if let Some(path) = self.png(self.motion.as_ref(), f.index)? {
             let mut px = self.writer.buffer(w * h);
-            match f.motion.as_slice() {
-                Some(mask) => px.extend(mask.iter().map(|&m| u8::from(m) * 255)),
-                None => px.extend(f.motion.iter().map(|&m| u8::from(m) * 255)),
-            }
+            io::extend_mask_bytes(&mut px, f.motion, |m| m);
             job.motion = Some((path, px));
         }
         if self.draw {
