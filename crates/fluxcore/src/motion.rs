@@ -231,6 +231,29 @@ pub struct ColorMotion {
     coverage: Option<Vec<bool>>,
     /// The region of interest, `H x W` row-major ([`set_roi`](ColorMotion::set_roi)).
     roi: Option<Vec<bool>>,
+    /// A line of [`mark_objects`](ColorMotion::mark_objects)' cells, as they were before
+    /// growing.
+    object_counts: Vec<bool>,
+    /// A band of the fused mask's rows ORed, for the same.
+    object_any: Vec<u8>,
+}
+
+/// Grows the marks `step` apart in `line` (a row: 1; a column: the row length) by `reach`
+/// marks on each side (`counts`: a buffer).
+fn grow(line: &mut [bool], step: usize, reach: usize, counts: &mut Vec<bool>) {
+    counts.clear();
+    counts.extend(line.iter().step_by(step).copied());
+    let n = counts.len();
+    let mut inside = counts.iter().take(reach).filter(|&&m| m).count();
+    for (i, v) in line.iter_mut().step_by(step).enumerate() {
+        if i + reach < n && counts[i + reach] {
+            inside += 1;
+        }
+        *v = inside > 0;
+        if i >= reach && counts[i - reach] {
+            inside -= 1;
+        }
+    }
 }
 
 /// Pixels added around the visible part of the fused mask.
@@ -281,6 +304,8 @@ impl ColorMotion {
             frames: 0,
             coverage: None,
             roi: None,
+            object_counts: Vec::new(),
+            object_any: Vec::new(),
         })
     }
 
@@ -381,6 +406,7 @@ impl ColorMotion {
                 _ => Luma::F32(Array2::zeros(dim)),
             });
         }
+        self.mark_objects(dim);
         let result = match (&mut self.luma, &rgb) {
             (Some(Luma::U16(out)), ColorView::U8(a)) => {
                 match (a.as_slice(), out.as_slice_mut()) {
@@ -406,6 +432,51 @@ impl ColorMotion {
             }
             None => false,
         })
+    }
+
+    /// Tells the visible detector where the last fused mask has objects (on the cells of
+    /// its threshold's sampling grid, grown by its windows' reach), so that its threshold
+    /// also looks at the trace away from them. Nothing before the first fused frame.
+    fn mark_objects(&mut self, dim: (usize, usize)) {
+        let (h, w) = self.fused.dim();
+        let Some(fused) = self.fused.as_slice().filter(|f| !f.is_empty()) else {
+            return;
+        };
+        let s = self.cfg.rgb_scale;
+        let (dh, dw) = dim;
+        if h.div_ceil(s) != dh || w.div_ceil(s) != dw {
+            return;
+        }
+        let cells = self.tensor.object_cells(dh, dw);
+        let (cols, side) = (cells.cols, cells.stride * s);
+        let flags = &mut cells.flags;
+        // A cell with an object pixel: the OR of its rows (as bytes, a vectorised loop),
+        // then of its columns.
+        let any = &mut self.object_any;
+        for (cy, band) in fused.chunks(side * w).enumerate() {
+            any.clear();
+            any.resize(w, 0);
+            for row in band.chunks_exact(w) {
+                for (a, &m) in any.iter_mut().zip(row) {
+                    *a |= u8::from(m);
+                }
+            }
+            let Some(out) = flags.get_mut(cy * cols..(cy + 1) * cols) else {
+                continue;
+            };
+            for (o, px) in out.iter_mut().zip(any.chunks(side)) {
+                *o = px.iter().fold(0, |a, &b| a | b) != 0;
+            }
+        }
+        // Grown by the reach of the detector's windows, rounded up to cells.
+        let reach = (self.flux.n_as / 2 + self.flux.n_ds / 2).div_ceil(side / s);
+        let counts = &mut self.object_counts;
+        for row in flags.chunks_exact_mut(cols) {
+            grow(row, 1, reach, counts);
+        }
+        for x in 0..cols {
+            grow(&mut flags[x..], cols, reach, counts);
+        }
     }
 
     /// What the colour background says of the frame last fused (see [`ColorHold`]); `None`

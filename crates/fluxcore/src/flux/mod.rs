@@ -80,6 +80,7 @@ use crate::frame::{FrameView, OwnedFrame, PixelType};
 use crate::morphology::{packed_words, postprocess_packed, unpack, MorphScratch};
 use kernels::{run_band, threshold_row, BandContext};
 use layout::{band_rows, column_tiles, padded_width, BandScratch, RawLayout, RawRing};
+pub(crate) use threshold::ObjectCells;
 use threshold::{white_noise_gain, NoiseLevel};
 
 pub use crate::frame::VideoView;
@@ -364,6 +365,9 @@ pub struct FluxTensor {
     last_noise_sigma: f32,
     /// The region of interest, if any.
     roi: Option<Roi>,
+    /// Where objects were last seen, when the caller knows: the level then also looks at
+    /// the trace away from them ([`NoiseLevel::update_in`]).
+    objects: Option<ObjectCells>,
 }
 
 impl FluxTensor {
@@ -392,6 +396,7 @@ impl FluxTensor {
             last_threshold: 0.0,
             last_noise_sigma: 0.0,
             roi: None,
+            objects: None,
         })
     }
 
@@ -448,6 +453,17 @@ impl FluxTensor {
         };
         self.reset();
         Ok(())
+    }
+
+    /// The cells of where objects were last seen, for `h x w` frames (all false when
+    /// newly sized), for the caller to fill before the next [`push`](Self::push); from then
+    /// on the automatic threshold also looks at the trace away from them.
+    pub(crate) fn object_cells(&mut self, h: usize, w: usize) -> &mut ObjectCells {
+        let cells = self.objects.get_or_insert_with(ObjectCells::default);
+        if !cells.fits(h, w) {
+            cells.reset(h, w);
+        }
+        cells
     }
 
     /// The region of interest, if one is set.
@@ -819,7 +835,8 @@ impl FluxTensor {
             Some(l) if self.flushing => l,
             _ => {
                 let roi = self.roi.as_ref().and_then(|r| r.mask.as_slice());
-                self.noise.update_in(trace, h, w, roi)
+                self.noise
+                    .update_in(trace, h, w, roi, self.objects.as_ref())
             }
         };
         self.last_threshold = if threshold.is_finite() {

@@ -26,6 +26,13 @@
 //! results of a stream are computed on start padding (replicated first frame, which has no
 //! noise in time) it follows the frame median directly.
 //!
+//! Compressed video breaks the narrow null: the codec freezes flat areas and flickers on
+//! edges, so the median sits far below the null's tail and static edges pass `T`. A caller
+//! that knows where objects were last seen (the fused motion of [`crate::motion`] does, for
+//! its visible detector) has the level taken also from the upper quartile of the trace away
+//! from them, over 1.5: on white noise that quartile is 1.09 times the median and changes
+//! nothing.
+//!
 //! A stream without noise (synthetic, or a dead sensor) has a median trace of 0 or of the
 //! filters' rounding residue; the level is then at least the trace of one quantisation step
 //! (`K / 12`) for integer input, so integer changes of one level still count as motion.
@@ -131,6 +138,11 @@ impl AutoOrNumber for Threshold {
 /// The level may rise by at most a factor 2 in this many frames.
 const RISE_HALVING_FRAMES: f32 = 16.0;
 
+/// Where objects are known, the level is at least the upper quartile of the trace away
+/// from them over this. On white noise that quartile is 1.09 times the median, so the
+/// median decides; on H.264 video (crf 18) the whole frame's is 2-8 times it.
+const OBJECT_FREE_QUARTILE_RATIO: f32 = 1.5;
+
 /// About this many trace values are sampled per frame for the median.
 const SAMPLES: usize = 4096;
 
@@ -184,20 +196,31 @@ impl NoiseLevel {
     /// Takes the trace of the next result (`h x w`, row-major) into the level.
     #[cfg(test)]
     pub(super) fn update(&mut self, trace: &[f32], h: usize, w: usize) -> f32 {
-        self.update_in(trace, h, w, None)
+        self.update_in(trace, h, w, None, None)
     }
 
     /// [`update`](Self::update) with the median taken over the pixels of `roi` only (`h x
     /// w`, row-major): outside a region of interest the detector sees a frozen frame,
     /// whose trace is no sample of the sensor's noise.
+    ///
+    /// With `objects` (where objects were last seen), the frame's level is also at least
+    /// the upper quartile of the trace away from them over [`OBJECT_FREE_QUARTILE_RATIO`]:
+    /// noise that is not white (a video codec's flicker on edges) has a wide null
+    /// distribution, whose median says too little of its tail.
     pub(super) fn update_in(
         &mut self,
         trace: &[f32],
         h: usize,
         w: usize,
         roi: Option<&[bool]>,
+        objects: Option<&ObjectCells>,
     ) -> f32 {
-        let median = self.sample_median(trace, h, w, roi).max(self.floor);
+        let mut median = self.sample_median(trace, h, w, roi);
+        if let Some(objects) = objects.filter(|o| o.fits(h, w)) {
+            let quartile = self.object_free_quartile(trace, h, w, roi, objects);
+            median = median.max(quartile / OBJECT_FREE_QUARTILE_RATIO);
+        }
+        let median = median.max(self.floor);
         let level = match self.level {
             Some(l) if self.results >= self.warmup => {
                 if median <= l {
@@ -213,10 +236,51 @@ impl NoiseLevel {
         level
     }
 
+    /// The upper quartile of the trace on the grid of [`sample_median`](Self::sample_median),
+    /// over the watched pixels whose cell holds no object (0 when there are none).
+    fn object_free_quartile(
+        &mut self,
+        trace: &[f32],
+        h: usize,
+        w: usize,
+        roi: Option<&[bool]>,
+        objects: &ObjectCells,
+    ) -> f32 {
+        let stride = objects.stride;
+        self.samples.clear();
+        for (cy, y) in (stride / 2..h).step_by(stride).enumerate() {
+            let (Some(row), Some(cells)) = (
+                trace.get(y * w..(y + 1) * w),
+                objects
+                    .flags
+                    .get(cy * objects.cols..(cy + 1) * objects.cols),
+            ) else {
+                continue;
+            };
+            let watched = roi.and_then(|r| r.get(y * w..(y + 1) * w));
+            let xs = (stride / 2..w).step_by(stride).zip(cells);
+            for (x, &object) in xs {
+                if !object && watched.is_none_or(|r| r.get(x) == Some(&true)) {
+                    self.samples.push(row[x]);
+                }
+            }
+        }
+        if self.samples.is_empty() {
+            return 0.0;
+        }
+        let k = self.samples.len() * 3 / 4;
+        let (_, q, _) = self.samples.select_nth_unstable_by(k, f32::total_cmp);
+        if q.is_finite() {
+            q.max(0.0)
+        } else {
+            0.0
+        }
+    }
+
     /// The median of the trace on a regular grid of about [`SAMPLES`] pixels (the trace is
     /// a `W x W` average, so neighbours carry little new information).
     fn sample_median(&mut self, trace: &[f32], h: usize, w: usize, roi: Option<&[bool]>) -> f32 {
-        let stride = ((h * w) as f64 / SAMPLES as f64).sqrt().floor().max(1.0) as usize;
+        let stride = grid_stride(h, w);
         self.samples.clear();
         for y in (stride / 2..h).step_by(stride) {
             if let Some(row) = trace.get(y * w..(y + 1) * w) {
@@ -252,6 +316,42 @@ impl NoiseLevel {
             0.0
         }
     }
+}
+
+/// Where objects are, on the cells of the level's sampling grid: cell `(cy, cx)` covers the
+/// pixels `stride` apart from `(cy, cx) * stride`, and holds the sample at their centre.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ObjectCells {
+    /// The grid's step, pixels ([`grid_stride`] of the frame).
+    pub(crate) stride: usize,
+    pub(crate) rows: usize,
+    pub(crate) cols: usize,
+    /// `rows x cols`, row-major: true where an object is, or near.
+    pub(crate) flags: Vec<bool>,
+}
+
+impl ObjectCells {
+    /// Sized for `h x w` frames, every flag false.
+    pub(crate) fn reset(&mut self, h: usize, w: usize) {
+        self.stride = grid_stride(h, w);
+        self.rows = h.div_ceil(self.stride);
+        self.cols = w.div_ceil(self.stride);
+        self.flags.clear();
+        self.flags.resize(self.rows * self.cols, false);
+    }
+
+    /// Whether the cells are those of `h x w` frames.
+    pub(crate) fn fits(&self, h: usize, w: usize) -> bool {
+        self.stride == grid_stride(h, w)
+            && self.rows == h.div_ceil(self.stride)
+            && self.cols == w.div_ceil(self.stride)
+            && self.flags.len() == self.rows * self.cols
+    }
+}
+
+/// The step of the sampling grid of an `h x w` trace: about [`SAMPLES`] pixels.
+fn grid_stride(h: usize, w: usize) -> usize {
+    ((h * w) as f64 / SAMPLES as f64).sqrt().floor().max(1.0) as usize
 }
 
 /// `K = E[trace] / sigma^2` for white noise through the kernels of eq. 13.
@@ -466,6 +566,53 @@ mod tests {
         let up = n.update(&flat(1000.0), 64, 64);
         assert!(up > 0.5 && up < 0.53, "{up}");
         assert_eq!(n.update(&flat(0.4), 64, 64), 0.4);
+    }
+
+    /// A 64 x 64 trace: 1 on three pixels of five, `flicker` on the other two (columns
+    /// `x % 5 >= 3`), and `moving` in the rows where `object_rows` holds.
+    fn wide_null(flicker: f32, moving: f32, object_rows: impl Fn(usize) -> bool) -> Vec<f32> {
+        (0..64 * 64)
+            .map(|i| {
+                let (y, x) = (i / 64, i % 64);
+                match () {
+                    _ if object_rows(y) => moving,
+                    _ if x % 5 >= 3 => flicker,
+                    _ => 1.0,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_wide_null_away_from_objects_raises_the_level() {
+        let level = |trace: &[f32], objects: Option<&ObjectCells>| {
+            let mut n = NoiseLevel::new(1.0, 0);
+            n.start(PixelType::F32);
+            n.update_in(trace, 64, 64, None, objects)
+        };
+        let mut none = ObjectCells::default();
+        none.reset(64, 64);
+        // Flicker on two pixels of five: the median is the quiet pixels' level, the upper
+        // quartile the flicker's; the level follows the quartile.
+        let coded = wide_null(8.0, 0.0, |_| false);
+        assert_eq!(level(&coded, None), 1.0);
+        assert_eq!(level(&coded, Some(&none)), 8.0 / OBJECT_FREE_QUARTILE_RATIO);
+        // A narrow null (the quartile near the median) keeps the median's level.
+        let white = wide_null(1.2, 0.0, |_| false);
+        assert_eq!(level(&white, Some(&none)), 1.0);
+        // Objects over a third of the frame: their trace does not count when marked, and
+        // the level is the median's.
+        let busy = wide_null(1.2, 500.0, |y| y < 24);
+        let mut marked = none.clone();
+        for (i, f) in marked.flags.iter_mut().enumerate() {
+            *f = (i / marked.cols) * marked.stride < 24;
+        }
+        assert_eq!(level(&busy, Some(&marked)), level(&busy, None));
+        assert!(level(&busy, Some(&none)) > 100.0);
+        // Cells of another frame size are not used.
+        let mut other = ObjectCells::default();
+        other.reset(32, 32);
+        assert_eq!(level(&coded, Some(&other)), 1.0);
     }
 
     #[test]
