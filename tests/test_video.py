@@ -85,6 +85,24 @@ def test_h264_videos_track_like_the_arrays(av, crossing, tmp_path):
 
 
 @needs_ffmpeg
+def test_h264_flicker_on_static_edges_stays_out_of_the_tracks(av, tmp_path):
+    # H.264 flickers on the shadows scene's dark pole for tens of frames; the visible
+    # detector's threshold, looking at its trace away from the objects, keeps most of it
+    # out (MOTA 0.86 before, 0.96 after).
+    scene = synth.scene("shadows", n_frames=90, size=(240, 320), seed=0)
+    ir, rgb = tmp_path / "ir.mp4", tmp_path / "rgb.mp4"
+    ffmpeg_encode(scene.ir, ir, "gray", H264)
+    ffmpeg_encode(scene.rgb, rgb, "rgb24", H264)
+    gt = scene.to_mot()
+    _, from_arrays = fluxpy.track_video(scene.ir, scene.rgb)
+    _, from_videos = fluxpy.track_video(ir, rgb)
+    a = mot.score_mot(from_arrays.mot_rows(), gt)["mota"]
+    b = mot.score_mot(from_videos.mot_rows(), gt)["mota"]
+    assert a > 0.99
+    assert b >= a - 0.06, (a, b)
+
+
+@needs_ffmpeg
 def test_frames_of_folders_and_videos(av, crossing, tmp_path):
     folder = tmp_path / "ir"
     write_pngs(crossing.ir[:12], folder)
