@@ -25,7 +25,7 @@
 
 use std::collections::VecDeque;
 
-use ndarray::{Array2, ArrayView2, ArrayView3};
+use ndarray::{Array2, ArrayView2, ArrayView3, ArrayViewMut2};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -34,8 +34,8 @@ use crate::error::{Error, Result};
 use crate::flux::{FluxConfig, FluxFrame, FluxTensor, Threshold};
 use crate::frame::{ColorView, FrameView, Pixel, PixelType, Rect};
 use crate::morphology::{
-    pack_mask, packed_words, postprocess_packed, remove_small_then_dilate_packed, unpack,
-    MorphScratch,
+    dilate_square, pack_mask, packed_words, postprocess_packed, remove_small_then_dilate_packed,
+    unpack, MorphScratch,
 };
 
 /// Which sensors the motion mask `FGM` comes from.
@@ -231,29 +231,8 @@ pub struct ColorMotion {
     coverage: Option<Vec<bool>>,
     /// The region of interest, `H x W` row-major ([`set_roi`](ColorMotion::set_roi)).
     roi: Option<Vec<bool>>,
-    /// A line of [`mark_objects`](ColorMotion::mark_objects)' cells, as they were before
-    /// growing.
-    object_counts: Vec<bool>,
-    /// A band of the fused mask's rows ORed, for the same.
+    /// A band of the fused mask's rows ORed, for [`mark_objects`](ColorMotion::mark_objects).
     object_any: Vec<u8>,
-}
-
-/// Grows the marks `step` apart in `line` (a row: 1; a column: the row length) by `reach`
-/// marks on each side (`counts`: a buffer).
-fn grow(line: &mut [bool], step: usize, reach: usize, counts: &mut Vec<bool>) {
-    counts.clear();
-    counts.extend(line.iter().step_by(step).copied());
-    let n = counts.len();
-    let mut inside = counts.iter().take(reach).filter(|&&m| m).count();
-    for (i, v) in line.iter_mut().step_by(step).enumerate() {
-        if i + reach < n && counts[i + reach] {
-            inside += 1;
-        }
-        *v = inside > 0;
-        if i >= reach && counts[i - reach] {
-            inside -= 1;
-        }
-    }
 }
 
 /// Pixels added around the visible part of the fused mask.
@@ -304,7 +283,6 @@ impl ColorMotion {
             frames: 0,
             coverage: None,
             roi: None,
-            object_counts: Vec::new(),
             object_any: Vec::new(),
         })
     }
@@ -448,7 +426,7 @@ impl ColorMotion {
             return;
         }
         let cells = self.tensor.object_cells(dh, dw);
-        let (cols, side) = (cells.cols, cells.stride * s);
+        let (rows, cols, side) = (cells.rows, cells.cols, cells.stride * s);
         let flags = &mut cells.flags;
         // A cell with an object pixel: the OR of its rows (as bytes, a vectorised loop),
         // then of its columns.
@@ -470,12 +448,8 @@ impl ColorMotion {
         }
         // Grown by the reach of the detector's windows, rounded up to cells.
         let reach = (self.flux.n_as / 2 + self.flux.n_ds / 2).div_ceil(side / s);
-        let counts = &mut self.object_counts;
-        for row in flags.chunks_exact_mut(cols) {
-            grow(row, 1, reach, counts);
-        }
-        for x in 0..cols {
-            grow(&mut flags[x..], cols, reach, counts);
+        if let Ok(grid) = ArrayViewMut2::from_shape((rows, cols), flags.as_mut_slice()) {
+            dilate_square(grid, reach, &mut self.morph);
         }
     }
 

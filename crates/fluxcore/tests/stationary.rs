@@ -33,6 +33,14 @@ struct Frame {
 }
 
 impl Frame {
+    /// Regions of `rows` rows from their tops (a part of the object seen moving).
+    fn with_region_rows(self, rows: usize) -> Frame {
+        Frame {
+            region_rows: rows,
+            ..self
+        }
+    }
+
     fn plain(objects: Vec<(usize, usize)>, regions: Vec<(usize, usize)>) -> Frame {
         Frame {
             objects,
@@ -139,10 +147,7 @@ fn stop_with_moving_legs(t: usize) -> Frame {
     let x = 10 + t.min(30) + t.saturating_sub(110);
     if (30..110).contains(&t) {
         let legs = 20 + OH - OH / 4;
-        Frame {
-            region_rows: OH / 4,
-            ..Frame::plain(vec![(x, 20)], vec![(x, legs)])
-        }
+        Frame::plain(vec![(x, 20)], vec![(x, legs)]).with_region_rows(OH / 4)
     } else {
         Frame::plain(vec![(x, 20)], vec![(x, 20)])
     }
@@ -191,10 +196,7 @@ fn walks_seen_in_part(t: usize) -> Frame {
     let x = 10 + t;
     if t >= 30 {
         let lower = 20 + OH / 2;
-        Frame {
-            region_rows: OH / 2,
-            ..Frame::plain(vec![(x, 20)], vec![(x, lower)])
-        }
+        Frame::plain(vec![(x, 20)], vec![(x, lower)]).with_region_rows(OH / 2)
     } else {
         Frame::plain(vec![(x, 20)], vec![(x, 20)])
     }

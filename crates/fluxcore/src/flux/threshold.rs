@@ -246,72 +246,59 @@ impl NoiseLevel {
         roi: Option<&[bool]>,
         objects: &ObjectCells,
     ) -> f32 {
-        let stride = objects.stride;
-        self.samples.clear();
-        for (cy, y) in (stride / 2..h).step_by(stride).enumerate() {
-            let (Some(row), Some(cells)) = (
-                trace.get(y * w..(y + 1) * w),
-                objects
-                    .flags
-                    .get(cy * objects.cols..(cy + 1) * objects.cols),
-            ) else {
-                continue;
-            };
-            let watched = roi.and_then(|r| r.get(y * w..(y + 1) * w));
-            let xs = (stride / 2..w).step_by(stride).zip(cells);
-            for (x, &object) in xs {
-                if !object && watched.is_none_or(|r| r.get(x) == Some(&true)) {
-                    self.samples.push(row[x]);
-                }
-            }
-        }
-        if self.samples.is_empty() {
-            return 0.0;
-        }
-        let k = self.samples.len() * 3 / 4;
-        let (_, q, _) = self.samples.select_nth_unstable_by(k, f32::total_cmp);
-        if q.is_finite() {
-            q.max(0.0)
-        } else {
-            0.0
-        }
+        self.sample_grid(trace, h, w, roi, Some(objects));
+        self.sampled_quantile(3, 4)
     }
 
     /// The median of the trace on a regular grid of about [`SAMPLES`] pixels (the trace is
     /// a `W x W` average, so neighbours carry little new information).
     fn sample_median(&mut self, trace: &[f32], h: usize, w: usize, roi: Option<&[bool]>) -> f32 {
-        let stride = grid_stride(h, w);
-        self.samples.clear();
-        for y in (stride / 2..h).step_by(stride) {
-            if let Some(row) = trace.get(y * w..(y + 1) * w) {
-                match roi.and_then(|r| r.get(y * w..(y + 1) * w)) {
-                    Some(watched) => self.samples.extend(
-                        row.iter()
-                            .zip(watched)
-                            .skip(stride / 2)
-                            .step_by(stride)
-                            .filter(|(_, &m)| m)
-                            .map(|(&v, _)| v),
-                    ),
-                    None => self
-                        .samples
-                        .extend(row.iter().skip(stride / 2).step_by(stride).copied()),
-                }
-            }
-        }
+        self.sample_grid(trace, h, w, roi, None);
         if let (true, Some(r)) = (self.samples.is_empty(), roi) {
             // A region too small for the grid: all of its pixels.
             self.samples
                 .extend(trace.iter().zip(r).filter(|(_, &m)| m).map(|(&v, _)| v));
         }
+        self.sampled_quantile(1, 2)
+    }
+
+    /// Takes the trace on the grid of [`grid_stride`] into `samples`: the watched pixels,
+    /// and with `objects` only those whose cell holds none.
+    fn sample_grid(
+        &mut self,
+        trace: &[f32],
+        h: usize,
+        w: usize,
+        roi: Option<&[bool]>,
+        objects: Option<&ObjectCells>,
+    ) {
+        let stride = grid_stride(h, w);
+        self.samples.clear();
+        for (cy, y) in (stride / 2..h).step_by(stride).enumerate() {
+            let Some(row) = trace.get(y * w..(y + 1) * w) else {
+                continue;
+            };
+            let watched = roi.and_then(|r| r.get(y * w..(y + 1) * w));
+            let cells = objects.and_then(|o| o.flags.get(cy * o.cols..(cy + 1) * o.cols));
+            for (cx, x) in (stride / 2..w).step_by(stride).enumerate() {
+                let free = cells.is_none_or(|c| c.get(cx) == Some(&false));
+                if free && watched.is_none_or(|r| r.get(x) == Some(&true)) {
+                    self.samples.push(row[x]);
+                }
+            }
+        }
+    }
+
+    /// The sample at `num / den` of the sorted samples (0 when there are none).
+    fn sampled_quantile(&mut self, num: usize, den: usize) -> f32 {
         if self.samples.is_empty() {
             return 0.0;
         }
-        let mid = self.samples.len() / 2;
-        let (_, m, _) = self.samples.select_nth_unstable_by(mid, f32::total_cmp);
+        let k = self.samples.len() * num / den;
+        let (_, q, _) = self.samples.select_nth_unstable_by(k, f32::total_cmp);
         // Non-finite traces cannot occur (inputs are bounded); guard the level anyway.
-        if m.is_finite() {
-            m.max(0.0)
+        if q.is_finite() {
+            q.max(0.0)
         } else {
             0.0
         }
@@ -322,6 +309,8 @@ impl NoiseLevel {
 /// pixels `stride` apart from `(cy, cx) * stride`, and holds the sample at their centre.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct ObjectCells {
+    /// The frames' size the cells are for.
+    frame: (usize, usize),
     /// The grid's step, pixels ([`grid_stride`] of the frame).
     pub(crate) stride: usize,
     pub(crate) rows: usize,
@@ -333,6 +322,7 @@ pub(crate) struct ObjectCells {
 impl ObjectCells {
     /// Sized for `h x w` frames, every flag false.
     pub(crate) fn reset(&mut self, h: usize, w: usize) {
+        self.frame = (h, w);
         self.stride = grid_stride(h, w);
         self.rows = h.div_ceil(self.stride);
         self.cols = w.div_ceil(self.stride);
@@ -342,10 +332,7 @@ impl ObjectCells {
 
     /// Whether the cells are those of `h x w` frames.
     pub(crate) fn fits(&self, h: usize, w: usize) -> bool {
-        self.stride == grid_stride(h, w)
-            && self.rows == h.div_ceil(self.stride)
-            && self.cols == w.div_ceil(self.stride)
-            && self.flags.len() == self.rows * self.cols
+        self.frame == (h, w) && !self.flags.is_empty()
     }
 }
 

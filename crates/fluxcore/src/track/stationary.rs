@@ -173,6 +173,13 @@ pub(crate) struct Memory {
     pub(super) stood: bool,
 }
 
+impl Memory {
+    /// The largest area of the recent masks (0 before any).
+    fn recent_area(&self) -> usize {
+        self.recent.iter().map(|r| r.area).max().unwrap_or(0)
+    }
+}
+
 /// A held mask found in one frame, to be confirmed in the next.
 #[derive(Debug, Clone)]
 struct Candidate {
@@ -515,8 +522,7 @@ fn try_stop(
         m.candidate = None;
         return false;
     }
-    let recent_area = m.recent.iter().map(|r| r.area).max().unwrap_or(0);
-    let found = held.centroid().filter(|_| 2 * held.area >= recent_area);
+    let found = held.centroid().filter(|_| 2 * held.area >= m.recent_area());
     let k0 = found.and_then(|_| contrast(&held, ir, bg, claims, own));
     let (Some(centroid), Some(k0)) = (found, k0) else {
         m.candidate = None;
@@ -582,8 +588,7 @@ fn try_stop(
 /// Whether the region a moving track found is much smaller than its recent masks (three
 /// quarters of the largest or less), so that it may be what still moves of a stopping object.
 fn in_part(t: &Track) -> bool {
-    let recent = t.still.recent.iter().map(|r| r.area).max().unwrap_or(0);
-    4 * t.support.area <= 3 * recent
+    4 * t.support.area <= 3 * t.still.recent_area()
 }
 
 /// Standing: the track is reported in `frame` with its held mask (into its observations,
