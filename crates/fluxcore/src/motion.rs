@@ -1183,6 +1183,9 @@ impl ColorHold<'_> {
 /// How many noise sigmas a channel's ratio to the background may be off when the spread
 /// of the three ratios is judged: dark channels are noisy ratios.
 const LIGHT_NOISE_SIGMAS: f32 = 1.0;
+/// The least change of two channels, one brightening and the other darkening, that makes a
+/// change one of colour rather than of light (a camera's white balance drifts by less).
+const MIXED_CHANGE: f32 = 0.04;
 
 /// Whether a colour change is one that light alone makes (the module docs).
 #[derive(Debug, Clone, Copy)]
@@ -1215,7 +1218,10 @@ impl LightTest {
         let e = d.map(|d| self.noise * d);
         let hi_low = (r[0] - e[0]).max(r[1] - e[1]).max(r[2] - e[2]);
         let lo_high = (r[0] + e[0]).min(r[1] + e[1]).min(r[2] + e[2]);
-        hi_low <= self.spread * lo_high && lo >= self.min && hi <= self.max
+        // Light brightens or darkens every channel; one brighter and another darker is a
+        // change of colour.
+        let mixed = hi_low > 1.0 + MIXED_CHANGE && lo_high < 1.0 - MIXED_CHANGE;
+        !mixed && hi_low <= self.spread * lo_high && lo >= self.min && hi <= self.max
     }
 }
 
@@ -1430,6 +1436,20 @@ mod tests {
         assert!(!t.is_light([200.0, 40.0, 40.0], bg));
         assert!(!t.is_light([30.0, 80.0, 35.0], bg));
         assert!(!t.is_light([250.0, 250.0, 250.0], [60.0, 120.0, 200.0]));
+    }
+
+    #[test]
+    fn a_colour_that_brightens_one_channel_and_darkens_another_is_not_light() {
+        let t = LightTest::new(&MotionConfig::default(), 0.5);
+        // A face over a light pavement as a 4:2:0 video decodes it: the blurred chroma
+        // leaves the channels' ratios within the spread of light, but red rises as blue
+        // falls.
+        let pavement = [172.0, 166.0, 160.0];
+        assert!(!t.is_light([186.0, 162.0, 139.0], pavement));
+        // A camera's white balance drifting by 2 % is still light; so is a warm sunlit
+        // patch brightening red more than blue.
+        assert!(t.is_light([175.0, 166.0, 157.0], pavement));
+        assert!(t.is_light([230.0, 210.0, 190.0], pavement));
     }
 
     #[test]
