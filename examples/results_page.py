@@ -30,6 +30,10 @@ SCORES = [
     ("One set of defaults from 160x120 to 1920x1080 (object scale)", ["examples/scale_claims.py"]),
     ("Real recordings (../shared/data)", ["examples/real_data.py"]),
     ("H.264 videos against the exact frames", ["examples/video_claims.py"]),
+    (
+        "H.264 at a recorder's compression (crf 23)",
+        ["examples/video_claims.py", "--crf", "23", "--seeds", "0"],
+    ),
 ]
 BENCHES = [
     ("Detector speed against MOG2 and the NumPy reference", ["bench/motion.py"]),

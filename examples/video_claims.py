@@ -1,12 +1,14 @@
 """Tracking from H.264 videos against the same scenes' exact frames (issue #20's target).
 
 Renders each generated scene, encodes its IR and RGB frames with the ffmpeg program as
-H.264 (libx264, crf 18, yuv420p: what a camera or a recorder delivers), then runs fluxpy's
+H.264 (libx264, crf 18 or --crf, yuv420p: what a camera or a recorder delivers), then runs fluxpy's
 Tracker with its defaults on the exact frames and on the videos (decoded by PyAV, as
 ``fluxpy.track_video(path)`` does) and prints MOTA and IDF1 of both, and the difference.
-The target: MOTA within 0.01 of the exact frames' run.
+The target: MOTA within 0.01 of the exact frames' run (at crf 18). At crf 23 and above
+the codec also removes the sensor's noise, freezing most of the frame.
 
     python examples/video_claims.py [--scenes crossing,...] [--size 320x240] [--seeds 0,1]
+                                    [--crf 18]
 """
 
 from __future__ import annotations
@@ -26,14 +28,18 @@ from fluxpy import synth
 from fluxpy.eval import mot
 
 TARGET = 0.01
-H264 = ["-c:v", "libx264", "-crf", "18", "-pix_fmt", "yuv420p"]
 
 
-def encode(frames: np.ndarray, path: Path, pix_fmt: str) -> None:
+def h264(crf: int = 18) -> list[str]:
+    """libx264 at constant quality `crf`, 4:2:0."""
+    return ["-c:v", "libx264", "-crf", str(crf), "-pix_fmt", "yuv420p"]
+
+
+def encode(frames: np.ndarray, path: Path, pix_fmt: str, crf: int = 18) -> None:
     """Pipes raw frames into the ffmpeg program (30 fps)."""
     h, w = frames.shape[1:3]
     cmd = ["ffmpeg", "-hide_banner", "-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", pix_fmt]
-    cmd += ["-s", f"{w}x{h}", "-framerate", "30", "-i", "-", *H264, str(path)]
+    cmd += ["-s", f"{w}x{h}", "-framerate", "30", "-i", "-", *h264(crf), str(path)]
     subprocess.run(cmd, input=np.ascontiguousarray(frames).tobytes(), check=True)
 
 
@@ -43,6 +49,7 @@ def main() -> int:
     ap.add_argument("--size", default="320x240")
     ap.add_argument("--seeds", default="0,1")
     ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--crf", type=int, default=18)
     args = ap.parse_args()
     if shutil.which("ffmpeg") is None:
         print("video_claims: ffmpeg is not on PATH (apt-get install ffmpeg)", file=sys.stderr)
@@ -55,8 +62,8 @@ def main() -> int:
     w, h = (int(v) for v in args.size.split("x"))
     seeds = [int(s) for s in args.seeds.split(",")]
     print(
-        f"H.264 (crf 18, yuv420p) against the exact frames, {args.size}, {args.frames} frames, "
-        f"Tracker defaults; target |MOTA difference| <= {TARGET}"
+        f"H.264 (crf {args.crf}, yuv420p) against the exact frames, {args.size}, {args.frames} "
+        f"frames, Tracker defaults; target |MOTA difference| <= {TARGET} (at crf 18)"
     )
     print(
         f"  {'scene':13s} {'seed':>4s} {'MOTA frames':>11s} {'MOTA video':>10s} {'diff':>7s} "
@@ -68,8 +75,8 @@ def main() -> int:
             for seed in seeds:
                 s = synth.scene(name, n_frames=args.frames, size=(h, w), seed=seed)
                 ir, rgb = Path(tmp) / "ir.mp4", Path(tmp) / "rgb.mp4"
-                encode(s.ir, ir, "gray")
-                encode(s.rgb, rgb, "rgb24")
+                encode(s.ir, ir, "gray", args.crf)
+                encode(s.rgb, rgb, "rgb24", args.crf)
                 gt = s.to_mot()
                 _, exact = fluxpy.track_video(s.ir, s.rgb)
                 _, coded = fluxpy.track_video(ir, rgb)

@@ -102,6 +102,25 @@ def test_h264_flicker_on_static_edges_stays_out_of_the_tracks(av, tmp_path):
     assert b >= a - 0.06, (a, b)
 
 
+@pytest.mark.parametrize("motion", ["fused", "ir"])
+@needs_ffmpeg
+def test_a_codec_that_froze_the_sensor_noise_leaves_the_objects_tracked(
+    av, crossing, tmp_path, motion
+):
+    # At crf 23 H.264 drops the IR noise: most of the frame is frozen and the rest flickers
+    # as blocks are refreshed. The noise estimate falls tenfold; the IR threshold, also
+    # following the tail of its trace away from the objects, keeps the refreshes out
+    # (MOTA -4.8 fused and -6.7 IR alone before, 0.87 and 0.86 after: whole blocks of the
+    # frame were tracked).
+    codec = ["-c:v", "libx264", "-crf", "23", "-pix_fmt", "yuv420p"]
+    ir, rgb = tmp_path / "ir.mp4", tmp_path / "rgb.mp4"
+    ffmpeg_encode(crossing.ir, ir, "gray", codec)
+    ffmpeg_encode(crossing.rgb, rgb, "rgb24", codec)
+    _, result = fluxpy.track_video(ir, rgb, motion={"source": motion})
+    mota = mot.score_mot(result.mot_rows(), crossing.to_mot())["mota"]
+    assert mota > 0.8, mota
+
+
 @needs_ffmpeg
 def test_frames_of_folders_and_videos(av, crossing, tmp_path):
     folder = tmp_path / "ir"

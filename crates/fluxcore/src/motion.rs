@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dispatch;
 use crate::error::{Error, Result};
-use crate::flux::{FluxConfig, FluxFrame, FluxTensor, Threshold};
+use crate::flux::{FluxConfig, FluxFrame, FluxTensor, ObjectCells, Threshold};
 use crate::frame::{ColorView, FrameView, Pixel, PixelType, Rect};
 use crate::morphology::{
     dilate_square, pack_mask, packed_words, postprocess_packed, remove_small_then_dilate_packed,
@@ -359,6 +359,7 @@ impl ColorMotion {
         self.background.clear();
         self.known.clear();
         self.ir_background.clear();
+        self.fused = Array2::from_elem((0, 0), false);
         self.frames = 0;
     }
 
@@ -416,41 +417,43 @@ impl ColorMotion {
     /// its threshold's sampling grid, grown by its windows' reach), so that its threshold
     /// also looks at the trace away from them. Nothing before the first fused frame.
     fn mark_objects(&mut self, dim: (usize, usize)) {
-        let (h, w) = self.fused.dim();
-        let Some(fused) = self.fused.as_slice().filter(|f| !f.is_empty()) else {
-            return;
-        };
         let s = self.cfg.rgb_scale;
-        let (dh, dw) = dim;
-        if h.div_ceil(s) != dh || w.div_ceil(s) != dw {
+        if self.fused.is_empty() {
             return;
         }
-        let cells = self.tensor.object_cells(dh, dw);
-        let (rows, cols, side) = (cells.rows, cells.cols, cells.stride * s);
-        let flags = &mut cells.flags;
-        // A cell with an object pixel: the OR of its rows (as bytes, a vectorised loop),
-        // then of its columns.
-        let any = &mut self.object_any;
-        for (cy, band) in fused.chunks(side * w).enumerate() {
-            any.clear();
-            any.resize(w, 0);
-            for row in band.chunks_exact(w) {
-                for (a, &m) in any.iter_mut().zip(row) {
-                    *a |= u8::from(m);
-                }
-            }
-            let Some(out) = flags.get_mut(cy * cols..(cy + 1) * cols) else {
-                continue;
-            };
-            for (o, px) in out.iter_mut().zip(any.chunks(side)) {
-                *o = px.iter().fold(0, |a, &b| a | b) != 0;
-            }
+        mark_object_cells(
+            self.fused.view(),
+            |m| m,
+            s,
+            dim,
+            self.tensor.object_cells(dim.0, dim.1),
+            window_reach(&self.flux),
+            &mut self.object_any,
+            &mut self.morph,
+        );
+    }
+
+    /// Tells the IR detector `ir` where the last fused mask has objects, as the visible
+    /// detector is told before each frame, and lets its threshold also follow the tail of
+    /// the trace away from them (IR sees no shadow move). Nothing before the first fused
+    /// frame.
+    pub(crate) fn mark_ir_objects(&mut self, ir: &mut FluxTensor, dim: (usize, usize)) {
+        if self.fused.is_empty() {
+            return;
         }
-        // Grown by the reach of the detector's windows, rounded up to cells.
-        let reach = (self.flux.n_as / 2 + self.flux.n_ds / 2).div_ceil(side / s);
-        if let Ok(grid) = ArrayViewMut2::from_shape((rows, cols), flags.as_mut_slice()) {
-            dilate_square(grid, reach, &mut self.morph);
-        }
+        let windows = window_reach(ir.config());
+        let cells = ir.object_cells(dim.0, dim.1);
+        mark_object_cells(
+            self.fused.view(),
+            |m| m,
+            1,
+            dim,
+            cells,
+            windows,
+            &mut self.object_any,
+            &mut self.morph,
+        );
+        cells.tail = true;
     }
 
     /// What the colour background says of the frame last fused (see [`ColorHold`]); `None`
@@ -842,6 +845,62 @@ impl ColorMotion {
         if let Some(moving) = fused.as_slice() {
             dispatch!(&rgb_t, a => update_backgrounds(a, ir, moving, (rate, test), phase, model));
         }
+    }
+}
+
+/// How far, in its own pixels, a detector's windows carry an object's trace.
+pub(crate) fn window_reach(flux: &FluxConfig) -> usize {
+    flux.n_as / 2 + flux.n_ds / 2
+}
+
+/// Marks on `cells` (a detector's object cells, for its `dim` input, `1 / s` of `mask`'s
+/// resolution) where `mask` has objects (`is_object` of its values), grown by the reach of
+/// the detector's windows (`windows`, its [`window_reach`]). Nothing when `mask` is empty or of another size.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn mark_object_cells<T: Copy>(
+    mask: ArrayView2<'_, T>,
+    is_object: impl Fn(T) -> bool,
+    s: usize,
+    dim: (usize, usize),
+    cells: &mut ObjectCells,
+    windows: usize,
+    any: &mut Vec<u8>,
+    morph: &mut MorphScratch,
+) {
+    let (h, w) = mask.dim();
+    let Some(mask) = mask.to_slice().filter(|f| !f.is_empty()) else {
+        return;
+    };
+    let (dh, dw) = dim;
+    if h.div_ceil(s) != dh || w.div_ceil(s) != dw {
+        return;
+    }
+    if !cells.fits(dh, dw) {
+        cells.reset(dh, dw);
+    }
+    let (rows, cols, side) = (cells.rows, cells.cols, cells.stride * s);
+    let flags = &mut cells.flags;
+    // A cell with an object pixel: the OR of its rows (as bytes, a vectorised loop),
+    // then of its columns.
+    for (cy, band) in mask.chunks(side * w).enumerate() {
+        any.clear();
+        any.resize(w, 0);
+        for row in band.chunks_exact(w) {
+            for (a, &m) in any.iter_mut().zip(row) {
+                *a |= u8::from(is_object(m));
+            }
+        }
+        let Some(out) = flags.get_mut(cy * cols..(cy + 1) * cols) else {
+            continue;
+        };
+        for (o, px) in out.iter_mut().zip(any.chunks(side)) {
+            *o = px.iter().fold(0, |a, &b| a | b) != 0;
+        }
+    }
+    // Grown by the reach of the detector's windows (in its own pixels), rounded up to cells.
+    let reach = windows.div_ceil(side / s);
+    if let Ok(grid) = ArrayViewMut2::from_shape((rows, cols), flags.as_mut_slice()) {
+        dilate_square(grid, reach, morph);
     }
 }
 

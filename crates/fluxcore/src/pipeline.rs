@@ -16,9 +16,10 @@ use serde::{Deserialize, Serialize};
 use crate::dispatch;
 use crate::edges::check_inputs;
 use crate::error::{Error, Result};
-use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor};
+use crate::flux::{FluxConfig, FluxFrameRef, FluxTensor, ObjectCells};
 use crate::frame::{ColorView, FrameView, OwnedColor, OwnedFrame};
-use crate::motion::{ColorHold, ColorMotion, IrFrame, MotionConfig, MotionSource};
+use crate::morphology::MorphScratch;
+use crate::motion::{self, ColorHold, ColorMotion, IrFrame, MotionConfig, MotionSource};
 use crate::register::{self, Homography};
 use crate::scale::{scaled_area, ObjectScale};
 use crate::segment::{
@@ -512,6 +513,10 @@ pub struct Pipeline {
     warm: WarmStart,
     /// The ids of the tracks standing still, for the IR hold (kept from frame to frame).
     standing: Vec<u32>,
+    /// Where the IR detector's own last mask has objects (IR alone), and the buffers that
+    /// mark them.
+    ir_objects: ObjectCells,
+    object_scratch: (Vec<u8>, MorphScratch),
     /// The region of interest ([`Pipeline::set_roi`]).
     roi: Option<Array2<bool>>,
     /// The (colour, IR) frame sizes the coverage of the warped colour frames was computed
@@ -565,6 +570,8 @@ impl Pipeline {
             times: StageTimes::default(),
             warm: WarmStart::default(),
             standing: Vec::new(),
+            ir_objects: ObjectCells::default(),
+            object_scratch: (Vec::new(), MorphScratch::default()),
             roi: None,
             coverage_for: None,
             built_scale,
@@ -743,6 +750,7 @@ impl Pipeline {
             c.reset();
         }
         self.tracker.reset();
+        self.ir_objects = ObjectCells::default();
         self.warm.clear(0, 0);
         self.with_rgb = None;
         self.frames_in = 0;
@@ -829,6 +837,19 @@ impl Pipeline {
                 None
             }
         };
+        // The IR threshold also follows the tail of the trace away from the objects last
+        // seen: those of the fused mask, or its own.
+        let dim = ir.dim();
+        match (&mut self.color, rgb) {
+            (Some(c), Some(_)) => c.mark_ir_objects(&mut self.flux, dim),
+            _ if self.ir_objects.fits(dim.0, dim.1) => {
+                let cells = self.flux.object_cells(dim.0, dim.1);
+                cells.flags.copy_from_slice(&self.ir_objects.flags);
+                cells.tail = true;
+            }
+            _ => {}
+        }
+        let windows = motion::window_reach(self.flux.config());
         // The two detectors are independent; together they keep both threads busy.
         let (color, flux) = (&mut self.color, &mut self.flux);
         let (out, visible) = rayon::join(
@@ -845,6 +866,11 @@ impl Pipeline {
         let Some(r) = out else {
             return Ok(None);
         };
+        if !visible {
+            let (any, morph) = &mut self.object_scratch;
+            let cells = &mut self.ir_objects;
+            motion::mark_object_cells(r.mask, |m| m, 1, ir.dim(), cells, windows, any, morph);
+        }
         let (ir_t, rgb_t) = ring_frames(&self.ring_ir, &self.ring_rgb, r.index)?;
         let back = Back {
             segmenter: &mut self.segmenter,

@@ -508,6 +508,7 @@ impl FluxTensor {
         self.energy_count = 0;
         self.frames_in = 0;
         self.frames_out = 0;
+        self.objects = None;
     }
 
     /// Validates `frame` against the stream without changing any state.

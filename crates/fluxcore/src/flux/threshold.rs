@@ -33,6 +33,15 @@
 //! from them, over 1.5: on white noise that quartile is 1.09 times the median and changes
 //! nothing.
 //!
+//! At a recorder's compression (H.264 crf 23 and above) the codec also removes the sensor's
+//! noise: it freezes most of the frame, whose windows' trace sits at the quantisation
+//! floor, and refreshes blocks of it now and then. The median and the quartile then fall
+//! tenfold and the refreshes pass `T`. Where a fifth of the samples away from the objects
+//! are frozen, which a live sensor's noise never leaves, and the caller asks for it (the
+//! [`crate::Pipeline`] does for the IR detector, which no shadow moves for, with the
+//! objects of its last fused or IR mask), the level is also at least their 99.9th
+//! percentile over 3: the refreshes are the codec's noise.
+//!
 //! A stream without noise (synthetic, or a dead sensor) has a median trace of 0 or of the
 //! filters' rounding residue; the level is then at least the trace of one quantisation step
 //! (`K / 12`) for integer input, so integer changes of one level still count as motion.
@@ -143,6 +152,18 @@ const RISE_HALVING_FRAMES: f32 = 16.0;
 /// median decides; on H.264 video (crf 18) the whole frame's is 2-8 times it.
 const OBJECT_FREE_QUARTILE_RATIO: f32 = 1.5;
 
+/// ... and at least their 99.9th percentile over this where a codec froze the frame
+/// ([`FROZEN_FRACTION`]): on white noise it is about 2 times the median; where a codec
+/// freezes flat areas and refreshes blocks of them now and then (H.264 at crf 23 and
+/// above) tens of times.
+const OBJECT_FREE_TAIL_RATIO: f32 = 3.0;
+
+/// ... where at least this fraction of them is at the quantisation floor: a sensor's noise
+/// never leaves a whole window still, a codec that skips blocks does (a third of the frame
+/// at crf 23, nine tenths at crf 28); elsewhere the tail is that of fast objects' trace
+/// beyond their cells.
+const FROZEN_FRACTION: f32 = 0.2;
+
 /// About this many trace values are sampled per frame for the median.
 const SAMPLES: usize = 4096;
 
@@ -157,6 +178,9 @@ pub(super) struct NoiseLevel {
     warmup: u64,
     results: u64,
     level: Option<f32>,
+    /// The level the tail of the trace away from the objects asks for, followed the same
+    /// way ([`OBJECT_FREE_TAIL_RATIO`]); it raises `T`, not the noise estimate.
+    tail_level: Option<f32>,
     samples: Vec<f32>,
 }
 
@@ -169,6 +193,7 @@ impl NoiseLevel {
             warmup,
             results: 0,
             level: None,
+            tail_level: None,
             samples: Vec::with_capacity(SAMPLES * 2),
         }
     }
@@ -181,6 +206,7 @@ impl NoiseLevel {
         };
         self.results = 0;
         self.level = None;
+        self.tail_level = None;
     }
 
     /// The current level, once a result has been seen.
@@ -206,7 +232,10 @@ impl NoiseLevel {
     /// With `objects` (where objects were last seen), the frame's level is also at least
     /// the upper quartile of the trace away from them over [`OBJECT_FREE_QUARTILE_RATIO`]:
     /// noise that is not white (a video codec's flicker on edges) has a wide null
-    /// distribution, whose median says too little of its tail.
+    /// distribution, whose median says too little of its tail. Where `objects` asks for it
+    /// ([`ObjectCells::tail`]) and a codec froze part of the frame ([`FROZEN_FRACTION`]),
+    /// the level is also at least their 99.9th percentile over
+    /// [`OBJECT_FREE_TAIL_RATIO`]: the codec's refreshes of frozen blocks are its noise.
     pub(super) fn update_in(
         &mut self,
         trace: &[f32],
@@ -216,24 +245,43 @@ impl NoiseLevel {
         objects: Option<&ObjectCells>,
     ) -> f32 {
         let mut median = self.sample_median(trace, h, w, roi);
+        let mut tail = None;
         if let Some(objects) = objects.filter(|o| o.fits(h, w)) {
             let quartile = self.object_free_quartile(trace, h, w, roi, objects);
             median = median.max(quartile / OBJECT_FREE_QUARTILE_RATIO);
+            if objects.tail && self.frozen_fraction() >= FROZEN_FRACTION {
+                tail = Some(self.sampled_quantile(999, 1000) / OBJECT_FREE_TAIL_RATIO);
+            }
         }
         let median = median.max(self.floor);
-        let level = match self.level {
-            Some(l) if self.results >= self.warmup => {
-                if median <= l {
-                    median
-                } else {
-                    (l * 2f32.powf(1.0 / RISE_HALVING_FRAMES)).min(median)
-                }
-            }
-            _ => median,
-        };
+        // A tail newly known rises from the level as a level does.
+        let previous = self.tail_level.or(self.level);
+        self.tail_level = tail.map(|t| self.follow(previous, t.max(median)));
+        let level = self.follow(self.level, median.max(self.tail_level.unwrap_or(0.0)));
         self.results += 1;
         self.level = Some(level);
         level
+    }
+
+    /// The next level after `previous` for this frame's estimate `now` (the module docs):
+    /// down at once, up by a bounded step, directly during the warm-up.
+    fn follow(&self, previous: Option<f32>, now: f32) -> f32 {
+        match previous {
+            Some(l) if self.results >= self.warmup => {
+                if now <= l {
+                    now
+                } else {
+                    (l * 2f32.powf(1.0 / RISE_HALVING_FRAMES)).min(now)
+                }
+            }
+            _ => now,
+        }
+    }
+
+    /// The fraction of the samples at the quantisation floor (or 0): windows a codec froze.
+    fn frozen_fraction(&self) -> f32 {
+        let frozen = self.samples.iter().filter(|&&v| v <= self.floor).count();
+        frozen as f32 / self.samples.len().max(1) as f32
     }
 
     /// The upper quartile of the trace on the grid of [`sample_median`](Self::sample_median),
@@ -317,6 +365,10 @@ pub(crate) struct ObjectCells {
     pub(crate) cols: usize,
     /// `rows x cols`, row-major: true where an object is, or near.
     pub(crate) flags: Vec<bool>,
+    /// Whether the level also follows the tail of the trace away from the objects where a
+    /// codec froze the frame ([`OBJECT_FREE_TAIL_RATIO`]): for a detector that nothing but
+    /// objects moves for, as IR, where no shadow or cloud does.
+    pub(crate) tail: bool,
 }
 
 impl ObjectCells {
@@ -600,6 +652,39 @@ mod tests {
         let mut other = ObjectCells::default();
         other.reset(32, 32);
         assert_eq!(level(&coded, Some(&other)), 1.0);
+    }
+
+    #[test]
+    fn a_frozen_frame_with_refreshed_blocks_raises_the_level_by_its_tail() {
+        let level = |trace: &[f32], objects: &ObjectCells| {
+            let mut n = NoiseLevel::new(1.0, 0);
+            n.start(PixelType::F32);
+            n.update_in(trace, 64, 64, None, Some(objects))
+        };
+        // A codec freezes most of the frame (a trace of 0: float input, whose quantisation
+        // floor is 0) and refreshes a block now and then: the median and the upper
+        // quartile are the frozen level, the 99.9th percentile the refresh's.
+        let refreshed = |y: usize, x: usize| y < 4 && x < 4;
+        let coded: Vec<f32> = (0..64 * 64)
+            .map(|i| if refreshed(i / 64, i % 64) { 9.0 } else { 0.0 })
+            .collect();
+        let mut cells = ObjectCells::default();
+        cells.reset(64, 64);
+        assert_eq!(level(&coded, &cells), 0.0);
+        cells.tail = true;
+        assert_eq!(level(&coded, &cells), 9.0 / OBJECT_FREE_TAIL_RATIO);
+        // With no window frozen (a sensor's noise), the same tail is that of something
+        // moving beyond the objects' cells: the median decides.
+        let moving: Vec<f32> = coded.iter().map(|&v| v.max(1.0)).collect();
+        assert_eq!(level(&moving, &cells), 1.0);
+        // Where the refreshed block holds an object, it does not count.
+        for (i, f) in cells.flags.iter_mut().enumerate() {
+            *f = refreshed(
+                (i / cells.cols) * cells.stride,
+                (i % cells.cols) * cells.stride,
+            );
+        }
+        assert_eq!(level(&coded, &cells), 0.0);
     }
 
     #[test]
