@@ -34,6 +34,10 @@ SCORES = [
         "H.264 at a recorder's compression (crf 23)",
         ["examples/video_claims.py", "--crf", "23", "--seeds", "0"],
     ),
+    (
+        "H.264 with a keyframe every second (crf 23, a recorder's group of pictures)",
+        ["examples/video_claims.py", "--crf", "23", "--gop", "30", "--seeds", "0"],
+    ),
 ]
 BENCHES = [
     ("Detector speed against MOG2 and the NumPy reference", ["bench/motion.py"]),

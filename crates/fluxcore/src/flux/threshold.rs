@@ -24,7 +24,12 @@
 //! noise is the lowest level seen; a frame full of motion or a gain jump only raises it),
 //! and rises by at most a factor `2^(1/RISE_HALVING_FRAMES)` per frame. While the first
 //! results of a stream are computed on start padding (replicated first frame, which has no
-//! noise in time) it follows the frame median directly.
+//! noise in time) it follows the frame median directly. Where the caller says where the
+//! objects are (below), what the trace away from them asks for is followed up by a factor
+//! 2 every `OBJECT_FREE_RISE_HALVING_FRAMES` frames: motion cannot raise it, and a video
+//! recorder's keyframe, which changes the coding noise of the whole frame at once and
+//! leaves the P-frames after it several times noisier, is followed within a few frames
+//! instead of tens.
 //!
 //! Compressed video breaks the narrow null: the codec freezes flat areas and flickers on
 //! edges, so the median sits far below the null's tail and static edges pass `T`. A caller
@@ -147,6 +152,10 @@ impl AutoOrNumber for Threshold {
 /// The level may rise by at most a factor 2 in this many frames.
 const RISE_HALVING_FRAMES: f32 = 16.0;
 
+/// ... and by a factor 2 in this many frames where the trace away from the objects asks for
+/// it (no object moves there).
+const OBJECT_FREE_RISE_HALVING_FRAMES: f32 = 2.0;
+
 /// Where objects are known, the level is at least the upper quartile of the trace away
 /// from them over this. On white noise that quartile is 1.09 times the median, so the
 /// median decides; on H.264 video (crf 18) the whole frame's is 2-8 times it.
@@ -178,9 +187,6 @@ pub(super) struct NoiseLevel {
     warmup: u64,
     results: u64,
     level: Option<f32>,
-    /// The level the tail of the trace away from the objects asks for, followed the same
-    /// way ([`OBJECT_FREE_TAIL_RATIO`]); it raises `T`, not the noise estimate.
-    tail_level: Option<f32>,
     samples: Vec<f32>,
 }
 
@@ -193,7 +199,6 @@ impl NoiseLevel {
             warmup,
             results: 0,
             level: None,
-            tail_level: None,
             samples: Vec::with_capacity(SAMPLES * 2),
         }
     }
@@ -206,7 +211,6 @@ impl NoiseLevel {
         };
         self.results = 0;
         self.level = None;
-        self.tail_level = None;
     }
 
     /// The current level, once a result has been seen.
@@ -244,34 +248,35 @@ impl NoiseLevel {
         roi: Option<&[bool]>,
         objects: Option<&ObjectCells>,
     ) -> f32 {
-        let mut median = self.sample_median(trace, h, w, roi);
-        let mut tail = None;
+        let median = self.sample_median(trace, h, w, roi).max(self.floor);
+        let mut object_free = 0.0f32;
         if let Some(objects) = objects.filter(|o| o.fits(h, w)) {
             let quartile = self.object_free_quartile(trace, h, w, roi, objects);
-            median = median.max(quartile / OBJECT_FREE_QUARTILE_RATIO);
+            object_free = quartile / OBJECT_FREE_QUARTILE_RATIO;
             if objects.tail && self.frozen_fraction() >= FROZEN_FRACTION {
-                tail = Some(self.sampled_quantile(999, 1000) / OBJECT_FREE_TAIL_RATIO);
+                let tail = self.sampled_quantile(999, 1000) / OBJECT_FREE_TAIL_RATIO;
+                object_free = object_free.max(tail);
             }
         }
-        let median = median.max(self.floor);
-        // A tail newly known rises from the level as a level does.
-        let previous = self.tail_level.or(self.level);
-        self.tail_level = tail.map(|t| self.follow(previous, t.max(median)));
-        let level = self.follow(self.level, median.max(self.tail_level.unwrap_or(0.0)));
+        let level = self.follow(self.level, median, object_free);
         self.results += 1;
         self.level = Some(level);
         level
     }
 
-    /// The next level after `previous` for this frame's estimate `now` (the module docs):
-    /// down at once, up by a bounded step, directly during the warm-up.
-    fn follow(&self, previous: Option<f32>, now: f32) -> f32 {
+    /// The next level after `previous` for this frame's estimates, `median` over the whole
+    /// frame and `object_free` away from the objects (the module docs): down at once, up by
+    /// a bounded step, directly during the warm-up.
+    fn follow(&self, previous: Option<f32>, median: f32, object_free: f32) -> f32 {
+        let now = median.max(object_free);
         match previous {
             Some(l) if self.results >= self.warmup => {
                 if now <= l {
                     now
                 } else {
-                    (l * 2f32.powf(1.0 / RISE_HALVING_FRAMES)).min(now)
+                    let slow = l * 2f32.powf(1.0 / RISE_HALVING_FRAMES);
+                    let fast = l * 2f32.powf(1.0 / OBJECT_FREE_RISE_HALVING_FRAMES);
+                    slow.max(object_free.min(fast)).min(now)
                 }
             }
             _ => now,
@@ -605,6 +610,50 @@ mod tests {
         let up = n.update(&flat(1000.0), 64, 64);
         assert!(up > 0.5 && up < 0.53, "{up}");
         assert_eq!(n.update(&flat(0.4), 64, 64), 0.4);
+    }
+
+    #[test]
+    fn the_level_follows_the_trace_away_from_the_objects_up_within_a_few_frames() {
+        // Objects in the left three quarters of the frame: their cells are marked.
+        let mut cells = ObjectCells::default();
+        cells.reset(64, 64);
+        for (i, f) in cells.flags.iter_mut().enumerate() {
+            *f = (i % cells.cols) * cells.stride < 48;
+        }
+        let frame = |left: f32, right: f32| -> Vec<f32> {
+            (0..64 * 64)
+                .map(|i| if i % 64 < 32 { left } else { right })
+                .collect()
+        };
+        let mut n = NoiseLevel::new(1.0, 0);
+        n.start(PixelType::F32);
+        assert_eq!(
+            n.update_in(&frame(1.0, 1.0), 64, 64, None, Some(&cells)),
+            1.0
+        );
+        // The noise away from the objects rises tenfold (a keyframe of a video, a gain
+        // change): the level doubles every OBJECT_FREE_RISE_HALVING_FRAMES frames.
+        let louder = frame(10.0, 10.0);
+        let levels: Vec<f32> = (0..8)
+            .map(|_| n.update_in(&louder, 64, 64, None, Some(&cells)))
+            .collect();
+        let step = 2f32.powf(1.0 / OBJECT_FREE_RISE_HALVING_FRAMES);
+        assert!((levels[0] - step).abs() < 1e-4, "{levels:?}");
+        assert_eq!(levels[5], 10.0 / OBJECT_FREE_QUARTILE_RATIO, "{levels:?}");
+        // Beyond what the trace away from the objects asks for, towards the median, the
+        // slow step again.
+        let slow = 2f32.powf(1.0 / RISE_HALVING_FRAMES);
+        assert!((levels[6] / levels[5] - slow).abs() < 1e-4, "{levels:?}");
+        // Motion on the objects' cells fills most of the frame: the median rises,
+        // the trace away from them does not; the level rises by the slow step only.
+        let mut n = NoiseLevel::new(1.0, 0);
+        n.start(PixelType::F32);
+        n.update_in(&frame(1.0, 1.0), 64, 64, None, Some(&cells));
+        let busy: Vec<f32> = (0..64 * 64)
+            .map(|i| if i % 64 < 40 { 1000.0 } else { 1.0 })
+            .collect();
+        let up = n.update_in(&busy, 64, 64, None, Some(&cells));
+        assert!((up - slow).abs() < 1e-4, "{up}");
     }
 
     /// A 64 x 64 trace: 1 on three pixels of five, `flicker` on the other two (columns
