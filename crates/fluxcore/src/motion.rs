@@ -233,6 +233,11 @@ pub struct ColorMotion {
     roi: Option<Vec<bool>>,
     /// A band of the fused mask's rows ORed, for [`mark_objects`](ColorMotion::mark_objects).
     object_any: Vec<u8>,
+    /// The spread of one colour channel about the background on still ground, as a sigma
+    /// ([`ground_spread`]); `None` before a frame had enough of it.
+    ground_sigma: Option<f32>,
+    /// The samples of [`ground_spread`], kept between frames.
+    ground_samples: Vec<f32>,
 }
 
 /// Pixels added around the visible part of the fused mask.
@@ -284,6 +289,8 @@ impl ColorMotion {
             coverage: None,
             roi: None,
             object_any: Vec::new(),
+            ground_sigma: None,
+            ground_samples: Vec::new(),
         })
     }
 
@@ -338,6 +345,14 @@ impl ColorMotion {
         self.stats.1 / (6.0 * s * s).sqrt()
     }
 
+    /// How far one colour channel of still ground strays from its background, for the
+    /// tightening: the sensor's noise, or the ground's spread where it is more than
+    /// [`CODEC_SPREAD_RATIO`] times that (a codec's error, which the noise estimate, taken
+    /// from changes in time, misses where the codec froze the frame).
+    fn ground_noise(&self) -> f32 {
+        ground_noise(self.channel_noise(), self.ground_sigma)
+    }
+
     /// Checks that `rgb` can follow the stream's earlier colour frames (same pixel type).
     ///
     /// # Errors
@@ -361,6 +376,7 @@ impl ColorMotion {
         self.ir_background.clear();
         self.fused = Array2::from_elem((0, 0), false);
         self.frames = 0;
+        self.ground_sigma = None;
     }
 
     /// Feeds the newest colour frame; true when a visible result is ready (it comes with
@@ -562,7 +578,7 @@ impl ColorMotion {
         }
 
         let light = LightTest::new(&self.cfg, self.channel_noise());
-        let colour_limit = (self.cfg.background_match_sigmas * self.channel_noise()).max(0.5);
+        let colour_limit = (self.cfg.background_match_sigmas * self.ground_noise()).max(0.5);
         let s = self.cfg.rgb_scale;
         let seen_width = self.rgb_mask.dim().1;
         let ir = row_major(ir_mask, &mut self.ir_rows);
@@ -841,8 +857,12 @@ impl ColorMotion {
             .as_ref()
             .filter(|_| self.known.len() == h * w && self.ir_background.len() == h * w)
             .map(|f| (f.frame, &mut self.ir_background[..]));
-        let model = (&mut self.background[..], &mut self.known[..]);
         if let Some(moving) = fused.as_slice() {
+            let ground = (&self.background[..], &self.known[..], moving);
+            self.ground_sigma = dispatch!(&rgb_t, a => {
+                ground_spread(a, ground, phase, &mut self.ground_samples)
+            });
+            let model = (&mut self.background[..], &mut self.known[..]);
             dispatch!(&rgb_t, a => update_backgrounds(a, ir, moving, (rate, test), phase, model));
         }
     }
@@ -1177,6 +1197,66 @@ fn row_major<'r, 'v: 'r>(m: ArrayView2<'v, bool>, scratch: &'r mut Vec<bool>) ->
     scratch
 }
 
+/// About this many channel values are sampled per frame for the ground's spread, whatever
+/// the frame's size (the median of a thousand is within 4 % of the whole frame's).
+const GROUND_SAMPLES: usize = 1024;
+/// Fewest samples for an estimate.
+const GROUND_MIN_SAMPLES: usize = 64;
+
+/// A ground whose spread about the background is more than this many times the sensor's
+/// noise shows a codec's error: the background's own noise (it starts as the first frame)
+/// makes white noise's spread up to 1.7 times its sigma.
+const CODEC_SPREAD_RATIO: f32 = 2.0;
+
+/// [`ColorMotion::ground_noise`] for a channel noise sigma `noise` and the ground's
+/// `spread` ([`ground_spread`]).
+fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
+    match spread {
+        Some(g) if g > CODEC_SPREAD_RATIO * noise => g,
+        _ => noise,
+    }
+}
+
+/// The spread of one colour channel about the background where the ground is known and
+/// still (not in `moving`), on a sparse grid of the rows updated this frame
+/// ([`GROUND_SAMPLES`]): `1.4826`
+/// times the median absolute difference (the three channels pooled), the sigma of Gaussian
+/// noise. Changes that darken or brighten every channel by a tenth or more are light (a
+/// cloud's shadow the background has not followed yet), not noise, and are left out.
+fn ground_spread<P: Pixel>(
+    a: &ArrayView3<'_, P>,
+    (bg, known, moving): (&[[f32; 3]], &[bool], &[bool]),
+    phase: usize,
+    samples: &mut Vec<f32>,
+) -> Option<f32> {
+    let (h, w) = (a.dim().0, a.dim().1);
+    let rows = contiguous(a);
+    samples.clear();
+    let step = (h.div_ceil(BACKGROUND_ROWS) * w * 3 / GROUND_SAMPLES).max(1);
+    for y in (phase..h).step_by(BACKGROUND_ROWS) {
+        // Each row starts elsewhere, so that the samples do not line up in columns.
+        let offset = (y / BACKGROUND_ROWS * 7) % step;
+        for x in (offset..w).step_by(step) {
+            let i = y * w + x;
+            let still = known.get(i) == Some(&true) && moving.get(i) == Some(&false);
+            let Some(&b) = bg.get(i).filter(|_| still) else {
+                continue;
+            };
+            let now = rows.at(y, x);
+            if darker(now, b) || darker(b, now) {
+                continue;
+            }
+            samples.extend((0..3).map(|c| (now[c] - b[c]).abs()));
+        }
+    }
+    if samples.len() < GROUND_MIN_SAMPLES {
+        return None;
+    }
+    let k = samples.len() / 2;
+    let (_, m, _) = samples.select_nth_unstable_by(k, f32::total_cmp);
+    Some(1.4826 * *m).filter(|v| v.is_finite())
+}
+
 /// Rate (per update of a row) at which a still pixel that differs from the background as
 /// an object does is learnt: a few updates.
 const GHOST_RATE: f32 = 0.25;
@@ -1482,6 +1562,71 @@ fn update_backgrounds<P: Pixel>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ndarray::Array3;
+
+    #[test]
+    fn the_ground_spread_is_the_noise_sigma_and_leaves_light_and_objects_out() {
+        let (h, w) = (64, 96);
+        let mut g = Gauss(7);
+        let bg = vec![[100.0f32, 110.0, 120.0]; h * w];
+        let noisy = |g: &mut Gauss, b: [f32; 3]| b.map(|v| v + 3.0 * g.next() as f32);
+        let mut frame = Array3::<f32>::zeros((h, w, 3));
+        let mut moving = vec![false; h * w];
+        for y in 0..h {
+            for x in 0..w {
+                let mut v = noisy(&mut g, bg[y * w + x]);
+                // A cloud's shadow over two fifths of the ground, which the background has
+                // not followed yet, and an object over another fifth.
+                if x < 2 * w / 5 {
+                    v = v.map(|c| 0.55 * c);
+                } else if x < 3 * w / 5 {
+                    v = [250.0, 20.0, 30.0];
+                    moving[y * w + x] = true;
+                }
+                for c in 0..3 {
+                    frame[(y, x, c)] = v[c];
+                }
+            }
+        }
+        let known = vec![true; h * w];
+        let mut samples = Vec::new();
+        let spread = (0..BACKGROUND_ROWS)
+            .filter_map(|phase| {
+                ground_spread(&frame.view(), (&bg, &known, &moving), phase, &mut samples)
+            })
+            .collect::<Vec<_>>();
+        assert_eq!(spread.len(), BACKGROUND_ROWS);
+        for s in spread {
+            assert!((s / 3.0 - 1.0).abs() < 0.15, "{s}");
+        }
+        // Nothing known yet: no estimate.
+        let unknown = vec![false; h * w];
+        assert_eq!(
+            ground_spread(&frame.view(), (&bg, &unknown, &moving), 0, &mut samples),
+            None
+        );
+        // The tightening takes the spread only where it is well beyond the noise.
+        assert_eq!(ground_noise(2.0, Some(3.0)), 2.0);
+        assert_eq!(ground_noise(2.0, Some(5.0)), 5.0);
+        assert_eq!(ground_noise(2.0, None), 2.0);
+    }
+
+    /// Deterministic standard normal samples (xorshift + Box-Muller).
+    struct Gauss(u64);
+
+    impl Gauss {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+
+        fn next(&mut self) -> f64 {
+            let (u, v) = (self.uniform(), self.uniform());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        }
+    }
 
     #[test]
     fn light_changes_are_recognised() {
