@@ -102,41 +102,34 @@ def test_h264_flicker_on_static_edges_stays_out_of_the_tracks(av, tmp_path):
     assert b >= a - 0.06, (a, b)
 
 
+# At crf 23 H.264 drops the IR noise: most of the frame is frozen and the rest flickers as
+# blocks are refreshed. The noise estimate falls tenfold; the IR threshold, also following
+# the tail of its trace away from the objects, keeps the refreshes out (MOTA -4.8 fused and
+# -6.7 IR alone before, 0.87 and 0.86 after: whole blocks of the frame were tracked).
+FROZEN = ["-c:v", "libx264", "-crf", "23", "-pix_fmt", "yuv420p"]
+# A recorder starts a new group of pictures every second: the intra-coded frame changes the
+# coding noise of the whole frame at once, and the P-frames after it carry several times
+# the noise of those before. The threshold follows the trace away from the objects up
+# within a few frames (MOTA 0.24 fused and 0.26 IR alone before, 0.84 and 0.79 after: the
+# level rose by a factor 2 in 16 frames whatever the evidence, and most of the frame was
+# motion for tens of frames after a keyframe).
+KEYFRAMES = ["-c:v", "libx264", "-crf", "23", "-g", "30", "-pix_fmt", "yuv420p"]
+
+
 @pytest.mark.parametrize("motion", ["fused", "ir"])
+@pytest.mark.parametrize(
+    ("codec", "least"), [(FROZEN, 0.8), (KEYFRAMES, 0.7)], ids=["frozen", "keyframes"]
+)
 @needs_ffmpeg
-def test_a_codec_that_froze_the_sensor_noise_leaves_the_objects_tracked(
-    av, crossing, tmp_path, motion
+def test_a_recorder_s_compression_leaves_the_objects_tracked(
+    av, crossing, tmp_path, motion, codec, least
 ):
-    # At crf 23 H.264 drops the IR noise: most of the frame is frozen and the rest flickers
-    # as blocks are refreshed. The noise estimate falls tenfold; the IR threshold, also
-    # following the tail of its trace away from the objects, keeps the refreshes out
-    # (MOTA -4.8 fused and -6.7 IR alone before, 0.87 and 0.86 after: whole blocks of the
-    # frame were tracked).
-    codec = ["-c:v", "libx264", "-crf", "23", "-pix_fmt", "yuv420p"]
     ir, rgb = tmp_path / "ir.mp4", tmp_path / "rgb.mp4"
     ffmpeg_encode(crossing.ir, ir, "gray", codec)
     ffmpeg_encode(crossing.rgb, rgb, "rgb24", codec)
     _, result = fluxpy.track_video(ir, rgb, motion={"source": motion})
     mota = mot.score_mot(result.mot_rows(), crossing.to_mot())["mota"]
-    assert mota > 0.8, mota
-
-
-@pytest.mark.parametrize("motion", ["fused", "ir"])
-@needs_ffmpeg
-def test_keyframes_of_a_recorder_leave_the_objects_tracked(av, crossing, tmp_path, motion):
-    # A recorder starts a new group of pictures every second: the intra-coded frame
-    # changes the coding noise of the whole frame at once, and the P-frames after it
-    # carry several times the noise of those before. The threshold follows the trace
-    # away from the objects up within a few frames (MOTA 0.24 fused and 0.26 IR alone
-    # before, 0.78 and 0.79 after: the level rose by a factor 2 in 16 frames whatever the
-    # evidence, and most of the frame was motion for tens of frames after a keyframe).
-    codec = ["-c:v", "libx264", "-crf", "23", "-g", "30", "-pix_fmt", "yuv420p"]
-    ir, rgb = tmp_path / "ir.mp4", tmp_path / "rgb.mp4"
-    ffmpeg_encode(crossing.ir, ir, "gray", codec)
-    ffmpeg_encode(crossing.rgb, rgb, "rgb24", codec)
-    _, result = fluxpy.track_video(ir, rgb, motion={"source": motion})
-    mota = mot.score_mot(result.mot_rows(), crossing.to_mot())["mota"]
-    assert mota > 0.7, mota
+    assert mota > least, mota
 
 
 @needs_ffmpeg

@@ -25,6 +25,8 @@ pub mod register;
 pub mod scale;
 pub mod segment;
 pub mod shape;
+#[cfg(test)]
+mod test_noise;
 pub mod track;
 
 pub use edges::{ColorEdge, EdgeConfig, EdgeIndicators, EdgeMaps, Fusion};

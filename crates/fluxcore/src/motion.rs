@@ -1562,6 +1562,7 @@ fn update_backgrounds<P: Pixel>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_noise::Gauss;
     use ndarray::Array3;
 
     #[test]
@@ -1609,23 +1610,6 @@ mod tests {
         assert_eq!(ground_noise(2.0, Some(3.0)), 2.0);
         assert_eq!(ground_noise(2.0, Some(5.0)), 5.0);
         assert_eq!(ground_noise(2.0, None), 2.0);
-    }
-
-    /// Deterministic standard normal samples (xorshift + Box-Muller).
-    struct Gauss(u64);
-
-    impl Gauss {
-        fn uniform(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        }
-
-        fn next(&mut self) -> f64 {
-            let (u, v) = (self.uniform(), self.uniform());
-            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-        }
     }
 
     #[test]

@@ -410,24 +410,8 @@ mod tests {
     use super::super::{FluxConfig, FluxTensor};
     use super::*;
     use crate::frame::FrameView;
+    use crate::test_noise::Gauss;
     use ndarray::{Array2, Array3, Axis};
-
-    /// Deterministic standard normal samples (xorshift + Box-Muller).
-    struct Gauss(u64);
-
-    impl Gauss {
-        fn uniform(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        }
-
-        fn next(&mut self) -> f64 {
-            let (u, v) = (self.uniform(), self.uniform());
-            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-        }
-    }
 
     /// `t` frames of a grey background with white noise of `sigma` levels and a 12 x 12
     /// square 60 levels warmer moving right by 2 pixels a frame.
