@@ -859,8 +859,9 @@ impl ColorMotion {
             .map(|f| (f.frame, &mut self.ir_background[..]));
         if let Some(moving) = fused.as_slice() {
             let ground = (&self.background[..], &self.known[..], moving);
+            let watched = (self.roi.as_deref(), self.coverage.as_deref());
             self.ground_sigma = dispatch!(&rgb_t, a => {
-                ground_spread(a, ground, phase, &mut self.ground_samples)
+                ground_spread(a, ground, watched, phase, &mut self.ground_samples)
             });
             let model = (&mut self.background[..], &mut self.known[..]);
             dispatch!(&rgb_t, a => update_backgrounds(a, ir, moving, (rate, test), phase, model));
@@ -1218,14 +1219,16 @@ fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
 }
 
 /// The spread of one colour channel about the background where the ground is known and
-/// still (not in `moving`), on a sparse grid of the rows updated this frame
-/// ([`GROUND_SAMPLES`]): `1.4826`
+/// still (not in `moving`) and watched (in `roi` and the colour frame's `coverage`, where
+/// given: nothing outside changes the mask inside), on a sparse grid of the rows updated
+/// this frame ([`GROUND_SAMPLES`]): `1.4826`
 /// times the median absolute difference (the three channels pooled), the sigma of Gaussian
 /// noise. Changes that darken or brighten every channel by a tenth or more are light (a
 /// cloud's shadow the background has not followed yet), not noise, and are left out.
 fn ground_spread<P: Pixel>(
     a: &ArrayView3<'_, P>,
     (bg, known, moving): (&[[f32; 3]], &[bool], &[bool]),
+    (roi, coverage): (Option<&[bool]>, Option<&[bool]>),
     phase: usize,
     samples: &mut Vec<f32>,
 ) -> Option<f32> {
@@ -1238,7 +1241,9 @@ fn ground_spread<P: Pixel>(
         let offset = (y / BACKGROUND_ROWS * 7) % step;
         for x in (offset..w).step_by(step) {
             let i = y * w + x;
+            let watched = |m: Option<&[bool]>| m.is_none_or(|m| m.get(i) == Some(&true));
             let still = known.get(i) == Some(&true) && moving.get(i) == Some(&false);
+            let still = still && watched(roi) && watched(coverage);
             let Some(&b) = bg.get(i).filter(|_| still) else {
                 continue;
             };
@@ -1593,7 +1598,8 @@ mod tests {
         let mut samples = Vec::new();
         let spread = (0..BACKGROUND_ROWS)
             .filter_map(|phase| {
-                ground_spread(&frame.view(), (&bg, &known, &moving), phase, &mut samples)
+                let ground = (&bg[..], &known[..], &moving[..]);
+                ground_spread(&frame.view(), ground, (None, None), phase, &mut samples)
             })
             .collect::<Vec<_>>();
         assert_eq!(spread.len(), BACKGROUND_ROWS);
@@ -1603,7 +1609,13 @@ mod tests {
         // Nothing known yet: no estimate.
         let unknown = vec![false; h * w];
         assert_eq!(
-            ground_spread(&frame.view(), (&bg, &unknown, &moving), 0, &mut samples),
+            ground_spread(
+                &frame.view(),
+                (&bg, &unknown, &moving),
+                (None, None),
+                0,
+                &mut samples
+            ),
             None
         );
         // The tightening takes the spread only where it is well beyond the noise.
