@@ -102,7 +102,8 @@ pub struct MotionConfig {
     /// turns the test off.
     pub ir_agreement_sigmas: f32,
     /// Where the background is known, a pixel of `FGM` stays in it only if its colour (the
-    /// largest change of a channel, against one channel's noise sigma) or its IR (against
+    /// largest change of a channel, against one channel's noise sigma, or the spread of
+    /// still ground about the background where that is over twice it: a codec's error) or its IR (against
     /// the IR detector's noise sigma) differs from the background by more than this many
     /// sigmas: the flux tensor's windows span several frames and pixels, so around a fast
     /// object they also mark ground that shows again. The mask so tightened, specks aside,
@@ -234,7 +235,7 @@ pub struct ColorMotion {
     /// A band of the fused mask's rows ORed, for [`mark_objects`](ColorMotion::mark_objects).
     object_any: Vec<u8>,
     /// The spread of one colour channel about the background on still ground, as a sigma
-    /// ([`ground_spread`]); `None` before a frame had enough of it.
+    /// ([`ground_spread`]); `None` when the last fused frame had too little of it.
     ground_sigma: Option<f32>,
     /// The samples of [`ground_spread`], kept between frames.
     ground_samples: Vec<f32>,
@@ -562,6 +563,7 @@ impl ColorMotion {
         if self.background.len() != h * w {
             self.background.clear();
             self.background.resize(h * w, [0.0; 3]);
+            self.ground_sigma = None;
             dispatch!(&rgb_t, a => copy_background(a, &mut self.background));
         }
         let agree = self.cfg.ir_agreement_sigmas > 0.0;
@@ -858,11 +860,14 @@ impl ColorMotion {
             .filter(|_| self.known.len() == h * w && self.ir_background.len() == h * w)
             .map(|f| (f.frame, &mut self.ir_background[..]));
         if let Some(moving) = fused.as_slice() {
-            let ground = (&self.background[..], &self.known[..], moving);
-            let watched = (self.roi.as_deref(), self.coverage.as_deref());
-            self.ground_sigma = dispatch!(&rgb_t, a => {
-                ground_spread(a, ground, watched, phase, &mut self.ground_samples)
-            });
+            // Only the tightening uses the ground's spread.
+            if tighten {
+                let ground = (&self.background[..], &self.known[..], moving);
+                let watched = (self.roi.as_deref(), self.coverage.as_deref());
+                self.ground_sigma = dispatch!(&rgb_t, a => {
+                    ground_spread(a, ground, watched, phase, &mut self.ground_samples)
+                });
+            }
             let model = (&mut self.background[..], &mut self.known[..]);
             dispatch!(&rgb_t, a => update_backgrounds(a, ir, moving, (rate, test), phase, model));
         }
@@ -1203,6 +1208,8 @@ fn row_major<'r, 'v: 'r>(m: ArrayView2<'v, bool>, scratch: &'r mut Vec<bool>) ->
 const GROUND_SAMPLES: usize = 1024;
 /// Fewest samples for an estimate.
 const GROUND_MIN_SAMPLES: usize = 64;
+/// The median absolute deviation of Gaussian noise times this is its sigma.
+const MAD_TO_SIGMA: f32 = 1.4826;
 
 /// A ground whose spread about the background is more than this many times the sensor's
 /// noise shows a codec's error: the background's own noise (it starts as the first frame)
@@ -1221,10 +1228,10 @@ fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
 /// The spread of one colour channel about the background where the ground is known and
 /// still (not in `moving`) and watched (in `roi` and the colour frame's `coverage`, where
 /// given: nothing outside changes the mask inside), on a sparse grid of the rows updated
-/// this frame ([`GROUND_SAMPLES`]): `1.4826`
-/// times the median absolute difference (the three channels pooled), the sigma of Gaussian
-/// noise. Changes that darken or brighten every channel by a tenth or more are light (a
-/// cloud's shadow the background has not followed yet), not noise, and are left out.
+/// this frame ([`GROUND_SAMPLES`]): [`MAD_TO_SIGMA`] times the median absolute difference
+/// (the three channels pooled). Changes that darken or brighten every channel by a tenth
+/// or more are light (a cloud's shadow the background has not followed yet), not noise,
+/// and are left out.
 fn ground_spread<P: Pixel>(
     a: &ArrayView3<'_, P>,
     (bg, known, moving): (&[[f32; 3]], &[bool], &[bool]),
@@ -1259,7 +1266,7 @@ fn ground_spread<P: Pixel>(
     }
     let k = samples.len() / 2;
     let (_, m, _) = samples.select_nth_unstable_by(k, f32::total_cmp);
-    Some(1.4826 * *m).filter(|v| v.is_finite())
+    Some(MAD_TO_SIGMA * *m).filter(|v| v.is_finite())
 }
 
 /// Rate (per update of a row) at which a still pixel that differs from the background as

@@ -26,7 +26,9 @@
 //! results of a stream are computed on start padding (replicated first frame, which has no
 //! noise in time) it follows the frame median directly. Where the caller says where the
 //! objects are (below), what the trace away from them asks for is followed up by a factor
-//! 2 every `OBJECT_FREE_RISE_HALVING_FRAMES` frames: motion cannot raise it, and a video
+//! 2 every `OBJECT_FREE_RISE_HALVING_FRAMES` frames: motion the caller knows of cannot
+//! raise it (what it does not know of can: the visible detector's caller leaves moving
+//! shadows out of its objects, and an object just entering is in no cell), and a video
 //! recorder's keyframe, which changes the coding noise of the whole frame at once and
 //! leaves the P-frames after it several times noisier, is followed within a few frames
 //! instead of tens.
@@ -153,7 +155,7 @@ impl AutoOrNumber for Threshold {
 const RISE_HALVING_FRAMES: f32 = 16.0;
 
 /// ... and by a factor 2 in this many frames where the trace away from the objects asks for
-/// it (no object moves there).
+/// it (no object the caller knows of moves there).
 const OBJECT_FREE_RISE_HALVING_FRAMES: f32 = 2.0;
 
 /// Where objects are known, the level is at least the upper quartile of the trace away
@@ -270,7 +272,8 @@ impl NoiseLevel {
     fn follow(&self, previous: Option<f32>, median: f32, object_free: f32) -> f32 {
         let now = median.max(object_free);
         match previous {
-            Some(l) if self.results >= self.warmup => {
+            // A level of 0 (a float stream that was still) has no step to rise by.
+            Some(l) if self.results >= self.warmup && l > 0.0 => {
                 if now <= l {
                     now
                 } else {
@@ -604,20 +607,13 @@ mod tests {
         for (i, f) in cells.flags.iter_mut().enumerate() {
             *f = (i % cells.cols) * cells.stride < 48;
         }
-        let frame = |left: f32, right: f32| -> Vec<f32> {
-            (0..64 * 64)
-                .map(|i| if i % 64 < 32 { left } else { right })
-                .collect()
-        };
+        let frame = |v: f32| vec![v; 64 * 64];
         let mut n = NoiseLevel::new(1.0, 0);
         n.start(PixelType::F32);
-        assert_eq!(
-            n.update_in(&frame(1.0, 1.0), 64, 64, None, Some(&cells)),
-            1.0
-        );
+        assert_eq!(n.update_in(&frame(1.0), 64, 64, None, Some(&cells)), 1.0);
         // The noise away from the objects rises tenfold (a keyframe of a video, a gain
         // change): the level doubles every OBJECT_FREE_RISE_HALVING_FRAMES frames.
-        let louder = frame(10.0, 10.0);
+        let louder = frame(10.0);
         let levels: Vec<f32> = (0..8)
             .map(|_| n.update_in(&louder, 64, 64, None, Some(&cells)))
             .collect();
@@ -632,12 +628,24 @@ mod tests {
         // the trace away from them does not; the level rises by the slow step only.
         let mut n = NoiseLevel::new(1.0, 0);
         n.start(PixelType::F32);
-        n.update_in(&frame(1.0, 1.0), 64, 64, None, Some(&cells));
+        n.update_in(&frame(1.0), 64, 64, None, Some(&cells));
         let busy: Vec<f32> = (0..64 * 64)
             .map(|i| if i % 64 < 40 { 1000.0 } else { 1.0 })
             .collect();
         let up = n.update_in(&busy, 64, 64, None, Some(&cells));
         assert!((up - slow).abs() < 1e-4, "{up}");
+    }
+
+    #[test]
+    fn a_float_stream_that_was_still_gets_a_level_once_noise_starts() {
+        let mut n = NoiseLevel::new(1.0, 2);
+        n.start(PixelType::F32);
+        let flat = |v: f32| vec![v; 64 * 64];
+        for _ in 0..4 {
+            assert_eq!(n.update(&flat(0.0), 64, 64), 0.0);
+        }
+        // A level of 0 has no step to rise by: the estimate is taken as it comes.
+        assert_eq!(n.update(&flat(2.0), 64, 64), 2.0);
     }
 
     /// A 64 x 64 trace: 1 on three pixels of five, `flicker` on the other two (columns
