@@ -239,6 +239,9 @@ pub struct ColorMotion {
     ground_sigma: Option<f32>,
     /// The samples of [`ground_spread`], kept between frames.
     ground_samples: Vec<f32>,
+    /// How many pixels the region of interest and the coverage leave watched, where either
+    /// is set.
+    watched: Option<usize>,
 }
 
 /// Pixels added around the visible part of the fused mask.
@@ -292,6 +295,7 @@ impl ColorMotion {
             object_any: Vec::new(),
             ground_sigma: None,
             ground_samples: Vec::new(),
+            watched: None,
         })
     }
 
@@ -300,6 +304,18 @@ impl ColorMotion {
     /// ([`crate::register::coverage`]); `None` for every pixel.
     pub fn set_coverage(&mut self, coverage: Option<ArrayView2<'_, bool>>) {
         self.coverage = coverage.map(|c| c.iter().copied().collect());
+        self.count_watched();
+    }
+
+    /// Counts the pixels in both the region of interest and the coverage, where either is
+    /// set (the ground's spread samples that many).
+    fn count_watched(&mut self) {
+        let (roi, coverage) = (self.roi.as_deref(), self.coverage.as_deref());
+        self.watched = match (roi, coverage) {
+            (None, None) => None,
+            (Some(m), None) | (None, Some(m)) => Some(m.iter().filter(|&&v| v).count()),
+            (Some(r), Some(c)) => Some(r.iter().zip(c).filter(|(&a, &b)| a && b).count()),
+        };
     }
 
     /// Watches only the pixels where `roi` (`H x W`, the frames' size) is true, as
@@ -313,6 +329,7 @@ impl ColorMotion {
         self.reset();
         let Some(roi) = roi else {
             self.roi = None;
+            self.count_watched();
             return self.tensor.set_roi(None);
         };
         let (h, w) = roi.dim();
@@ -325,6 +342,7 @@ impl ColorMotion {
         }
         self.tensor.set_roi(Some(blocks.view()))?;
         self.roi = Some(roi.iter().copied().collect());
+        self.count_watched();
         Ok(())
     }
 
@@ -863,7 +881,7 @@ impl ColorMotion {
             // Only the tightening uses the ground's spread.
             if tighten {
                 let ground = (&self.background[..], &self.known[..], moving);
-                let watched = (self.roi.as_deref(), self.coverage.as_deref());
+                let watched = (self.roi.as_deref(), self.coverage.as_deref(), self.watched);
                 self.ground_sigma = dispatch!(&rgb_t, a => {
                     ground_spread(a, ground, watched, phase, &mut self.ground_samples)
                 });
@@ -1227,7 +1245,7 @@ fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
 
 /// The spread of one colour channel about the background where the ground is known and
 /// still (not in `moving`) and watched (in `roi` and the colour frame's `coverage`, where
-/// given: nothing outside changes the mask inside), on a sparse grid of the rows updated
+/// given, `watched` of them: nothing outside changes the mask inside), on a sparse grid of the rows updated
 /// this frame ([`GROUND_SAMPLES`]): [`MAD_TO_SIGMA`] times the median absolute difference
 /// (the three channels pooled). Changes that darken or brighten every channel by a tenth
 /// or more are light (a cloud's shadow the background has not followed yet), not noise,
@@ -1235,14 +1253,19 @@ fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
 fn ground_spread<P: Pixel>(
     a: &ArrayView3<'_, P>,
     (bg, known, moving): (&[[f32; 3]], &[bool], &[bool]),
-    (roi, coverage): (Option<&[bool]>, Option<&[bool]>),
+    (roi, coverage, watched): (Option<&[bool]>, Option<&[bool]>, Option<usize>),
     phase: usize,
     samples: &mut Vec<f32>,
 ) -> Option<f32> {
     let (h, w) = (a.dim().0, a.dim().1);
     let rows = contiguous(a);
     samples.clear();
-    let step = (h.div_ceil(BACKGROUND_ROWS) * w * 3 / GROUND_SAMPLES).max(1);
+    // The grid is as dense as the watched pixels need for the samples' number.
+    let pixels = match watched {
+        Some(n) => n.div_ceil(BACKGROUND_ROWS),
+        None => h.div_ceil(BACKGROUND_ROWS) * w,
+    };
+    let step = (pixels * 3 / GROUND_SAMPLES).max(1);
     for y in (phase..h).step_by(BACKGROUND_ROWS) {
         // Each row starts elsewhere, so that the samples do not line up in columns.
         let offset = (y / BACKGROUND_ROWS * 7) % step;
@@ -1606,7 +1629,13 @@ mod tests {
         let spread = (0..BACKGROUND_ROWS)
             .filter_map(|phase| {
                 let ground = (&bg[..], &known[..], &moving[..]);
-                ground_spread(&frame.view(), ground, (None, None), phase, &mut samples)
+                ground_spread(
+                    &frame.view(),
+                    ground,
+                    (None, None, None),
+                    phase,
+                    &mut samples,
+                )
             })
             .collect::<Vec<_>>();
         assert_eq!(spread.len(), BACKGROUND_ROWS);
@@ -1619,11 +1648,25 @@ mod tests {
             ground_spread(
                 &frame.view(),
                 (&bg, &unknown, &moving),
-                (None, None),
+                (None, None, None),
                 0,
                 &mut samples
             ),
             None
+        );
+        // A region of interest of a fiftieth of the frame still gets its estimate.
+        let roi: Vec<bool> = (0..h * w).map(|i| i % w >= w - 10 && i / w < 12).collect();
+        let n = roi.iter().filter(|&&v| v).count();
+        let small = ground_spread(
+            &frame.view(),
+            (&bg, &known, &moving),
+            (Some(&roi), None, Some(n)),
+            0,
+            &mut samples,
+        );
+        assert!(
+            small.is_some_and(|s| (s / 3.0 - 1.0).abs() < 0.3),
+            "{small:?}"
         );
         // The tightening takes the spread only where it is well beyond the noise.
         assert_eq!(ground_noise(2.0, Some(3.0)), 2.0);
