@@ -458,7 +458,6 @@ impl ColorMotion {
         }
         mark_object_cells(
             self.fused.view(),
-            |m| m,
             s,
             dim,
             self.tensor.object_cells(dim.0, dim.1),
@@ -480,7 +479,6 @@ impl ColorMotion {
         let cells = ir.object_cells(dim.0, dim.1);
         mark_object_cells(
             self.fused.view(),
-            |m| m,
             1,
             dim,
             cells,
@@ -898,12 +896,10 @@ pub(crate) fn window_reach(flux: &FluxConfig) -> usize {
 }
 
 /// Marks on `cells` (a detector's object cells, for its `dim` input, `1 / s` of `mask`'s
-/// resolution) where `mask` has objects (`is_object` of its values), grown by the reach of
-/// the detector's windows (`windows`, its [`window_reach`]). Nothing when `mask` is empty or of another size.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn mark_object_cells<T: Copy>(
-    mask: ArrayView2<'_, T>,
-    is_object: impl Fn(T) -> bool,
+/// resolution) where `mask` has objects, grown by the reach of the detector's windows
+/// (`windows`, its [`window_reach`]). Nothing when `mask` is empty or of another size.
+pub(crate) fn mark_object_cells(
+    mask: ArrayView2<'_, bool>,
     s: usize,
     dim: (usize, usize),
     cells: &mut ObjectCells,
@@ -931,7 +927,7 @@ pub(crate) fn mark_object_cells<T: Copy>(
         any.resize(w, 0);
         for row in band.chunks_exact(w) {
             for (a, &m) in any.iter_mut().zip(row) {
-                *a |= u8::from(is_object(m));
+                *a |= u8::from(m);
             }
         }
         let Some(out) = flags.get_mut(cy * cols..(cy + 1) * cols) else {

@@ -869,7 +869,7 @@ impl Pipeline {
         if !visible {
             let (any, morph) = &mut self.object_scratch;
             let cells = &mut self.ir_objects;
-            motion::mark_object_cells(r.mask, |m| m, 1, ir.dim(), cells, windows, any, morph);
+            motion::mark_object_cells(r.mask, 1, ir.dim(), cells, windows, any, morph);
         }
         let (ir_t, rgb_t) = ring_frames(&self.ring_ir, &self.ring_rgb, r.index)?;
         let back = Back {

@@ -260,18 +260,18 @@ impl NoiseLevel {
                 object_free = object_free.max(tail);
             }
         }
-        let level = self.follow(self.level, median, object_free);
+        let level = self.follow(median, object_free);
         self.results += 1;
         self.level = Some(level);
         level
     }
 
-    /// The next level after `previous` for this frame's estimates, `median` over the whole
+    /// The next level after the current one for this frame's estimates, `median` over the whole
     /// frame and `object_free` away from the objects (the module docs): down at once, up by
     /// a bounded step, directly during the warm-up.
-    fn follow(&self, previous: Option<f32>, median: f32, object_free: f32) -> f32 {
+    fn follow(&self, median: f32, object_free: f32) -> f32 {
         let now = median.max(object_free);
-        match previous {
+        match self.level {
             // A level of 0 (a float stream that was still) has no step to rise by.
             Some(l) if self.results >= self.warmup && l > 0.0 => {
                 if now <= l {
