@@ -638,7 +638,7 @@ mod tests {
     /// maps there, for rectangles inside the image and on each of its borders, down to
     /// one-pixel-wide images.
     #[test]
-    fn rectangles_match_the_whole_frame() {
+    fn rectangles_match_the_whole_frame() -> std::result::Result<(), Box<dyn std::error::Error>> {
         let mut state = 7u32;
         let mut next = move || {
             state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
@@ -647,10 +647,8 @@ mod tests {
         for (h, w) in [(23, 31), (9, 1), (1, 12), (2, 2), (17, 5)] {
             let ir = Array2::from_shape_fn((h, w), |_| (next() % 256) as u8);
             let rgb = Array3::from_shape_fn((h, w, 3), |_| (next() % 256) as u8);
-            let edges = EdgeIndicators::new(EdgeConfig::default()).unwrap();
-            let maps = edges
-                .compute(FrameView::U8(ir.view()), Some(ColorView::U8(rgb.view())))
-                .unwrap();
+            let edges = EdgeIndicators::new(EdgeConfig::default())?;
+            let maps = edges.compute(FrameView::U8(ir.view()), Some(ColorView::U8(rgb.view())))?;
             let mut scratch = EdgeScratch::default();
             let mut rects = vec![Rect::full(h, w)];
             for _ in 0..40 {
@@ -684,5 +682,6 @@ mod tests {
                 }
             }
         }
+        Ok(())
     }
 }

@@ -231,11 +231,11 @@ mod tests {
     }
 
     #[test]
-    fn kernels_have_their_moments() {
+    fn kernels_have_their_moments() -> std::result::Result<(), Box<dyn std::error::Error>> {
         for n in [3, 5, 7] {
-            let p = Kernel::smoothing(n).unwrap();
-            let d = Kernel::derivative(n).unwrap();
-            let d2 = Kernel::second_derivative(n).unwrap();
+            let p = Kernel::smoothing(n)?;
+            let d = Kernel::derivative(n)?;
+            let d2 = Kernel::second_derivative(n)?;
             assert_eq!(p.weights.len(), n);
             assert!((moment(&p, 0) - 1.0).abs() < 1e-6);
             assert!(moment(&d, 0).abs() < 1e-6);
@@ -245,27 +245,30 @@ mod tests {
         }
         assert!(Kernel::smoothing(4).is_err());
         assert!(Kernel::derivative(9).is_err());
+        Ok(())
     }
 
     #[test]
-    fn derivative_of_a_ramp_is_its_slope() {
+    fn derivative_of_a_ramp_is_its_slope() -> std::result::Result<(), Box<dyn std::error::Error>> {
         let row: Vec<f32> = (0..20).map(|x| 3.0 * x as f32 + 1.0).collect();
         for n in [3, 5, 7] {
-            let d = Kernel::derivative(n).unwrap();
+            let d = Kernel::derivative(n)?;
             let mut out = vec![0.0; 20];
             correlate_row::<false>(&row, &d.weights, &mut out);
             for &v in &out[3..17] {
                 assert!((v - 3.0).abs() < 1e-4, "{v}");
             }
         }
+        Ok(())
     }
 
     #[test]
-    fn short_rows_are_handled() {
-        let d = Kernel::derivative(7).unwrap();
+    fn short_rows_are_handled() -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let d = Kernel::derivative(7)?;
         let row = [1.0f32, 2.0, 4.0];
         let mut out = [0.0f32; 3];
         correlate_row::<false>(&row, &d.weights, &mut out);
         assert!(out.iter().all(|v| v.is_finite()));
+        Ok(())
     }
 }

@@ -623,26 +623,26 @@ mod tests {
     use super::*;
     use ndarray::Array3;
 
-    fn h_of(text: &str) -> Homography {
-        text.parse().unwrap()
+    fn h_of(text: &str) -> Result<Homography> {
+        text.parse()
     }
 
     /// Scale 0.5, a 3 degree rotation and a shift: the RGB camera of the target.
-    fn camera() -> Homography {
+    fn camera() -> Result<Homography> {
         let (c, s) = (3f64.to_radians().cos(), 3f64.to_radians().sin());
         Homography::new([
             [0.5 * c, -0.5 * s, 6.0],
             [0.5 * s, 0.5 * c, -4.0],
             [1e-6, -2e-6, 1.0],
         ])
-        .unwrap()
     }
 
     #[test]
-    fn text_round_trips_and_bad_text_is_an_error() {
-        let h = camera();
-        assert_eq!(h_of(&h.to_text()), h);
-        let commas = h_of("# RGB -> IR\n0.5, 0, 4\n\n0,0.5,-2\n0 0 1\n");
+    fn text_round_trips_and_bad_text_is_an_error(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let h = camera()?;
+        assert_eq!(h_of(&h.to_text())?, h);
+        let commas = h_of("# RGB -> IR\n0.5, 0, 4\n\n0,0.5,-2\n0 0 1\n")?;
         assert_eq!(commas.matrix()[0], [0.5, 0.0, 4.0]);
         for (bad, says) in [
             ("1 0 0\n0 1 0\n", "found 2 rows"),
@@ -660,10 +660,12 @@ mod tests {
                 other => panic!("{bad:?}: {other:?}"),
             }
         }
+        Ok(())
     }
 
     #[test]
-    fn identity_warp_is_exact_and_buffers_are_reused() {
+    fn identity_warp_is_exact_and_buffers_are_reused(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let rgb = Array3::from_shape_fn((17, 23, 3), |(y, x, c)| (7 * x + 11 * y + 3 * c) as u8);
         let mut out = None;
         warp_rgb_into(
@@ -671,8 +673,7 @@ mod tests {
             ColorView::U8(rgb.view()),
             (17, 23),
             &mut out,
-        )
-        .unwrap();
+        )?;
         let ptr = match &out {
             Some(OwnedColor::U8(a)) => {
                 assert_eq!(a, &rgb);
@@ -680,7 +681,7 @@ mod tests {
             }
             other => panic!("{other:?}"),
         };
-        warp_rgb_into(&camera(), ColorView::U8(rgb.view()), (17, 23), &mut out).unwrap();
+        warp_rgb_into(&camera()?, ColorView::U8(rgb.view()), (17, 23), &mut out)?;
         assert!(matches!(&out, Some(OwnedColor::U8(a)) if a.as_ptr() == ptr));
         // Another type gets a buffer of its own.
         let f = rgb.mapv(f32::from);
@@ -689,21 +690,22 @@ mod tests {
             ColorView::F32(f.view()),
             (17, 23),
             &mut out,
-        )
-        .unwrap();
+        )?;
         assert!(matches!(&out, Some(OwnedColor::F32(a)) if *a == f));
+        Ok(())
     }
 
     /// A linear ramp is reproduced exactly by bilinear sampling wherever the point lies in
     /// the frame; outside, the nearest border value.
     #[test]
-    fn warp_samples_bilinearly_and_clamps_outside() {
+    fn warp_samples_bilinearly_and_clamps_outside(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (sh, sw) = (120, 160);
         let ramp = |x: f64, y: f64| 2.0 * x + 0.5 * y + 10.0;
         let rgb = Array3::from_shape_fn((sh, sw, 3), |(y, x, _)| ramp(x as f64, y as f64) as f32);
-        let h = camera();
+        let h = camera()?;
         let mut out = None;
-        warp_rgb_into(&h, ColorView::F32(rgb.view()), (70, 90), &mut out).unwrap();
+        warp_rgb_into(&h, ColorView::F32(rgb.view()), (70, 90), &mut out)?;
         let Some(OwnedColor::F32(w)) = &out else {
             panic!("type")
         };
@@ -728,11 +730,12 @@ mod tests {
             }
         }
         assert!(inside > 1000 && outside > 100, "{inside} {outside}");
+        Ok(())
     }
 
     #[test]
-    fn exact_pairs_give_the_homography() {
-        let h = camera();
+    fn exact_pairs_give_the_homography() -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let h = camera()?;
         for n in [4, 5, 12] {
             let rgb: Vec<[f64; 2]> = (0..n)
                 .map(|k| {
@@ -744,16 +747,17 @@ mod tests {
                 })
                 .collect();
             let ir: Vec<[f64; 2]> = rgb.iter().map(|&p| apply(&h, p)).collect();
-            let e = estimate_homography(&rgb, &ir).unwrap();
+            let e = estimate_homography(&rgb, &ir)?;
             assert!(e.max_error < 1e-7, "{n}: {e:?}");
             for (p, q) in [[0.0, 0.0], [639.0, 479.0], [320.0, 100.0]]
                 .iter()
                 .map(|p| (p, apply(&h, *p)))
             {
-                let got = e.homography.map(p[0], p[1]).unwrap();
+                let got = e.homography.map(p[0], p[1]).ok_or("no image")?;
                 assert!((got.0 - q[0]).abs() < 1e-6 && (got.1 - q[1]).abs() < 1e-6);
             }
         }
+        Ok(())
     }
 
     #[test]

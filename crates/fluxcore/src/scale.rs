@@ -155,11 +155,13 @@ mod tests {
     }
 
     #[test]
-    fn bad_factors_are_errors_that_name_the_option() {
+    fn bad_factors_are_errors_that_name_the_option(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         for s in ["0", "-1", "nan", "inf", "1000", "big"] {
             let err = s.parse::<ObjectScale>().unwrap_err().to_string();
             assert!(err.contains("object_scale"), "{s}: {err}");
         }
-        assert_eq!("2".parse::<ObjectScale>().unwrap(), ObjectScale::Fixed(2.0));
+        assert_eq!("2".parse::<ObjectScale>()?, ObjectScale::Fixed(2.0));
+        Ok(())
     }
 }

@@ -416,19 +416,32 @@ mod tests {
             .collect()
     }
 
-    fn split_with(region: &[bool], w: usize, h: usize, cfg: &SplitConfig) -> (u32, Vec<u32>) {
-        let region = ArrayView2::from_shape((h, w), region).unwrap();
+    fn split_with(
+        region: &[bool],
+        w: usize,
+        h: usize,
+        cfg: &SplitConfig,
+    ) -> std::result::Result<(u32, Vec<u32>), Box<dyn std::error::Error>> {
+        let region = ArrayView2::from_shape((h, w), region)?;
         let mut labels = ndarray::Array2::zeros((h, w));
-        let n = shape_split(region, cfg, &mut SplitScratch::default(), labels.view_mut()).unwrap();
-        (n, labels.into_raw_vec_and_offset().0)
+        let n = shape_split(region, cfg, &mut SplitScratch::default(), labels.view_mut())?;
+        Ok((n, labels.into_raw_vec_and_offset().0))
     }
 
-    fn split(region: &[bool], w: usize, h: usize) -> (u32, Vec<u32>) {
+    fn split(
+        region: &[bool],
+        w: usize,
+        h: usize,
+    ) -> std::result::Result<(u32, Vec<u32>), Box<dyn std::error::Error>> {
         split_with(region, w, h, &SplitConfig::default())
     }
 
     /// Algorithm 2 alone, without the upright-parts check.
-    fn split_any_shape(region: &[bool], w: usize, h: usize) -> (u32, Vec<u32>) {
+    fn split_any_shape(
+        region: &[bool],
+        w: usize,
+        h: usize,
+    ) -> std::result::Result<(u32, Vec<u32>), Box<dyn std::error::Error>> {
         let cfg = SplitConfig {
             min_part_aspect: 0.0,
             ..SplitConfig::default()
@@ -437,7 +450,8 @@ mod tests {
     }
 
     #[test]
-    fn two_disks_on_a_bridge_split_whatever_the_gap() {
+    fn two_disks_on_a_bridge_split_whatever_the_gap(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (w, h) = (100, 60);
         for c2 in 60..68 {
             let c2 = c2 as f32;
@@ -446,10 +460,10 @@ mod tests {
                     || (x - c2).hypot(y - 30.0) <= 14.0
                     || ((y - 30.0).abs() <= 1.0 && x > 20.0 && x < c2)
             });
-            let (n, labels) = split_any_shape(&region, w, h);
+            let (n, labels) = split_any_shape(&region, w, h)?;
             assert_eq!(n, 2, "gap to {c2}");
             // Neither disk is upright as a standing person is: kept whole by default.
-            assert_eq!(split(&region, w, h).0, 1, "gap to {c2}");
+            assert_eq!(split(&region, w, h)?.0, 1, "gap to {c2}");
             // The two disk centres are in different parts; separators only on the bridge.
             assert_ne!(labels[30 * w + 20], labels[30 * w + c2 as usize]);
             for (i, (&l, &r)) in labels.iter().zip(&region).enumerate() {
@@ -459,15 +473,16 @@ mod tests {
                 }
             }
         }
+        Ok(())
     }
 
     #[test]
-    fn compact_shapes_stay_whole() {
+    fn compact_shapes_stay_whole() -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (w, h) = (60, 80);
         let ellipse = shape(w, h, |x, y| {
             ((x - 30.0) / 12.0).powi(2) + ((y - 40.0) / 30.0).powi(2) <= 1.0
         });
-        let (n, labels) = split(&ellipse, w, h);
+        let (n, labels) = split(&ellipse, w, h)?;
         assert_eq!(n, 1);
         assert!(labels
             .iter()
@@ -479,12 +494,13 @@ mod tests {
                 || (x - 30.0).hypot(y - 22.0) <= 4.0
                 || ((x - 30.0).abs() <= 1.0 && (22.0..30.0).contains(&y))
         });
-        assert_eq!(split(&person, w, h).0, 1);
-        assert_eq!(split(&vec![false; w * h], w, h).0, 0);
+        assert_eq!(split(&person, w, h)?.0, 1);
+        assert_eq!(split(&vec![false; w * h], w, h)?.0, 0);
+        Ok(())
     }
 
     #[test]
-    fn validation_rejects_a_small_part() {
+    fn validation_rejects_a_small_part() -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (w, h) = (80, 50);
         // A big disk and a 9x9 knob on a thin neck: two markers, the knob too small.
         let region = shape(w, h, |x, y| {
@@ -492,7 +508,7 @@ mod tests {
                 || ((52.0..61.0).contains(&x) && (21.0..30.0).contains(&y))
                 || ((y - 25.0).abs() <= 1.0 && (38.0..53.0).contains(&x))
         });
-        let (n, _) = split(&region, w, h);
+        let (n, _) = split(&region, w, h)?;
         assert_eq!(n, 1);
         let loose = SplitConfig {
             min_part_area: 10,
@@ -500,11 +516,13 @@ mod tests {
             min_part_aspect: 0.0,
             ..SplitConfig::default()
         };
-        assert_eq!(split_with(&region, w, h, &loose).0, 2);
+        assert_eq!(split_with(&region, w, h, &loose)?.0, 2);
+        Ok(())
     }
 
     #[test]
-    fn upright_bodies_are_cut_and_a_vehicle_is_not() {
+    fn upright_bodies_are_cut_and_a_vehicle_is_not(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (w, h) = (80, 60);
         let neck = |x: f32, y: f32| (y - 30.0).abs() <= 1.0 && (30.0..36.0).contains(&x);
         // Two 12 x 36 bodies side by side on a narrow neck: two people.
@@ -512,23 +530,25 @@ mod tests {
             (12.0..48.0).contains(&y) && ((18.0..30.0).contains(&x) || (36.0..48.0).contains(&x))
                 || neck(x, y)
         });
-        assert_eq!(split(&pair, w, h).0, 2);
+        assert_eq!(split(&pair, w, h)?.0, 2);
         // A van's cab and body, each 24 x 28, on the same neck: one vehicle.
         let van = shape(w, h, |x, y| {
             (16.0..44.0).contains(&y) && ((6.0..30.0).contains(&x) || (36.0..60.0).contains(&x))
                 || neck(x, y)
         });
-        assert_eq!(split_any_shape(&van, w, h).0, 2);
-        assert_eq!(split(&van, w, h).0, 1);
+        assert_eq!(split_any_shape(&van, w, h)?.0, 2);
+        assert_eq!(split(&van, w, h)?.0, 1);
         let flat = SplitConfig {
             min_part_aspect: f32::NAN,
             ..SplitConfig::default()
         };
         assert!(matches!(flat.validate(), Err(Error::Config(_))));
+        Ok(())
     }
 
     #[test]
-    fn labels_of_another_shape_are_an_error() {
+    fn labels_of_another_shape_are_an_error() -> std::result::Result<(), Box<dyn std::error::Error>>
+    {
         let region = ndarray::Array2::from_elem((5, 4), true);
         let mut labels = ndarray::Array2::zeros((4, 5));
         let e = shape_split(
@@ -538,5 +558,6 @@ mod tests {
             labels.view_mut(),
         );
         assert!(matches!(e, Err(Error::ArrayShape { .. })), "{e:?}");
+        Ok(())
     }
 }

@@ -217,9 +217,9 @@ mod tests {
     }
 
     #[test]
-    fn file_then_command_line() {
+    fn file_then_command_line() -> std::result::Result<(), Box<dyn std::error::Error>> {
         let base = FluxConfig::default();
-        let cfg = parse_config("n_at = 5\nthreshold = 9.5\nfill_holes = false\n", &base).unwrap();
+        let cfg = parse_config("n_at = 5\nthreshold = 9.5\nfill_holes = false\n", &base)?;
         assert_eq!(cfg.n_at, 5);
         assert_eq!(cfg.threshold, Threshold::Fixed(9.5));
         assert!(!cfg.fill_holes);
@@ -229,13 +229,14 @@ mod tests {
             min_area: Some(0),
             ..Default::default()
         };
-        let cfg = args.resolve().unwrap();
+        let cfg = args.resolve()?;
         assert_eq!((cfg.threshold, cfg.min_area), (Threshold::Fixed(2.0), 0));
         let paper = FluxArgs {
             preset: Some(Preset::Paper),
             ..Default::default()
         };
-        assert_eq!(paper.resolve().unwrap(), FluxConfig::paper());
+        assert_eq!(paper.resolve()?, FluxConfig::paper());
+        Ok(())
     }
 
     #[test]

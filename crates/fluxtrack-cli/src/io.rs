@@ -810,25 +810,27 @@ mod tests {
     }
 
     #[test]
-    fn staging_is_removed_unless_committed() {
-        let dir = tempfile::tempdir().unwrap();
+    fn staging_is_removed_unless_committed() -> std::result::Result<(), Box<dyn std::error::Error>>
+    {
+        let dir = tempfile::tempdir()?;
         let out = dir.path().join("new_out");
         {
-            let s = Staging::create(&out, "motion").unwrap();
-            fs::write(s.path().join("a.png"), b"x").unwrap();
+            let s = Staging::create(&out, "motion")?;
+            fs::write(s.path().join("a.png"), b"x")?;
         }
         assert!(!out.exists(), "OUT created by us and left empty is removed");
-        let s = Staging::create(&out, "motion").unwrap();
-        fs::write(s.path().join("a.png"), b"x").unwrap();
-        let target = s.commit().unwrap();
+        let s = Staging::create(&out, "motion")?;
+        fs::write(s.path().join("a.png"), b"x")?;
+        let target = s.commit()?;
         assert!(target.join("a.png").exists());
         // Replacing an existing folder.
-        let s = Staging::create(&out, "motion").unwrap();
-        fs::write(s.path().join("b.png"), b"y").unwrap();
-        s.commit().unwrap();
+        let s = Staging::create(&out, "motion")?;
+        fs::write(s.path().join("b.png"), b"y")?;
+        s.commit()?;
         assert!(!target.join("a.png").exists());
         assert!(target.join("b.png").exists());
-        let leftovers: Vec<_> = fs::read_dir(&out).unwrap().collect();
+        let leftovers: Vec<_> = fs::read_dir(&out)?.collect();
         assert_eq!(leftovers.len(), 1);
+        Ok(())
     }
 }

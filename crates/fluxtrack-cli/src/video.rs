@@ -723,18 +723,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn frame_rates_parse_as_fractions() {
-        let ntsc = FrameRate::parse("30000/1001").unwrap();
+    fn frame_rates_parse_as_fractions() -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let ntsc = FrameRate::parse("30000/1001").ok_or("no frame rate")?;
         assert_eq!(ntsc.ffmpeg, "30000/1001");
         assert!((ntsc.fps - 29.970_03).abs() < 1e-4);
         assert!(FrameRate::parse("0/0").is_none());
         assert!(FrameRate::parse("25").is_none());
-        assert_eq!(FrameRate::from_fps(12.5).unwrap().ffmpeg, "12.5");
+        assert_eq!(FrameRate::from_fps(12.5)?.ffmpeg, "12.5");
         assert!(FrameRate::from_fps(f64::NAN).is_err());
+        Ok(())
     }
 
     #[test]
-    fn names_depths_containers_and_message_tails() {
+    fn names_depths_containers_and_message_tails(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         assert_eq!(numbered_name(0), "000001.png");
         assert_eq!(numbered_name(999_999), "1000000.png");
         let info = |pix_fmt: &str| VideoInfo {
@@ -755,8 +757,9 @@ mod tests {
         ] {
             assert_eq!(info(f).grey_depth(), d, "{f}");
         }
-        assert_eq!(muxer(Path::new("a/b.MKV")).unwrap(), "matroska");
+        assert_eq!(muxer(Path::new("a/b.MKV"))?, "matroska");
         assert!(muxer(Path::new("b.gif")).is_err());
         assert_eq!(tail("a\n\n b \nc\nd\ne\n"), "b | c | d | e");
+        Ok(())
     }
 }

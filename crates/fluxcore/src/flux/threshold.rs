@@ -433,12 +433,12 @@ mod tests {
         video: &Array3<f32>,
         cfg: &FluxConfig,
         frame: impl Fn(ndarray::ArrayView2<'_, f32>) -> Frame,
-    ) -> Vec<(f32, f32, Array2<bool>)> {
-        let mut ft = FluxTensor::new(cfg.clone()).unwrap();
+    ) -> Result<Vec<(f32, f32, Array2<bool>)>> {
+        let mut ft = FluxTensor::new(cfg.clone())?;
         let mut out = Vec::new();
         for f in video.axis_iter(Axis(0)) {
             let owned = frame(f);
-            if let Some(r) = ft.push(owned.view()).unwrap() {
+            if let Some(r) = ft.push(owned.view())? {
                 out.push((r.threshold, r.noise_sigma, r.mask.to_owned()));
             }
         }
@@ -447,7 +447,7 @@ mod tests {
                 .into_iter()
                 .map(|r| (r.threshold, r.noise_sigma, r.mask)),
         );
-        out
+        Ok(out)
     }
 
     enum Frame {
@@ -467,17 +467,18 @@ mod tests {
     }
 
     #[test]
-    fn noise_is_estimated_for_every_pixel_type_and_scale() {
+    fn noise_is_estimated_for_every_pixel_type_and_scale(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let video = noisy_square(40, 72, 96, 6.0, 7);
         let cfg = FluxConfig::default();
         let u8s = run(&video, &cfg, |f| {
             Frame::U8(f.mapv(|v| v.round().clamp(0.0, 255.0) as u8))
-        });
+        })?;
         // counts = a + b * level, a 16-bit copy.
         let u16s = run(&video, &cfg, |f| {
             Frame::U16(f.mapv(|v| (1000.0 + 200.0 * v.round().clamp(0.0, 255.0)) as u16))
-        });
-        let floats = run(&video, &cfg, |f| Frame::F32(f.mapv(|v| v / 255.0)));
+        })?;
+        let floats = run(&video, &cfg, |f| Frame::F32(f.mapv(|v| v / 255.0)))?;
         for (name, results, unit) in [
             ("u8", &u8s, 1.0),
             ("u16", &u16s, 200.0),
@@ -499,28 +500,31 @@ mod tests {
             .map(|(a, b)| a.2.iter().zip(b.2.iter()).filter(|(x, y)| x != y).count())
             .sum();
         assert!(differ <= 40 * 72 * 96 / 1000, "{differ} pixels differ");
+        Ok(())
     }
 
     #[test]
-    fn a_fixed_threshold_is_used_as_given() {
+    fn a_fixed_threshold_is_used_as_given() -> std::result::Result<(), Box<dyn std::error::Error>> {
         let video = noisy_square(20, 40, 60, 2.0, 3);
         let cfg = FluxConfig::paper();
-        for (threshold, sigma, _) in run(&video, &cfg, |f| Frame::F32(f.to_owned())) {
+        for (threshold, sigma, _) in run(&video, &cfg, |f| Frame::F32(f.to_owned()))? {
             assert_eq!(threshold, 4.0);
             assert!(sigma > 1.0 && sigma < 3.0, "{sigma}");
         }
+        Ok(())
     }
 
     #[test]
-    fn bad_streams_give_a_finite_threshold_soon() {
+    fn bad_streams_give_a_finite_threshold_soon(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let cfg = FluxConfig::default();
         // A dead sensor: constant frames.
         let dead = Array3::<f32>::from_elem((20, 40, 60), 77.0);
-        for (threshold, sigma, mask) in run(&dead, &cfg, |f| Frame::U8(f.mapv(|v| v as u8))) {
+        for (threshold, sigma, mask) in run(&dead, &cfg, |f| Frame::U8(f.mapv(|v| v as u8)))? {
             assert!(threshold.is_finite() && sigma.is_finite());
             assert!(!mask.iter().any(|&m| m));
         }
-        for (threshold, _, mask) in run(&dead, &cfg, |f| Frame::F32(f.to_owned())) {
+        for (threshold, _, mask) in run(&dead, &cfg, |f| Frame::F32(f.to_owned()))? {
             assert!(threshold.is_finite());
             assert!(!mask.iter().any(|&m| m));
         }
@@ -528,25 +532,27 @@ mod tests {
         let mut video = noisy_square(60, 72, 96, 4.0, 11);
         video.index_axis_mut(Axis(0), 0).fill(0.0);
         video.slice_mut(ndarray::s![.., 5, 5]).fill(255.0);
-        let results = run(&video, &cfg, |f| Frame::F32(f.to_owned()));
+        let results = run(&video, &cfg, |f| Frame::F32(f.to_owned()))?;
         let steady = run(&noisy_square(60, 72, 96, 4.0, 11), &cfg, |f| {
             Frame::F32(f.to_owned())
-        });
+        })?;
         for t in 20..60 {
             let (a, b) = (results[t].0, steady[t].0);
             assert!((a / b - 1.0).abs() < 0.1, "frame {t}: T {a} vs {b}");
         }
+        Ok(())
     }
 
     #[test]
-    fn the_threshold_follows_a_gain_change() {
+    fn the_threshold_follows_a_gain_change() -> std::result::Result<(), Box<dyn std::error::Error>>
+    {
         // The noise doubles at frame 40: T rises to about 4x within 2 * 16 frames.
         let mut video = noisy_square(120, 72, 96, 3.0, 5);
         let louder = noisy_square(120, 72, 96, 6.0, 6);
         video
             .slice_mut(ndarray::s![40.., .., ..])
             .assign(&louder.slice(ndarray::s![40.., .., ..]));
-        let r = run(&video, &FluxConfig::default(), |f| Frame::F32(f.to_owned()));
+        let r = run(&video, &FluxConfig::default(), |f| Frame::F32(f.to_owned()))?;
         let before = r[30].0;
         let after = r[110].0;
         assert!((after / before - 4.0).abs() < 0.6, "{before} -> {after}");
@@ -555,6 +561,7 @@ mod tests {
             "no jump: {} after {before}",
             r[41].0
         );
+        Ok(())
     }
 
     #[test]

@@ -810,16 +810,15 @@ mod tests {
     }
 
     #[test]
-    fn contours_shrink_blobs_onto_the_objects() {
+    fn contours_shrink_blobs_onto_the_objects(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (ir, rgb, motion, truth) = two_people();
-        let mut seg = Segmenter::new(SegmentConfig::default()).unwrap();
-        let (labels, stats) = seg
-            .segment(
-                FrameView::U8(ir.view()),
-                Some(ColorView::U8(rgb.view())),
-                motion.view(),
-            )
-            .unwrap();
+        let mut seg = Segmenter::new(SegmentConfig::default())?;
+        let (labels, stats) = seg.segment(
+            FrameView::U8(ir.view()),
+            Some(ColorView::U8(rgb.view())),
+            motion.view(),
+        )?;
         assert_eq!(stats.blobs, 2);
         assert_eq!(stats.regions, 2);
         let fg = labels.mapv(|l| l > 0);
@@ -834,16 +833,15 @@ mod tests {
             "{dice} vs {dice_motion}"
         );
         // IR only gives the same objects here (both edges are in IR too).
-        let (ir_only, _) = seg
-            .segment(FrameView::U8(ir.view()), None, motion.view())
-            .unwrap();
-        assert_eq!(*ir_only.iter().max().unwrap(), 2);
+        let (ir_only, _) = seg.segment(FrameView::U8(ir.view()), None, motion.view())?;
+        assert_eq!(*ir_only.iter().max().ok_or("no labels")?, 2);
+        Ok(())
     }
 
     #[test]
-    fn bad_inputs_are_errors() {
+    fn bad_inputs_are_errors() -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (ir, rgb, motion, _) = two_people();
-        let mut seg = Segmenter::new(SegmentConfig::default()).unwrap();
+        let mut seg = Segmenter::new(SegmentConfig::default())?;
         let small = rgb.slice(ndarray::s![..40, .., ..]);
         let e = seg
             .segment(
@@ -891,32 +889,32 @@ mod tests {
         assert!(matches!(Segmenter::new(bad), Err(Error::Config(_))));
         // Still usable after the errors; an empty mask gives no regions.
         let none = Array2::from_elem(motion.dim(), false);
-        let (labels, stats) = seg
-            .segment(FrameView::U8(ir.view()), None, none.view())
-            .unwrap();
+        let (labels, stats) = seg.segment(FrameView::U8(ir.view()), None, none.view())?;
         assert_eq!(stats.regions, 0);
         assert!(labels.iter().all(|&l| l == 0));
+        Ok(())
     }
 
     #[test]
-    fn results_do_not_depend_on_the_thread_count() {
+    fn results_do_not_depend_on_the_thread_count(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (ir, rgb, motion, _) = two_people();
-        let run = |threads: usize| {
+        let run = |threads: usize| -> std::result::Result<_, Box<dyn std::error::Error>> {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
-                let mut seg = Segmenter::new(SegmentConfig::default()).unwrap();
-                seg.segment(
+                .build()?;
+            let labels = pool.install(|| -> Result<_> {
+                let mut seg = Segmenter::new(SegmentConfig::default())?;
+                let (labels, _) = seg.segment(
                     FrameView::U8(ir.view()),
                     Some(ColorView::U8(rgb.view())),
                     motion.view(),
-                )
-                .unwrap()
-                .0
-            })
+                )?;
+                Ok(labels)
+            })?;
+            Ok(labels)
         };
-        assert_eq!(run(1), run(3));
+        assert_eq!(run(1)?, run(3)?);
+        Ok(())
     }
 }

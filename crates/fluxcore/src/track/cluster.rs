@@ -215,7 +215,8 @@ mod tests {
     /// The segmenter's per-blob `g_F`, read back on boxes inside the blobs (and computed
     /// elsewhere), is bit for bit what the edge stage computes on those boxes.
     #[test]
-    fn the_segmenters_edge_map_is_the_edge_stages() {
+    fn the_segmenters_edge_map_is_the_edge_stages(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         use crate::edges::EdgeScratch;
         use crate::segment::{SegmentConfig, Segmenter};
         use ndarray::{s, Array2, Array3};
@@ -231,8 +232,8 @@ mod tests {
         motion.slice_mut(s![5..20, 4..18]).fill(true);
         motion.slice_mut(s![22..38, 30..55]).fill(true);
         let (ir, rgb) = (FrameView::U8(ir.view()), Some(ColorView::U8(rgb.view())));
-        let mut seg = Segmenter::new(SegmentConfig::default()).unwrap();
-        seg.segment(ir, rgb, motion.view()).unwrap();
+        let mut seg = Segmenter::new(SegmentConfig::default())?;
+        seg.segment(ir, rgb, motion.view())?;
         let edges = seg.fused_edges(ir, rgb);
         let rects = [
             Rect {
@@ -269,6 +270,7 @@ mod tests {
             let bits = |v: &[f32]| v.iter().map(|g| g.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want), "{rect:?}");
         }
+        Ok(())
     }
 
     #[test]

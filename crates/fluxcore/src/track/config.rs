@@ -321,7 +321,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn frame_rate_scaling_keeps_seconds_and_is_the_identity_at_30_fps() {
+    fn frame_rate_scaling_keeps_seconds_and_is_the_identity_at_30_fps(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let d = TrackConfig::default();
         assert_eq!(d.for_frame_rate(30.0), d);
         assert_eq!(d.for_frame_rate(f64::NAN), d);
@@ -347,7 +348,7 @@ mod tests {
             (5, 3, 2)
         );
         assert!((slow.gate - 75.0).abs() < 1e-4);
-        slow.validate().unwrap();
+        slow.validate()?;
         // A revision turned off stays off; a nonzero duration never becomes 0.
         let off = TrackConfig {
             revise_window: 0,
@@ -356,5 +357,6 @@ mod tests {
         }
         .for_frame_rate(5.0);
         assert_eq!((off.revise_window, off.max_coast), (0, 1));
+        Ok(())
     }
 }

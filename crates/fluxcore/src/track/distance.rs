@@ -159,21 +159,22 @@ mod tests {
     };
 
     #[test]
-    fn the_stage_follows_the_size_of_the_motion() {
+    fn the_stage_follows_the_size_of_the_motion(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         let (a, ca) = block(10, 10, 20, 10);
         // Small motion: 2 columns -> 80% overlap.
         let (b, cb) = block(10, 12, 20, 10);
-        let m = multi_stage_distance(&a, ca, (0, 0), &b, cb, &P).unwrap();
+        let m = multi_stage_distance(&a, ca, (0, 0), &b, cb, &P).ok_or("no result")?;
         assert_eq!(m.stage, MatchStage::Support);
         assert!((m.distance - 0.2).abs() < 1e-6 && m.overlap == 160);
         // Medium: a gap of 3 columns.
         let (b, cb) = block(10, 23, 20, 10);
-        let m = multi_stage_distance(&a, ca, (0, 0), &b, cb, &P).unwrap();
+        let m = multi_stage_distance(&a, ca, (0, 0), &b, cb, &P).ok_or("no result")?;
         assert_eq!(m.stage, MatchStage::BoundingBox);
         assert!((m.distance - 1.6).abs() < 1e-6);
         // Large: 25 px away.
         let (b, cb) = block(10, 35, 20, 10);
-        let m = multi_stage_distance(&a, ca, (0, 0), &b, cb, &P).unwrap();
+        let m = multi_stage_distance(&a, ca, (0, 0), &b, cb, &P).ok_or("no result")?;
         assert_eq!(m.stage, MatchStage::Centroid);
         assert!((m.distance - (2.0 + 25.0 / 30.0)).abs() < 1e-5);
         assert!(m.confidence > 0.0 && m.confidence < 1.0 / 3.0);
@@ -181,10 +182,11 @@ mod tests {
         let (b, cb) = block(10, 60, 20, 10);
         assert!(multi_stage_distance(&a, ca, (0, 0), &b, cb, &P).is_none());
         // The same far object, with the motion compensated, is a perfect match.
-        let m = multi_stage_distance(&a, ca, (0, 50), &b, cb, &P).unwrap();
+        let m = multi_stage_distance(&a, ca, (0, 50), &b, cb, &P).ok_or("no result")?;
         assert_eq!(
             (m.stage, m.distance, m.confidence),
             (MatchStage::Support, 0.0, 1.0)
         );
+        Ok(())
     }
 }

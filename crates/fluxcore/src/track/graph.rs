@@ -283,7 +283,8 @@ mod tests {
     }
 
     #[test]
-    fn merge_then_split_gives_five_segments_and_the_events() {
+    fn merge_then_split_gives_five_segments_and_the_events(
+    ) -> std::result::Result<(), Box<dyn std::error::Error>> {
         // Frames 0-1: a and b apart; 2-3: merged m; 4-5: apart again.
         let m = Match {
             distance: 0.1,
@@ -310,10 +311,11 @@ mod tests {
         let merged = segs
             .iter()
             .find(|s| s.nodes.len() == 2 && s.parents.len() == 2)
-            .unwrap();
+            .ok_or("no result")?;
         assert_eq!(merged.children.len(), 2);
         let ev = g.events();
         let kinds: Vec<_> = ev.iter().map(|e| e.1).collect();
         assert_eq!(kinds, vec![GraphEventKind::Merge, GraphEventKind::Split]);
+        Ok(())
     }
 }
