@@ -6,9 +6,11 @@ tests skip, saying why, where either is missing.
 
 from __future__ import annotations
 
+import csv
 import shutil
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +19,7 @@ from PIL import Image
 
 import fluxpy
 from fluxpy import synth, viz
-from fluxpy.eval import mot
+from fluxpy.eval import cdnet, mot
 
 HAVE_FFMPEG = shutil.which("ffmpeg") is not None and shutil.which("ffprobe") is not None
 needs_ffmpeg = pytest.mark.skipif(
@@ -225,6 +227,54 @@ def test_missing_pyav_says_how_to_install_it(tmp_path, monkeypatch):
         list(fluxpy.frames(video))
     assert isinstance(e.value, ImportError) and isinstance(e.value, fluxpy.FluxError)
 
+
+
+# Real recordings through a recorder's H.264 (crf 23, a keyframe every second). The IR
+# detector's noise sigma comes from its threshold's level, which on such video follows the
+# codec's refreshes of frozen blocks; a pixel of still ground strays less from its
+# background, and the smear the flux tensor's windows leave around a moving object, which
+# the tightening removes, more. The tightening's IR limit is now the spread of still
+# ground's IR (before: the OTCBVS walker covered by one id in 0.933 of the frames, CDnet
+# FGR F 0.756; after 0.960 and 0.852; MOG2 with post-processing 0.832 on the same video).
+@needs_ffmpeg
+def test_a_recorded_thermal_and_colour_walk_keeps_its_walker(av, shared_data, tmp_path):
+    folder = shared_data / "otcbvs03_person1"
+    with open(folder / "gt_boxes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+
+    def read(key: str, mode: str) -> np.ndarray:
+        return np.stack([np.asarray(Image.open(folder / r[key]).convert(mode)) for r in rows])
+
+    ir, rgb = tmp_path / "ir.mp4", tmp_path / "rgb.mp4"
+    ffmpeg_encode(read("ir_file", "L"), ir, "gray", KEYFRAMES)
+    ffmpeg_encode(read("rgb_file", "RGB"), rgb, "rgb24", KEYFRAMES)
+    _, result = fluxpy.track_video(ir, rgb)
+    pred = result.mot_rows()
+    ids = []
+    for t, r in enumerate(rows):
+        here = pred[pred[:, 0] == t + 1]
+        gt = np.array([[float(r[k]) for k in ("x", "y", "w", "h")]])
+        iou = mot.box_iou(gt, here[:, 2:6])[0] if len(here) else np.zeros(1)
+        ids.append(int(here[np.argmax(iou), 1]) if iou.max() >= 0.5 else None)
+    _, n_main = Counter(i for i in ids if i is not None).most_common(1)[0]
+    assert n_main >= 0.945 * len(rows), n_main / len(rows)
+
+
+@needs_ffmpeg
+def test_recorded_highway_cars_keep_tight_masks(av, shared_data, tmp_path):
+    seq = cdnet.load_cdnet(shared_data / "cdnet_highway_1_900")
+    colour = np.stack([np.asarray(Image.open(p).convert("RGB")) for p in seq.input_paths])
+    video = tmp_path / "highway.mp4"
+    ffmpeg_encode(colour, video, "rgb24", KEYFRAMES)
+    tracker = fluxpy.Tracker(roi=seq.roi)
+    results = []
+    for rgb in fluxpy.frames(video):
+        results.append(tracker.update(np.asarray(Image.fromarray(rgb).convert("L")), rgb))
+    results = [r for r in results if r is not None] + list(tracker.finish().frames)
+    assert len(results) == len(seq.input_paths)
+    regions = [r.regions > 0 for r in sorted(results, key=lambda r: r.index)]
+    scores = cdnet.score_sequence(regions, seq)
+    assert scores.f_measure >= 0.82, scores
 
 @needs_ffmpeg
 def test_overlay_video_writes_every_frame_at_the_rate(av, tmp_path):

@@ -103,12 +103,13 @@ pub struct MotionConfig {
     pub ir_agreement_sigmas: f32,
     /// Where the background is known, a pixel of `FGM` stays in it only if its colour (the
     /// largest change of a channel, against one channel's noise sigma, or the spread of
-    /// still ground about the background where that is over twice it: a codec's error) or its IR (against
-    /// the IR detector's noise sigma) differs from the background by more than this many
-    /// sigmas: the flux tensor's windows span several frames and pixels, so around a fast
-    /// object they also mark ground that shows again. The mask so tightened, specks aside,
-    /// is grown by a pixel, as the visible part alone is otherwise. 0 keeps `FGM` as the
-    /// flux tensors give it; IR-only motion is never tightened.
+    /// still ground about the background where that is over twice it: a codec's error) or
+    /// its IR (against the spread of still ground's IR about its background; the IR
+    /// detector's noise sigma until there is one) differs from the background by more than
+    /// this many sigmas: the flux tensor's windows span several frames and pixels, so
+    /// around a fast object they also mark ground that shows again. The mask so tightened,
+    /// specks aside, is grown by a pixel, as the visible part alone is otherwise. 0 keeps
+    /// `FGM` as the flux tensors give it; IR-only motion is never tightened.
     pub background_match_sigmas: f32,
 }
 
@@ -234,11 +235,13 @@ pub struct ColorMotion {
     roi: Option<Vec<bool>>,
     /// A band of the fused mask's rows ORed, for [`mark_objects`](ColorMotion::mark_objects).
     object_any: Vec<u8>,
-    /// The spread of one colour channel about the background on still ground, as a sigma
-    /// ([`ground_spread`]); `None` when the last fused frame had too little of it.
+    /// The spread of one colour channel about the background on still ground, and of the
+    /// IR about its own, as sigmas ([`ground_spread`]); `None` when the last fused frame
+    /// had too little of it.
     ground_sigma: Option<f32>,
-    /// The samples of [`ground_spread`], kept between frames.
-    ground_samples: Vec<f32>,
+    ir_ground_sigma: Option<f32>,
+    /// The samples of [`ground_spread`] (colour, IR), kept between frames.
+    ground_samples: (Vec<f32>, Vec<f32>),
     /// How many pixels the region of interest and the coverage leave watched, where either
     /// is set.
     watched: Option<usize>,
@@ -294,7 +297,8 @@ impl ColorMotion {
             roi: None,
             object_any: Vec::new(),
             ground_sigma: None,
-            ground_samples: Vec::new(),
+            ir_ground_sigma: None,
+            ground_samples: (Vec::new(), Vec::new()),
             watched: None,
         })
     }
@@ -396,6 +400,7 @@ impl ColorMotion {
         self.fused = Array2::from_elem((0, 0), false);
         self.frames = 0;
         self.ground_sigma = None;
+        self.ir_ground_sigma = None;
     }
 
     /// Feeds the newest colour frame; true when a visible result is ready (it comes with
@@ -580,6 +585,7 @@ impl ColorMotion {
             self.background.clear();
             self.background.resize(h * w, [0.0; 3]);
             self.ground_sigma = None;
+            self.ir_ground_sigma = None;
             dispatch!(&rgb_t, a => copy_background(a, &mut self.background));
         }
         let agree = self.cfg.ir_agreement_sigmas > 0.0;
@@ -642,9 +648,9 @@ impl ColorMotion {
             ir_background: &self.ir_background,
             coverage: self.coverage.as_deref(),
             colour_limit,
-            ir_limit: ir_t
-                .as_ref()
-                .map_or(0.0, |f| (sigmas * f.noise_sigma).max(0.5)),
+            ir_limit: ir_t.as_ref().map_or(0.0, |f| {
+                (sigmas * self.ir_ground_sigma.unwrap_or(f.noise_sigma)).max(0.5)
+            }),
             ir_mask: ir,
             ir: ir_t.as_ref().map(|f| f.frame),
         });
@@ -871,19 +877,24 @@ impl ColorMotion {
         let phase = self.frames % BACKGROUND_ROWS;
         self.frames += 1;
         let test = self.object_test();
-        let ir = ir_t
-            .as_ref()
-            .filter(|_| self.known.len() == h * w && self.ir_background.len() == h * w)
-            .map(|f| (f.frame, &mut self.ir_background[..]));
         if let Some(moving) = fused.as_slice() {
             // Only the tightening uses the ground's spread.
             if tighten {
                 let ground = (&self.background[..], &self.known[..], moving);
                 let watched = (self.roi.as_deref(), self.coverage.as_deref(), self.watched);
-                self.ground_sigma = dispatch!(&rgb_t, a => {
-                    ground_spread(a, ground, watched, phase, &mut self.ground_samples)
+                let ir = ir_t
+                    .as_ref()
+                    .filter(|_| self.ir_background.len() == h * w)
+                    .map(|f| (f.frame, &self.ir_background[..]));
+                let samples = &mut self.ground_samples;
+                (self.ground_sigma, self.ir_ground_sigma) = dispatch!(&rgb_t, a => {
+                    ground_spread(a, ir, ground, watched, phase, samples)
                 });
             }
+            let ir = ir_t
+                .as_ref()
+                .filter(|_| self.known.len() == h * w && self.ir_background.len() == h * w)
+                .map(|f| (f.frame, &mut self.ir_background[..]));
             let model = (&mut self.background[..], &mut self.known[..]);
             dispatch!(&rgb_t, a => update_backgrounds(a, ir, moving, (rate, test), phase, model));
         }
@@ -1230,6 +1241,14 @@ const MAD_TO_SIGMA: f32 = 1.4826;
 /// makes white noise's spread up to 1.7 times its sigma.
 const CODEC_SPREAD_RATIO: f32 = 2.0;
 
+/// The IR's spread is that of Gaussian noise with the same 95th percentile of absolute
+/// values, 1.96 sigma: a codec's error is heavy-tailed, and the tightening's limit is about
+/// its tail. It replaces the IR detector's noise sigma in the limit: that one comes from the
+/// threshold's level, which on coded video follows the codec's refreshes of frozen blocks
+/// (several times the error of a pixel of still ground).
+const IR_SPREAD_PERCENTILE: (usize, usize) = (19, 20);
+const IR_SPREAD_Z: f32 = 1.96;
+
 /// [`ColorMotion::ground_noise`] for a channel noise sigma `noise` and the ground's
 /// `spread` ([`ground_spread`]).
 fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
@@ -1239,23 +1258,27 @@ fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
     }
 }
 
-/// The spread of one colour channel about the background where the ground is known and
-/// still (not in `moving`) and watched (in `roi` and the colour frame's `coverage`, where
-/// given, `watched` of them: nothing outside changes the mask inside), on a sparse grid of the rows updated
-/// this frame ([`GROUND_SAMPLES`]): [`MAD_TO_SIGMA`] times the median absolute difference
-/// (the three channels pooled). Changes that darken or brighten every channel by a tenth
-/// or more are light (a cloud's shadow the background has not followed yet), not noise,
-/// and are left out.
+/// The spread about their backgrounds of one colour channel and, with `ir` (the IR frame
+/// and its background), of the IR, where the ground is known and still (not in `moving`)
+/// and watched (in `roi` and the colour frame's `coverage`, where given, `watched` of them:
+/// nothing outside changes the mask inside), on a sparse grid of the rows updated this
+/// frame ([`GROUND_SAMPLES`]). The colour's is [`MAD_TO_SIGMA`] times the median absolute
+/// difference (the three channels pooled); the IR's that of Gaussian noise with the same
+/// [`IR_SPREAD_PERCENTILE`]. Changes that darken or brighten every channel by a tenth or
+/// more are light (a cloud's shadow the background has not followed yet), not noise, and
+/// are left out.
 fn ground_spread<P: Pixel>(
     a: &ArrayView3<'_, P>,
+    ir: Option<(FrameView<'_>, &[f32])>,
     (bg, known, moving): (&[[f32; 3]], &[bool], &[bool]),
     (roi, coverage, watched): (Option<&[bool]>, Option<&[bool]>, Option<usize>),
     phase: usize,
-    samples: &mut Vec<f32>,
-) -> Option<f32> {
+    (samples, ir_samples): &mut (Vec<f32>, Vec<f32>),
+) -> (Option<f32>, Option<f32>) {
     let (h, w) = (a.dim().0, a.dim().1);
     let rows = contiguous(a);
     samples.clear();
+    ir_samples.clear();
     // The grid is as dense as the watched pixels need for the samples' number.
     let pixels = match watched {
         Some(n) => n.div_ceil(BACKGROUND_ROWS),
@@ -1278,14 +1301,27 @@ fn ground_spread<P: Pixel>(
                 continue;
             }
             samples.extend((0..3).map(|c| (now[c] - b[c]).abs()));
+            if let Some((f, ir_bg)) = &ir {
+                if let Some(&v) = ir_bg.get(i) {
+                    ir_samples.push((f.value(y, x) - v).abs());
+                }
+            }
         }
     }
+    let colour = sampled_quantile(samples, (1, 2)).map(|m| MAD_TO_SIGMA * m);
+    let ir = sampled_quantile(ir_samples, IR_SPREAD_PERCENTILE).map(|q| q / IR_SPREAD_Z);
+    (colour, ir)
+}
+
+/// The value at `num / den` of `samples` (reordered), when there are enough of them
+/// ([`GROUND_MIN_SAMPLES`]) and it is finite.
+fn sampled_quantile(samples: &mut [f32], (num, den): (usize, usize)) -> Option<f32> {
     if samples.len() < GROUND_MIN_SAMPLES {
         return None;
     }
-    let k = samples.len() / 2;
-    let (_, m, _) = samples.select_nth_unstable_by(k, f32::total_cmp);
-    Some(MAD_TO_SIGMA * *m).filter(|v| v.is_finite())
+    let k = (samples.len() * num / den).min(samples.len() - 1);
+    let (_, q, _) = samples.select_nth_unstable_by(k, f32::total_cmp);
+    Some(*q).filter(|v| v.is_finite())
 }
 
 /// Rate (per update of a row) at which a still pixel that differs from the background as
@@ -1599,63 +1635,78 @@ mod tests {
     #[test]
     fn the_ground_spread_is_the_noise_sigma_and_leaves_light_and_objects_out() {
         let (h, w) = (64, 96);
-        let mut g = Gauss(7);
+        // The IR's noise has its own generator, so the colour's is the same draw as it is
+        // without IR.
+        let (mut g, mut g_ir) = (Gauss(7), Gauss(8));
         let bg = vec![[100.0f32, 110.0, 120.0]; h * w];
+        let ir_bg = vec![50.0f32; h * w];
         let noisy = |g: &mut Gauss, b: [f32; 3]| b.map(|v| v + 3.0 * g.next() as f32);
         let mut frame = Array3::<f32>::zeros((h, w, 3));
+        let mut ir = Array2::<f32>::zeros((h, w));
         let mut moving = vec![false; h * w];
         for y in 0..h {
             for x in 0..w {
                 let mut v = noisy(&mut g, bg[y * w + x]);
+                let mut t = ir_bg[y * w + x] + 2.0 * g_ir.next() as f32;
                 // A cloud's shadow over two fifths of the ground, which the background has
-                // not followed yet, and an object over another fifth.
+                // not followed yet, and a warm object over another fifth.
                 if x < 2 * w / 5 {
                     v = v.map(|c| 0.55 * c);
                 } else if x < 3 * w / 5 {
                     v = [250.0, 20.0, 30.0];
+                    t += 40.0;
                     moving[y * w + x] = true;
                 }
                 for c in 0..3 {
                     frame[(y, x, c)] = v[c];
                 }
+                ir[(y, x)] = t;
             }
         }
         let known = vec![true; h * w];
-        let mut samples = Vec::new();
-        let spread = (0..BACKGROUND_ROWS)
-            .filter_map(|phase| {
-                let ground = (&bg[..], &known[..], &moving[..]);
-                ground_spread(
-                    &frame.view(),
-                    ground,
-                    (None, None, None),
-                    phase,
-                    &mut samples,
-                )
-            })
-            .collect::<Vec<_>>();
-        assert_eq!(spread.len(), BACKGROUND_ROWS);
-        for s in spread {
-            assert!((s / 3.0 - 1.0).abs() < 0.15, "{s}");
+        let mut samples = (Vec::new(), Vec::new());
+        let with_ir = Some((FrameView::F32(ir.view()), &ir_bg[..]));
+        for phase in 0..BACKGROUND_ROWS {
+            let ground = (&bg[..], &known[..], &moving[..]);
+            let watched = (None, None, None);
+            let (colour, ir) =
+                ground_spread(&frame.view(), with_ir, ground, watched, phase, &mut samples);
+            assert!(
+                colour.is_some_and(|s| (s / 3.0 - 1.0).abs() < 0.15),
+                "{colour:?}"
+            );
+            assert!(ir.is_some_and(|s| (s / 2.0 - 1.0).abs() < 0.15), "{ir:?}");
         }
-        // Nothing known yet: no estimate.
-        let unknown = vec![false; h * w];
-        assert_eq!(
-            ground_spread(
-                &frame.view(),
-                (&bg, &unknown, &moving),
-                (None, None, None),
-                0,
-                &mut samples
-            ),
-            None
+        // Without the IR frame, its spread is not known; nothing known yet: neither is.
+        let ground = (&bg[..], &known[..], &moving[..]);
+        let spread = ground_spread(
+            &frame.view(),
+            None,
+            ground,
+            (None, None, None),
+            0,
+            &mut samples,
         );
+        assert!(spread.0.is_some() && spread.1.is_none());
+        let unknown = vec![false; h * w];
+        let ground = (&bg[..], &unknown[..], &moving[..]);
+        let spread = ground_spread(
+            &frame.view(),
+            with_ir,
+            ground,
+            (None, None, None),
+            0,
+            &mut samples,
+        );
+        assert_eq!(spread, (None, None));
         // A region of interest of a fiftieth of the frame still gets its estimate.
         let roi: Vec<bool> = (0..h * w).map(|i| i % w >= w - 10 && i / w < 12).collect();
         let n = roi.iter().filter(|&&v| v).count();
-        let small = ground_spread(
+        let ground = (&bg[..], &known[..], &moving[..]);
+        let (small, _) = ground_spread(
             &frame.view(),
-            (&bg, &known, &moving),
+            with_ir,
+            ground,
             (Some(&roi), None, Some(n)),
             0,
             &mut samples,
@@ -1664,7 +1715,7 @@ mod tests {
             small.is_some_and(|s| (s / 3.0 - 1.0).abs() < 0.3),
             "{small:?}"
         );
-        // The tightening takes the spread only where it is well beyond the noise.
+        // The tightening takes the colour's spread only where it is well beyond the noise.
         assert_eq!(ground_noise(2.0, Some(3.0)), 2.0);
         assert_eq!(ground_noise(2.0, Some(5.0)), 5.0);
         assert_eq!(ground_noise(2.0, None), 2.0);
