@@ -235,7 +235,7 @@ def test_missing_pyav_says_how_to_install_it(tmp_path, monkeypatch):
 # background, and the smear the flux tensor's windows leave around a moving object, which
 # the tightening removes, more. The tightening's IR limit is now the spread of still
 # ground's IR (before: the OTCBVS walker covered by one id in 0.933 of the frames, CDnet
-# FGR F 0.756; after 0.960 and 0.852; MOG2 with post-processing 0.832 on the same video).
+# FGR F 0.756; after 0.960 and 0.847; MOG2 with post-processing 0.832 on the same video).
 @needs_ffmpeg
 def test_a_recorded_thermal_and_colour_walk_keeps_its_walker(av, shared_data, tmp_path):
     folder = shared_data / "otcbvs03_person1"

@@ -212,6 +212,8 @@ pub struct ColorMotion {
     /// The pixels of this frame whose visible change looks like a shadow's (darker, as
     /// light makes it), `H x W` row-major: the IR agreement judges them together.
     darkened: Vec<bool>,
+    /// The pixels of this frame the tightening removed from `FGM`, `H x W` row-major.
+    tightened: Vec<bool>,
     /// The IR background at the darkened pixels (where it is not known yet, that of the
     /// nearest known pixels of the row).
     ir_reference: Vec<f32>,
@@ -284,6 +286,7 @@ impl ColorMotion {
             ir_rows: Vec::new(),
             seen_rows: Vec::new(),
             darkened: Vec::new(),
+            tightened: Vec::new(),
             ir_reference: Vec::new(),
             fused_bits: Vec::new(),
             visible_bits: Vec::new(),
@@ -634,6 +637,8 @@ impl ColorMotion {
         if self.darkened.len() != h * w {
             self.darkened.clear();
             self.darkened.resize(h * w, false);
+            self.tightened.clear();
+            self.tightened.resize(h * w, false);
             self.ir_reference.clear();
             self.ir_reference.resize(h * w, 0.0);
         }
@@ -657,6 +662,7 @@ impl ColorMotion {
         let mut changes = Changes::default();
         if let Some(fused) = self.fused.as_slice_mut() {
             let darkened = &mut self.darkened;
+            let tightened = &mut self.tightened;
             let ir_reference = &mut self.ir_reference;
             let ir_background = &self.ir_background;
             changes = dispatch!(&rgb_t, a => {
@@ -665,10 +671,12 @@ impl ColorMotion {
                     .par_chunks_mut(w)
                     .zip(darkened.par_chunks_mut(w).zip(ir_reference.par_chunks_mut(w)))
                     .zip(background.par_chunks(w).zip(known.par_chunks(w)))
+                    .zip(tightened.par_chunks_mut(w))
                     .enumerate()
-                    .map(|(y, ((row, (dark, ir_ref)), (bg, known)))| {
+                    .map(|(y, (((row, (dark, ir_ref)), (bg, known)), removed))| {
                         let mut c = Changes::default();
                         dark.fill(false);
+                        removed.fill(false);
                         let ir = ir.get(y * w..(y + 1) * w).unwrap_or(&[]);
                         let seen = seen_all
                             .get((y / s) * seen_width..(y / s + 1) * seen_width)
@@ -732,9 +740,10 @@ impl ColorMotion {
                             }
                         }
                         if let Some(g) = &ground_match {
-                            for (x, o) in row.iter_mut().enumerate() {
+                            for (x, (o, r)) in row.iter_mut().zip(removed).enumerate() {
                                 if *o && g.matches(&a, y, x, w) {
                                     *o = false;
+                                    *r = true;
                                     c.removed += 1;
                                 }
                             }
@@ -880,7 +889,8 @@ impl ColorMotion {
         if let Some(moving) = fused.as_slice() {
             // Only the tightening uses the ground's spread.
             if tighten {
-                let ground = (&self.background[..], &self.known[..], moving);
+                let ground = (&self.background[..], &self.known[..]);
+                let still = (moving, &self.tightened[..]);
                 let watched = (self.roi.as_deref(), self.coverage.as_deref(), self.watched);
                 let ir = ir_t
                     .as_ref()
@@ -888,7 +898,7 @@ impl ColorMotion {
                     .map(|f| (f.frame, &self.ir_background[..]));
                 let samples = &mut self.ground_samples;
                 (self.ground_sigma, self.ir_ground_sigma) = dispatch!(&rgb_t, a => {
-                    ground_spread(a, ir, ground, watched, phase, samples)
+                    ground_spread(a, ir, ground, still, watched, phase, samples)
                 });
             }
             let ir = ir_t
@@ -1259,8 +1269,9 @@ fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
 }
 
 /// The spread about their backgrounds of one colour channel and, with `ir` (the IR frame
-/// and its background), of the IR, where the ground is known and still (not in `moving`)
-/// and watched (in `roi` and the colour frame's `coverage`, where given, `watched` of them:
+/// and its background), of the IR, where the ground is known and still (not in `moving`,
+/// and not `tightened`: what the tightening removed matched the background by the limit
+/// this spread sets, and would feed it) and watched (in `roi` and the colour frame's `coverage`, where given, `watched` of them:
 /// nothing outside changes the mask inside), on a sparse grid of the rows updated this
 /// frame ([`GROUND_SAMPLES`]). The colour's is [`MAD_TO_SIGMA`] times the median absolute
 /// difference (the three channels pooled); the IR's that of Gaussian noise with the same
@@ -1270,7 +1281,8 @@ fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
 fn ground_spread<P: Pixel>(
     a: &ArrayView3<'_, P>,
     ir: Option<(FrameView<'_>, &[f32])>,
-    (bg, known, moving): (&[[f32; 3]], &[bool], &[bool]),
+    (bg, known): (&[[f32; 3]], &[bool]),
+    (moving, tightened): (&[bool], &[bool]),
     (roi, coverage, watched): (Option<&[bool]>, Option<&[bool]>, Option<usize>),
     phase: usize,
     (samples, ir_samples): &mut (Vec<f32>, Vec<f32>),
@@ -1292,6 +1304,7 @@ fn ground_spread<P: Pixel>(
             let i = y * w + x;
             let watched = |m: Option<&[bool]>| m.is_none_or(|m| m.get(i) == Some(&true));
             let still = known.get(i) == Some(&true) && moving.get(i) == Some(&false);
+            let still = still && tightened.get(i) != Some(&true);
             let still = still && watched(roi) && watched(coverage);
             let Some(&b) = bg.get(i).filter(|_| still) else {
                 continue;
@@ -1664,13 +1677,22 @@ mod tests {
             }
         }
         let known = vec![true; h * w];
+        let none = vec![false; h * w];
         let mut samples = (Vec::new(), Vec::new());
         let with_ir = Some((FrameView::F32(ir.view()), &ir_bg[..]));
         for phase in 0..BACKGROUND_ROWS {
-            let ground = (&bg[..], &known[..], &moving[..]);
+            let ground = (&bg[..], &known[..]);
+            let still = (&moving[..], &none[..]);
             let watched = (None, None, None);
-            let (colour, ir) =
-                ground_spread(&frame.view(), with_ir, ground, watched, phase, &mut samples);
+            let (colour, ir) = ground_spread(
+                &frame.view(),
+                with_ir,
+                ground,
+                still,
+                watched,
+                phase,
+                &mut samples,
+            );
             assert!(
                 colour.is_some_and(|s| (s / 3.0 - 1.0).abs() < 0.15),
                 "{colour:?}"
@@ -1678,22 +1700,39 @@ mod tests {
             assert!(ir.is_some_and(|s| (s / 2.0 - 1.0).abs() < 0.15), "{ir:?}");
         }
         // Without the IR frame, its spread is not known; nothing known yet: neither is.
-        let ground = (&bg[..], &known[..], &moving[..]);
+        let ground = (&bg[..], &known[..]);
+        let still = (&moving[..], &none[..]);
         let spread = ground_spread(
             &frame.view(),
             None,
             ground,
+            still,
             (None, None, None),
             0,
             &mut samples,
         );
         assert!(spread.0.is_some() && spread.1.is_none());
         let unknown = vec![false; h * w];
-        let ground = (&bg[..], &unknown[..], &moving[..]);
+        let ground = (&bg[..], &unknown[..]);
+        let still = (&moving[..], &none[..]);
         let spread = ground_spread(
             &frame.view(),
             with_ir,
             ground,
+            still,
+            (None, None, None),
+            0,
+            &mut samples,
+        );
+        assert_eq!(spread, (None, None));
+        // What the tightening removed is not sampled.
+        let ground = (&bg[..], &known[..]);
+        let still = (&moving[..], &known[..]);
+        let spread = ground_spread(
+            &frame.view(),
+            with_ir,
+            ground,
+            still,
             (None, None, None),
             0,
             &mut samples,
@@ -1702,11 +1741,13 @@ mod tests {
         // A region of interest of a fiftieth of the frame still gets its estimate.
         let roi: Vec<bool> = (0..h * w).map(|i| i % w >= w - 10 && i / w < 12).collect();
         let n = roi.iter().filter(|&&v| v).count();
-        let ground = (&bg[..], &known[..], &moving[..]);
+        let ground = (&bg[..], &known[..]);
+        let still = (&moving[..], &none[..]);
         let (small, _) = ground_spread(
             &frame.view(),
             with_ir,
             ground,
+            still,
             (Some(&roi), None, Some(n)),
             0,
             &mut samples,
