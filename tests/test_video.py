@@ -228,7 +228,6 @@ def test_missing_pyav_says_how_to_install_it(tmp_path, monkeypatch):
     assert isinstance(e.value, ImportError) and isinstance(e.value, fluxpy.FluxError)
 
 
-
 # Real recordings through a recorder's H.264 (crf 23, a keyframe every second). The IR
 # detector's noise sigma comes from its threshold's level, which on such video follows the
 # codec's refreshes of frozen blocks; a pixel of still ground strays less from its
@@ -256,12 +255,14 @@ def test_a_recorded_thermal_and_colour_walk_keeps_its_walker(av, shared_data, tm
         gt = np.array([[float(r[k]) for k in ("x", "y", "w", "h")]])
         iou = mot.box_iou(gt, here[:, 2:6])[0] if len(here) else np.zeros(1)
         ids.append(int(here[np.argmax(iou), 1]) if iou.max() >= 0.5 else None)
-    _, n_main = Counter(i for i in ids if i is not None).most_common(1)[0]
+    n_main = max(Counter(i for i in ids if i is not None).values(), default=0)
     assert n_main >= 0.945 * len(rows), n_main / len(rows)
 
 
 @needs_ffmpeg
 def test_recorded_highway_cars_keep_tight_masks(av, shared_data, tmp_path):
+    # A visible camera only: the colour video's luma stands in for the IR, as a user with
+    # one camera runs the Tracker.
     seq = cdnet.load_cdnet(shared_data / "cdnet_highway_1_900")
     colour = np.stack([np.asarray(Image.open(p).convert("RGB")) for p in seq.input_paths])
     video = tmp_path / "highway.mp4"
@@ -275,6 +276,7 @@ def test_recorded_highway_cars_keep_tight_masks(av, shared_data, tmp_path):
     regions = [r.regions > 0 for r in sorted(results, key=lambda r: r.index)]
     scores = cdnet.score_sequence(regions, seq)
     assert scores.f_measure >= 0.82, scores
+
 
 @needs_ffmpeg
 def test_overlay_video_writes_every_frame_at_the_rate(av, tmp_path):

@@ -105,7 +105,7 @@ pub struct MotionConfig {
     /// largest change of a channel, against one channel's noise sigma, or the spread of
     /// still ground about the background where that is over twice it: a codec's error) or
     /// its IR (against the spread of still ground's IR about its background; the IR
-    /// detector's noise sigma until there is one) differs from the background by more than
+    /// detector's noise sigma where the last frame gave none) differs from the background by more than
     /// this many sigmas: the flux tensor's windows span several frames and pixels, so
     /// around a fast object they also mark ground that shows again. The mask so tightened,
     /// specks aside, is grown by a pixel, as the visible part alone is otherwise. 0 keeps
@@ -237,10 +237,12 @@ pub struct ColorMotion {
     roi: Option<Vec<bool>>,
     /// A band of the fused mask's rows ORed, for [`mark_objects`](ColorMotion::mark_objects).
     object_any: Vec<u8>,
-    /// The spread of one colour channel about the background on still ground, and of the
-    /// IR about its own, as sigmas ([`ground_spread`]); `None` when the last fused frame
-    /// had too little of it.
+    /// The spread of one colour channel about the background on still ground, as a sigma
+    /// ([`ground_spread`]); `None` when the last fused frame had too little of it.
     ground_sigma: Option<f32>,
+    /// The same for the IR about its own background; `None` also without IR frames, and
+    /// while still ground shows no change at all (the IR background has just been taken
+    /// from the frame).
     ir_ground_sigma: Option<f32>,
     /// The samples of [`ground_spread`] (colour, IR), kept between frames.
     ground_samples: (Vec<f32>, Vec<f32>),
@@ -1238,11 +1240,14 @@ fn row_major<'r, 'v: 'r>(m: ArrayView2<'v, bool>, scratch: &'r mut Vec<bool>) ->
     scratch
 }
 
-/// About this many channel values are sampled per frame for the ground's spread, whatever
-/// the frame's size (the median of a thousand is within 4 % of the whole frame's).
+/// About this many colour channel values (a third as many IR values) are sampled per
+/// frame for the ground's spread, whatever the frame's size (the median of a thousand is
+/// within 4 % of the whole frame's).
 const GROUND_SAMPLES: usize = 1024;
-/// Fewest samples for an estimate.
+/// Fewest colour channel values for an estimate ...
 const GROUND_MIN_SAMPLES: usize = 64;
+/// ... and fewest IR values: the IR's 95th percentile then rests on at least 6.
+const IR_GROUND_MIN_SAMPLES: usize = 120;
 /// The median absolute deviation of Gaussian noise times this is its sigma.
 const MAD_TO_SIGMA: f32 = 1.4826;
 
@@ -1252,11 +1257,12 @@ const MAD_TO_SIGMA: f32 = 1.4826;
 const CODEC_SPREAD_RATIO: f32 = 2.0;
 
 /// The IR's spread is that of Gaussian noise with the same 95th percentile of absolute
-/// values, 1.96 sigma: a codec's error is heavy-tailed, and the tightening's limit is about
-/// its tail. It replaces the IR detector's noise sigma in the limit: that one comes from the
-/// threshold's level, which on coded video follows the codec's refreshes of frozen blocks
-/// (several times the error of a pixel of still ground).
-const IR_SPREAD_PERCENTILE: (usize, usize) = (19, 20);
+/// values (this quantile, as a fraction): a codec's error is heavy-tailed, and the
+/// tightening's limit is about its tail. It replaces the IR detector's noise sigma in the
+/// limit: that one comes from the threshold's level, which on coded video follows the
+/// codec's refreshes of frozen blocks (several times the error of a pixel of still ground).
+const IR_SPREAD_QUANTILE: (usize, usize) = (19, 20);
+/// The 95th percentile of the absolute value of Gaussian noise, in sigmas.
 const IR_SPREAD_Z: f32 = 1.96;
 
 /// [`ColorMotion::ground_noise`] for a channel noise sigma `noise` and the ground's
@@ -1271,11 +1277,12 @@ fn ground_noise(noise: f32, spread: Option<f32>) -> f32 {
 /// The spread about their backgrounds of one colour channel and, with `ir` (the IR frame
 /// and its background), of the IR, where the ground is known and still (not in `moving`,
 /// and not `tightened`: what the tightening removed matched the background by the limit
-/// this spread sets, and would feed it) and watched (in `roi` and the colour frame's `coverage`, where given, `watched` of them:
-/// nothing outside changes the mask inside), on a sparse grid of the rows updated this
-/// frame ([`GROUND_SAMPLES`]). The colour's is [`MAD_TO_SIGMA`] times the median absolute
-/// difference (the three channels pooled); the IR's that of Gaussian noise with the same
-/// [`IR_SPREAD_PERCENTILE`]. Changes that darken or brighten every channel by a tenth or
+/// this spread sets, and would feed it) and watched (in `roi` and the colour frame's
+/// `coverage`, where given, `watched` of them: nothing outside changes the mask inside),
+/// on a sparse grid of the rows updated this frame ([`GROUND_SAMPLES`]). The colour's is
+/// [`MAD_TO_SIGMA`] times the median absolute difference (the three channels pooled); the
+/// IR's that of Gaussian noise with the same [`IR_SPREAD_QUANTILE`] (none where it is 0:
+/// still ground that shows no change at all says nothing of the IR's noise). Changes that darken or brighten every channel by a tenth or
 /// more are light (a cloud's shadow the background has not followed yet), not noise, and
 /// are left out.
 fn ground_spread<P: Pixel>(
@@ -1289,6 +1296,7 @@ fn ground_spread<P: Pixel>(
 ) -> (Option<f32>, Option<f32>) {
     let (h, w) = (a.dim().0, a.dim().1);
     let rows = contiguous(a);
+    let ir = ir.filter(|(f, ir_bg)| f.dim() == (h, w) && ir_bg.len() == h * w);
     samples.clear();
     ir_samples.clear();
     // The grid is as dense as the watched pixels need for the samples' number.
@@ -1321,15 +1329,17 @@ fn ground_spread<P: Pixel>(
             }
         }
     }
-    let colour = sampled_quantile(samples, (1, 2)).map(|m| MAD_TO_SIGMA * m);
-    let ir = sampled_quantile(ir_samples, IR_SPREAD_PERCENTILE).map(|q| q / IR_SPREAD_Z);
+    let colour = sampled_quantile(samples, (1, 2), GROUND_MIN_SAMPLES).map(|m| MAD_TO_SIGMA * m);
+    let ir = sampled_quantile(ir_samples, IR_SPREAD_QUANTILE, IR_GROUND_MIN_SAMPLES)
+        .filter(|&q| q > 0.0)
+        .map(|q| q / IR_SPREAD_Z);
     (colour, ir)
 }
 
-/// The value at `num / den` of `samples` (reordered), when there are enough of them
-/// ([`GROUND_MIN_SAMPLES`]) and it is finite.
-fn sampled_quantile(samples: &mut [f32], (num, den): (usize, usize)) -> Option<f32> {
-    if samples.len() < GROUND_MIN_SAMPLES {
+/// The value of rank `floor(n * num / den)` (0-based) of the `n` `samples` (reordered),
+/// when there are at least `least` of them and it is finite.
+fn sampled_quantile(samples: &mut [f32], (num, den): (usize, usize), least: usize) -> Option<f32> {
+    if samples.len() < least.max(1) || den == 0 {
         return None;
     }
     let k = (samples.len() * num / den).min(samples.len() - 1);
@@ -1725,6 +1735,21 @@ mod tests {
             &mut samples,
         );
         assert_eq!(spread, (None, None));
+        // Still ground's IR that has not changed at all (the IR background just taken from
+        // the frame) says nothing of its noise.
+        let flat = Some((FrameView::F32(ir.view()), ir.as_slice().unwrap_or(&[])));
+        let ground = (&bg[..], &known[..]);
+        let still = (&moving[..], &none[..]);
+        let spread = ground_spread(
+            &frame.view(),
+            flat,
+            ground,
+            still,
+            (None, None, None),
+            0,
+            &mut samples,
+        );
+        assert!(spread.0.is_some() && spread.1.is_none());
         // What the tightening removed is not sampled.
         let ground = (&bg[..], &known[..]);
         let still = (&moving[..], &known[..]);
