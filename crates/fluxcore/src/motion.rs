@@ -1709,60 +1709,24 @@ mod tests {
             );
             assert!(ir.is_some_and(|s| (s / 2.0 - 1.0).abs() < 0.15), "{ir:?}");
         }
-        // Without the IR frame, its spread is not known; nothing known yet: neither is.
-        let ground = (&bg[..], &known[..]);
-        let still = (&moving[..], &none[..]);
-        let spread = ground_spread(
-            &frame.view(),
-            None,
-            ground,
-            still,
-            (None, None, None),
-            0,
-            &mut samples,
-        );
-        assert!(spread.0.is_some() && spread.1.is_none());
         let unknown = vec![false; h * w];
-        let ground = (&bg[..], &unknown[..]);
-        let still = (&moving[..], &none[..]);
-        let spread = ground_spread(
-            &frame.view(),
-            with_ir,
-            ground,
-            still,
-            (None, None, None),
-            0,
-            &mut samples,
-        );
-        assert_eq!(spread, (None, None));
+        let frame_as_bg: Vec<f32> = ir.iter().copied().collect();
+        let flat = Some((FrameView::F32(ir.view()), &frame_as_bg[..]));
+        let mut spread_of = |ir, known: &[bool], tightened: &[bool]| {
+            let (ground, still) = ((&bg[..], known), (&moving[..], tightened));
+            let watched = (None, None, None);
+            ground_spread(&frame.view(), ir, ground, still, watched, 0, &mut samples)
+        };
+        // Without the IR frame, its spread is not known; nothing known yet: neither is.
+        let spread = spread_of(None, &known, &none);
+        assert!(spread.0.is_some() && spread.1.is_none());
+        assert_eq!(spread_of(with_ir, &unknown, &none), (None, None));
         // Still ground's IR that has not changed at all (the IR background just taken from
         // the frame) says nothing of its noise.
-        let flat = Some((FrameView::F32(ir.view()), ir.as_slice().unwrap_or(&[])));
-        let ground = (&bg[..], &known[..]);
-        let still = (&moving[..], &none[..]);
-        let spread = ground_spread(
-            &frame.view(),
-            flat,
-            ground,
-            still,
-            (None, None, None),
-            0,
-            &mut samples,
-        );
+        let spread = spread_of(flat, &known, &none);
         assert!(spread.0.is_some() && spread.1.is_none());
         // What the tightening removed is not sampled.
-        let ground = (&bg[..], &known[..]);
-        let still = (&moving[..], &known[..]);
-        let spread = ground_spread(
-            &frame.view(),
-            with_ir,
-            ground,
-            still,
-            (None, None, None),
-            0,
-            &mut samples,
-        );
-        assert_eq!(spread, (None, None));
+        assert_eq!(spread_of(with_ir, &known, &known), (None, None));
         // A region of interest of a fiftieth of the frame still gets its estimate.
         let roi: Vec<bool> = (0..h * w).map(|i| i % w >= w - 10 && i / w < 12).collect();
         let n = roi.iter().filter(|&&v| v).count();
