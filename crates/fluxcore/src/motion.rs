@@ -894,10 +894,8 @@ impl ColorMotion {
                 let ground = (&self.background[..], &self.known[..]);
                 let still = (moving, &self.tightened[..]);
                 let watched = (self.roi.as_deref(), self.coverage.as_deref(), self.watched);
-                let ir = ir_t
-                    .as_ref()
-                    .filter(|_| self.ir_background.len() == h * w)
-                    .map(|f| (f.frame, &self.ir_background[..]));
+                // `ground_spread` checks the IR frame's and background's sizes.
+                let ir = ir_t.as_ref().map(|f| (f.frame, &self.ir_background[..]));
                 let samples = &mut self.ground_samples;
                 (self.ground_sigma, self.ir_ground_sigma) = dispatch!(&rgb_t, a => {
                     ground_spread(a, ir, ground, still, watched, phase, samples)
